@@ -1,0 +1,48 @@
+//! The `eecpp` command line: argument parsing and output formatting only;
+//! the work happens in the library modules.
+
+mod draw;
+mod gen_map;
+mod plan_cmd;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "eecpp",
+    version,
+    about = "Energy-efficient coverage path planning for drone teams",
+    long_about = "Plans energy-efficient coverage tours (λ kJ/m + γ kJ/deg of turn) over areas with obstacles, \
+                  after Modares et al., \"UB-ANC Planner: Energy Efficient Coverage Path Planning with Multiple Drones\"."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Plan a coverage tour over an area and print (or --json) the result.
+    Plan(plan_cmd::PlanArgs),
+    /// Generate a campus-like benchmark map (deterministic for a seed).
+    GenMap(gen_map::GenMapArgs),
+}
+
+/// Runs the command line; errors are printed to stderr with exit code 2.
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Plan(args) => plan_cmd::run(&args),
+        Command::GenMap(args) => gen_map::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+pub use gen_map::campus_map;

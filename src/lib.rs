@@ -1,0 +1,19 @@
+//! # eecpp — energy-efficient coverage path planning for drone teams
+//!
+//! Crate map (see `ARCHITECTURE.md` for the longer tour):
+//!
+//! - [`energy`] — the paper's model: λ kJ per metre, γ kJ per degree of turn;
+//!   evaluation of any flown polyline.
+//! - [`area`] — areas to survey: ASCII maps, GeoJSON, QGroundControl plans →
+//!   a grid of free and obstacle cells, legal moves, the local metric frame.
+//! - [`plan`] — one drone's tour: turn-aware links, LKH-D, the raster and DLS
+//!   baselines, the exact solver, and the validator every plan passes.
+//! - [`cli`] — the `eecpp` command line.
+//!
+//! The planner (`energy`, `area`, `plan`) is pure and deterministic for a
+//! seed: no I/O beyond reading the area file, no async, no hardware.
+
+pub mod area;
+pub mod cli;
+pub mod energy;
+pub mod plan;

@@ -1,0 +1,5 @@
+//! The `eecpp` binary: see `eecpp --help`.
+
+fn main() -> std::process::ExitCode {
+    eecpp::cli::run()
+}

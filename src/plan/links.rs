@@ -1,0 +1,581 @@
+//! Links: how the drone gets from one tour cell to the next.
+//!
+//! Neighbouring cells are joined by the single step between them. Any other
+//! pair is joined by the path cheapest in *energy*: an A* search over
+//! (cell, heading) states, so a path's own turns are charged. Because the
+//! turns at a link's two ends depend on the tour around it, a link keeps a
+//! few [`Variant`]s — its cheapest path for each useful (first heading, last
+//! heading) pair — and the tour picks among them. A variant is dropped when
+//! another is at least as cheap even after paying for the extra end turns
+//! (see [`dominates`]), so nothing useful is lost. Links are computed lazily
+//! and cached; no n² table is ever built.
+
+use crate::area::{CellId, Dir, Grid};
+use crate::energy::EnergyModel;
+use rustc_hash::FxHashMap;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+/// Most variants kept per link (the cheapest non-dominated ones).
+pub const MAX_VARIANTS: usize = 6;
+
+/// One way to fly a link: its first and last step headings and its cost
+/// (length and internal turns, kJ; the end turns belong to the tour).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Variant {
+    pub first: Dir,
+    pub last: Dir,
+    pub cost: f64,
+}
+
+impl Variant {
+    /// The same path flown backwards.
+    pub fn reversed(self) -> Variant {
+        Variant {
+            first: self.last.opposite(),
+            last: self.first.opposite(),
+            cost: self.cost,
+        }
+    }
+}
+
+/// A link's variants, cheapest first: a small copyable array.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Variants {
+    len: u8,
+    items: [Variant; MAX_VARIANTS],
+}
+
+const NO_VARIANT: Variant = Variant {
+    first: Dir::E,
+    last: Dir::E,
+    cost: f64::INFINITY,
+};
+
+impl Variants {
+    pub const fn new() -> Self {
+        Variants {
+            len: 0,
+            items: [NO_VARIANT; MAX_VARIANTS],
+        }
+    }
+    pub fn one(v: Variant) -> Self {
+        let mut s = Self::new();
+        s.push(v);
+        s
+    }
+    /// Adds a variant; ignored beyond [`MAX_VARIANTS`].
+    pub fn push(&mut self, v: Variant) {
+        if (self.len as usize) < MAX_VARIANTS {
+            self.items[self.len as usize] = v;
+            self.len += 1;
+        }
+    }
+    /// The same variants for the link flown the other way.
+    pub fn reversed(mut self) -> Self {
+        for v in &mut self.items[..self.len as usize] {
+            *v = v.reversed();
+        }
+        self
+    }
+}
+
+impl Default for Variants {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<'a> IntoIterator for &'a Variants {
+    type Item = &'a Variant;
+    type IntoIter = std::slice::Iter<'a, Variant>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
+    }
+}
+
+impl std::ops::Deref for Variants {
+    type Target = [Variant];
+    fn deref(&self) -> &[Variant] {
+        &self.items[..self.len as usize]
+    }
+}
+
+/// Energy per turn of 0, 45, 90, 135, 180 degrees.
+#[derive(Clone, Copy, Debug)]
+pub struct TurnCosts([f64; 5]);
+
+impl TurnCosts {
+    pub fn new(model: &EnergyModel) -> Self {
+        TurnCosts(std::array::from_fn(|k| model.turn_kj(45.0 * k as f64)))
+    }
+    pub fn between(&self, a: Dir, b: Dir) -> f64 {
+        self.0[a.turn_steps(b) as usize]
+    }
+    pub fn max(&self) -> f64 {
+        self.0[4]
+    }
+}
+
+/// `w` makes `v` useless: whatever headings surround the link, flying `w`
+/// and turning onto/off it costs no more than flying `v` (the turn angle
+/// obeys the triangle inequality on the circle).
+pub fn dominates(w: &Variant, v: &Variant, turns: &TurnCosts) -> bool {
+    w.cost + turns.between(v.first, w.first) + turns.between(v.last, w.last) <= v.cost
+}
+
+/// Work counters, for benchmarks.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct OracleStats {
+    /// Non-adjacent links computed (each cached afterwards).
+    pub links: u64,
+    /// A* runs (one per first heading of each link, plus path expansions).
+    pub searches: u64,
+    /// States settled by those runs.
+    pub pops: u64,
+}
+
+/// Computes and caches links for one drone's passable cells.
+pub struct LinkOracle<'a> {
+    grid: &'a Grid,
+    mask: &'a [bool],
+    /// Legal headings out of each cell within the mask, one bit per heading.
+    moves: Vec<u8>,
+    /// Cell-id offset of a step in each heading.
+    offsets: [i64; 8],
+    /// (row, col) of each cell.
+    rc: Vec<(u32, u32)>,
+    diag_extra: f64,
+    step_cost: [f64; 8],
+    turns: TurnCosts,
+    lb_per_cell: f64,
+    cache: FxHashMap<u64, Variants>,
+    scratch: Scratch,
+    pub stats: OracleStats,
+}
+
+struct Scratch {
+    stamp: Vec<u32>,
+    g: Vec<f64>,
+    parent: Vec<u32>,
+    closed: Vec<bool>,
+    current: u32,
+    heap: BinaryHeap<Reverse<(u64, u32)>>,
+}
+
+const NO_PARENT: u32 = u32::MAX;
+
+impl Scratch {
+    fn new(states: usize) -> Self {
+        Scratch {
+            stamp: vec![0; states],
+            g: vec![0.0; states],
+            parent: vec![NO_PARENT; states],
+            closed: vec![false; states],
+            current: 0,
+            heap: BinaryHeap::new(),
+        }
+    }
+
+    fn reset(&mut self) {
+        self.current = self.current.wrapping_add(1);
+        if self.current == 0 {
+            self.stamp.iter_mut().for_each(|s| *s = 0);
+            self.current = 1;
+        }
+        self.heap.clear();
+    }
+
+    /// Relaxes a state; returns true when it improved.
+    fn relax(&mut self, s: u32, g: f64, parent: u32) -> bool {
+        let i = s as usize;
+        if self.stamp[i] != self.current {
+            self.stamp[i] = self.current;
+            self.g[i] = g;
+            self.parent[i] = parent;
+            self.closed[i] = false;
+            return true;
+        }
+        if !self.closed[i] && g < self.g[i] {
+            self.g[i] = g;
+            self.parent[i] = parent;
+            return true;
+        }
+        false
+    }
+}
+
+fn key(a: CellId, b: CellId) -> u64 {
+    (u64::from(a) << 32) | u64::from(b)
+}
+
+/// Orders non-negative f64 by their bits.
+fn fbits(x: f64) -> u64 {
+    x.max(0.0).to_bits()
+}
+
+impl<'a> LinkOracle<'a> {
+    pub fn new(grid: &'a Grid, mask: &'a [bool], model: &EnergyModel) -> Self {
+        let cell = grid.cell_m();
+        let cols = i64::from(grid.cols());
+        let offsets = std::array::from_fn(|d| {
+            let (dr, dc) = Dir::from_index(d).delta();
+            i64::from(dr) * cols + i64::from(dc)
+        });
+        let moves = (0..grid.len() as CellId)
+            .map(|c| {
+                if !mask[c as usize] {
+                    return 0;
+                }
+                Dir::ALL
+                    .iter()
+                    .filter(|&&d| grid.step(mask, c, d).is_some())
+                    .fold(0u8, |m, d| m | (1 << d.index()))
+            })
+            .collect();
+        let rc = (0..grid.len() as CellId)
+            .map(|c| {
+                let x = grid.cell(c);
+                (x.row, x.col)
+            })
+            .collect();
+        let diag_extra = match grid.neighbourhood() {
+            crate::area::Neighbourhood::Eight => std::f64::consts::SQRT_2 - 1.0,
+            crate::area::Neighbourhood::Four => 1.0,
+        };
+        LinkOracle {
+            grid,
+            mask,
+            moves,
+            offsets,
+            rc,
+            diag_extra,
+            step_cost: std::array::from_fn(|d| {
+                model.distance_kj(Dir::from_index(d).length_cells() * cell)
+            }),
+            turns: TurnCosts::new(model),
+            lb_per_cell: model.distance_kj(cell),
+            cache: FxHashMap::default(),
+            scratch: Scratch::new(grid.len() * 8),
+            stats: OracleStats::default(),
+        }
+    }
+
+    pub fn grid(&self) -> &Grid {
+        self.grid
+    }
+    pub fn mask(&self) -> &[bool] {
+        self.mask
+    }
+    pub fn turns(&self) -> &TurnCosts {
+        &self.turns
+    }
+    /// Number of non-adjacent links computed so far.
+    pub fn cached_links(&self) -> usize {
+        self.cache.len()
+    }
+
+    /// A cost no link from `a` to `b` can beat (straight-line grid distance).
+    pub fn lower_bound(&self, a: CellId, b: CellId) -> f64 {
+        self.lb_per_cell * self.octile(a, b)
+    }
+
+    /// Octile (or Manhattan, for the 4-neighbourhood) distance in cells.
+    fn octile(&self, a: CellId, b: CellId) -> f64 {
+        let (ra, ca) = self.rc[a as usize];
+        let (rb, cb) = self.rc[b as usize];
+        let dr = f64::from(ra.abs_diff(rb));
+        let dc = f64::from(ca.abs_diff(cb));
+        dr.max(dc) + self.diag_extra * dr.min(dc)
+    }
+
+    /// The cell one legal step from `c` in heading `d`.
+    fn step(&self, c: CellId, d: Dir) -> Option<CellId> {
+        (self.moves[c as usize] & (1 << d.index()) != 0)
+            .then(|| (i64::from(c) + self.offsets[d.index()]) as CellId)
+    }
+
+    /// The single-step variant when `a` and `b` are legal neighbours.
+    pub fn direct(&self, a: CellId, b: CellId) -> Option<Variant> {
+        let diff = i64::from(b) - i64::from(a);
+        let m = self.moves[a as usize];
+        (0..8)
+            .find(|&d| m & (1 << d) != 0 && self.offsets[d] == diff)
+            .map(|d| Variant {
+                first: Dir::from_index(d),
+                last: Dir::from_index(d),
+                cost: self.step_cost[d],
+            })
+    }
+
+    /// The useful ways to fly from `a` to `b`, cheapest first; empty when `b`
+    /// cannot be reached.
+    pub fn variants(&mut self, a: CellId, b: CellId) -> Variants {
+        if let Some(v) = self.direct(a, b) {
+            return Variants::one(v);
+        }
+        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+        let k = key(lo, hi);
+        let vars = match self.cache.get(&k) {
+            Some(v) => *v,
+            None => {
+                let v = self.compute(lo, hi);
+                self.cache.insert(k, v);
+                v
+            }
+        };
+        if a < b { vars } else { vars.reversed() }
+    }
+
+    /// The cheapest variant's cost, or infinity.
+    pub fn best_cost(&mut self, a: CellId, b: CellId) -> f64 {
+        self.variants(a, b)
+            .first()
+            .map_or(f64::INFINITY, |v| v.cost)
+    }
+
+    fn heuristic(&self, c: CellId, target: CellId) -> f64 {
+        self.lb_per_cell * self.octile(c, target)
+    }
+
+    fn first_dirs_toward(&self, a: CellId, b: CellId) -> [Dir; 8] {
+        let (ra, ca) = self.rc[a as usize];
+        let (rb, cb) = self.rc[b as usize];
+        let dy = f64::from(ra) - f64::from(rb);
+        let dx = f64::from(cb) - f64::from(ca);
+        let octant = ((dy.atan2(dx).to_degrees() / 45.0).round() as i64).rem_euclid(8) as usize;
+        let toward = Dir::from_index(octant);
+        let mut dirs = Dir::ALL;
+        dirs.sort_by_key(|d| (d.turn_steps(toward), d.index()));
+        dirs
+    }
+
+    /// Runs A* from the state after the first step `f` out of `a`; calls
+    /// `on_target(last, g)` for each heading in which `b` is first reached,
+    /// and stops once every open state costs more than `bound(found)`.
+    fn search<F>(
+        &mut self,
+        a: CellId,
+        b: CellId,
+        f: Dir,
+        initial_bound: f64,
+        mut on_target: F,
+    ) -> Option<()>
+    where
+        F: FnMut(Dir, f64) -> f64,
+    {
+        let n0 = self.step(a, f)?;
+        self.stats.searches += 1;
+        self.scratch.reset();
+        let s0 = n0 * 8 + f.index() as u32;
+        let g0 = self.step_cost[f.index()];
+        self.scratch.relax(s0, g0, NO_PARENT);
+        let h0 = self.heuristic(n0, b);
+        self.scratch.heap.push(Reverse((fbits(g0 + h0), s0)));
+        let mut bound = initial_bound;
+        let mut found = [false; 8];
+        while let Some(Reverse((fb, s))) = self.scratch.heap.pop() {
+            let si = s as usize;
+            if self.scratch.closed[si] {
+                continue;
+            }
+            if f64::from_bits(fb) > bound {
+                break;
+            }
+            self.scratch.closed[si] = true;
+            self.stats.pops += 1;
+            let g = self.scratch.g[si];
+            let cell = s / 8;
+            let d = Dir::from_index((s % 8) as usize);
+            if cell == b && !found[d.index()] {
+                found[d.index()] = true;
+                bound = bound.min(on_target(d, g));
+                if found.iter().all(|&x| x) {
+                    break;
+                }
+            }
+            for nd in Dir::ALL {
+                let Some(nc) = self.step(cell, nd) else {
+                    continue;
+                };
+                let ng = g + self.step_cost[nd.index()] + self.turns.between(d, nd);
+                let ns = nc * 8 + nd.index() as u32;
+                if self.scratch.relax(ns, ng, s) {
+                    let h = self.heuristic(nc, b);
+                    self.scratch.heap.push(Reverse((fbits(ng + h), ns)));
+                }
+            }
+        }
+        Some(())
+    }
+
+    /// All non-dominated variants from `a` to `b` (`a < b`).
+    fn compute(&mut self, a: CellId, b: CellId) -> Variants {
+        self.stats.links += 1;
+        let mut found: Vec<Variant> = Vec::new();
+        let turns = self.turns;
+        for f in self.first_dirs_toward(a, b) {
+            // Anything dearer than this is dominated by a variant already found.
+            let start_bound = found
+                .iter()
+                .map(|w| w.cost + turns.between(f, w.first) + turns.max())
+                .fold(f64::INFINITY, f64::min);
+            let mut local: Vec<Variant> = Vec::new();
+            self.search(a, b, f, start_bound, |last, g| {
+                local.push(Variant {
+                    first: f,
+                    last,
+                    cost: g,
+                });
+                // A variant of this same first heading dominates everything
+                // dearer than it by more than the largest end turn.
+                start_bound.min(g + turns.max())
+            });
+            found.extend(local);
+        }
+        let mut kept: Vec<Variant> = Vec::new();
+        found.sort_by(|x, y| {
+            x.cost
+                .total_cmp(&y.cost)
+                .then(x.first.cmp(&y.first))
+                .then(x.last.cmp(&y.last))
+        });
+        for v in found {
+            if !kept.iter().any(|w| dominates(w, &v, &turns)) {
+                kept.push(v);
+            }
+        }
+        let mut out = Variants::new();
+        for v in kept.into_iter().take(MAX_VARIANTS) {
+            out.push(v);
+        }
+        out
+    }
+
+    /// The cells flown by variant `v` from `a` to `b`, excluding `a`,
+    /// ending with `b`. `None` if the variant does not exist.
+    pub fn path(&mut self, a: CellId, b: CellId, v: Variant) -> Option<Vec<CellId>> {
+        if let Some(d) = self.direct(a, b) {
+            if d.first == v.first && d.last == v.last {
+                return Some(vec![b]);
+            }
+        }
+        let mut end: Option<u32> = None;
+        let target_state = b * 8 + v.last.index() as u32;
+        // Re-run the search for this first heading, stopping at the wanted last heading.
+        self.search(a, b, v.first, f64::INFINITY, |last, _g| {
+            if last == v.last {
+                end = Some(target_state);
+                f64::NEG_INFINITY
+            } else {
+                f64::INFINITY
+            }
+        })?;
+        let mut s = end?;
+        let mut cells = Vec::new();
+        loop {
+            cells.push(s / 8);
+            let p = self.scratch.parent[s as usize];
+            if p == NO_PARENT {
+                break;
+            }
+            s = p;
+        }
+        cells.reverse();
+        Some(cells)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::area::Neighbourhood;
+    use crate::area::parse_ascii;
+
+    fn grid(text: &str) -> Grid {
+        parse_ascii("t", text, 10.0, Neighbourhood::Eight)
+            .unwrap()
+            .grid
+    }
+
+    #[test]
+    fn adjacent_cells_have_one_direct_variant() {
+        let g = grid("...\n...\n");
+        let mask = g.free_mask().to_vec();
+        let mut o = LinkOracle::new(&g, &mask, &EnergyModel::PAPER);
+        let v = o.variants(0, 1);
+        assert_eq!(v.len(), 1);
+        assert_eq!(v[0].first, Dir::E);
+        assert!((v[0].cost - 1.164).abs() < 1e-12);
+        let d = o.variants(0, 4);
+        assert!((d[0].cost - 1.164 * std::f64::consts::SQRT_2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn knight_link_has_two_mirror_variants() {
+        let g = grid("....\n....\n....\n");
+        let mask = g.free_mask().to_vec();
+        let mut o = LinkOracle::new(&g, &mask, &EnergyModel::PAPER);
+        // (0,0) → (1,2): E then SE, or SE then E; both cost λ(10+14.14)+45γ.
+        let v = o.variants(0, 6);
+        assert_eq!(v.len(), 2, "{v:?}");
+        let want = 0.1164 * (10.0 + 10.0 * std::f64::consts::SQRT_2) + 45.0 * 0.0173;
+        for x in &v {
+            assert!((x.cost - want).abs() < 1e-9);
+        }
+        let back = o.variants(6, 0);
+        assert_eq!(back.len(), 2);
+        assert_eq!(back[0], v[0].reversed());
+    }
+
+    #[test]
+    fn detour_around_a_wall_is_charged_its_turns() {
+        let g = grid(".#.\n.#.\n...\n");
+        let mask = g.free_mask().to_vec();
+        let mut o = LinkOracle::new(&g, &mask, &EnergyModel::PAPER);
+        let v = o.variants(0, 2);
+        assert!(!v.is_empty());
+        // Cheapest: S, S(or SE...), E, E, N, N with corner turns; length ≥ 6 cells
+        // minus the diagonals the wall permits at the bottom corners.
+        let best = v[0];
+        let path = o.path(0, 2, best).unwrap();
+        assert_eq!(*path.last().unwrap(), 2);
+        assert!(path.iter().all(|&c| g.is_free(c)));
+        assert!(best.cost > o.lower_bound(0, 2) * 2.0);
+    }
+
+    #[test]
+    fn unreachable_pairs_have_no_variant() {
+        let g = grid(".#.\n.#.\n");
+        let mask = g.free_mask().to_vec();
+        let mut o = LinkOracle::new(&g, &mask, &EnergyModel::PAPER);
+        assert!(o.variants(0, 2).is_empty());
+        assert!(o.best_cost(0, 2).is_infinite());
+    }
+
+    #[test]
+    fn kept_variants_do_not_dominate_each_other() {
+        let g = grid(".....\n..#..\n.....\n.....\n");
+        let mask = g.free_mask().to_vec();
+        let mut o = LinkOracle::new(&g, &mask, &EnergyModel::PAPER);
+        let turns = *o.turns();
+        for a in g.free_cells() {
+            for b in g.free_cells() {
+                if a == b {
+                    continue;
+                }
+                let v = o.variants(a, b);
+                for (i, x) in v.iter().enumerate() {
+                    for (j, y) in v.iter().enumerate() {
+                        assert!(
+                            i == j || !dominates(x, y, &turns),
+                            "{a}->{b}: {x:?} dominates {y:?}"
+                        );
+                    }
+                    let p = o.path(a, b, *x).unwrap();
+                    assert_eq!(*p.last().unwrap(), b);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,47 @@
+//! Tours for one drone: the problem, links between cells, the tour with its
+//! exact running energy, the moves of LKH-D, the baselines (raster, DLS), the
+//! exact solver and the validator every result passes. Pure and
+//! deterministic: no I/O, no clocks except for reporting run time.
+
+mod candidates;
+mod dls;
+mod exact;
+mod links;
+mod lkhd;
+mod problem;
+mod raster;
+mod reconnect;
+mod solve;
+mod tour;
+mod validate;
+
+pub use candidates::Candidates;
+pub use exact::MAX_EXACT_CELLS;
+pub use links::{LinkOracle, OracleStats, TurnCosts, Variant, Variants, dominates};
+pub use lkhd::{LkhdOptions, SearchStats, default_kicks, improve};
+pub use problem::Problem;
+pub use reconnect::{Evaluation, Seg, Segs};
+pub use solve::{Algo, Solution, SolveOptions, solve};
+pub use tour::Tour;
+pub use validate::validate;
+
+use crate::area::Cell;
+
+/// Why no plan could be made.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum PlanError {
+    #[error("cell {cell}: {why}")]
+    BadCell { cell: Cell, why: String },
+    #[error(
+        "{count} cell(s) cannot be reached from the start without crossing an obstacle or leaving the region (e.g. {sample})"
+    )]
+    Unreachable { count: usize, sample: String },
+    #[error(
+        "the exact solver handles at most {max} cells (start included) and this area has {cells}; use --algo lkhd"
+    )]
+    TooLargeForExact { cells: usize, max: usize },
+    #[error("no tour exists: some cells cannot be linked")]
+    NoTour,
+    #[error("plan failed validation: {0}")]
+    Invalid(String),
+}

@@ -1,0 +1,158 @@
+//! What a single drone must fly: a start, the cells to cover, where to end,
+//! and which cells it may fly over on the way.
+
+use super::PlanError;
+use crate::area::{CellId, Dir, Grid};
+use crate::energy::EnergyModel;
+use std::collections::VecDeque;
+
+/// One drone's coverage problem (the paper's MEPP, generalised to open paths
+/// for onboard replanning).
+///
+/// Closed tours (`terminal == start`, the paper's case) leave the turn at the
+/// start free. Open paths start at the drone's position with its current
+/// `initial_heading` (charged) and end at `terminal` (its turn free).
+#[derive(Clone, Debug)]
+pub struct Problem<'g> {
+    pub grid: &'g Grid,
+    /// Cells the drone may fly over (a subset of the free cells).
+    pub passable: Vec<bool>,
+    pub start: CellId,
+    pub terminal: CellId,
+    pub initial_heading: Option<Dir>,
+    /// Cells to visit other than `start` and `terminal`, in a fixed order.
+    pub targets: Vec<CellId>,
+    pub model: EnergyModel,
+}
+
+impl<'g> Problem<'g> {
+    /// The paper's single-drone problem: visit every free cell from `start` and return.
+    pub fn closed_tour(
+        grid: &'g Grid,
+        start: CellId,
+        model: EnergyModel,
+    ) -> Result<Self, PlanError> {
+        Self::region_tour(grid, &grid.free_cells(), start, model)
+    }
+
+    /// Cover `region` (which must contain `start`) and return, flying only over the region.
+    pub fn region_tour(
+        grid: &'g Grid,
+        region: &[CellId],
+        start: CellId,
+        model: EnergyModel,
+    ) -> Result<Self, PlanError> {
+        let mut passable = vec![false; grid.len()];
+        for &c in region {
+            if grid.is_free(c) {
+                passable[c as usize] = true;
+            }
+        }
+        let targets = region.iter().copied().filter(|&c| c != start).collect();
+        let p = Problem {
+            grid,
+            passable,
+            start,
+            terminal: start,
+            initial_heading: None,
+            targets,
+            model,
+        };
+        p.check()?;
+        Ok(p)
+    }
+
+    /// An open path: from `start` heading `initial_heading`, cover `targets`, end at `terminal`.
+    pub fn open_path(
+        grid: &'g Grid,
+        passable: Vec<bool>,
+        start: CellId,
+        initial_heading: Option<Dir>,
+        terminal: CellId,
+        targets: Vec<CellId>,
+        model: EnergyModel,
+    ) -> Result<Self, PlanError> {
+        let targets = targets
+            .into_iter()
+            .filter(|&c| c != start && c != terminal)
+            .collect();
+        let p = Problem {
+            grid,
+            passable,
+            start,
+            terminal,
+            initial_heading,
+            targets,
+            model,
+        };
+        p.check()?;
+        Ok(p)
+    }
+
+    /// Tour nodes in position order of a trivial tour: start first, then the targets.
+    pub fn nodes(&self) -> Vec<CellId> {
+        let mut v = Vec::with_capacity(self.targets.len() + 1);
+        v.push(self.start);
+        v.extend_from_slice(&self.targets);
+        v
+    }
+
+    pub fn is_closed(&self) -> bool {
+        self.terminal == self.start
+    }
+
+    /// Same problem with another energy model (e.g. turn-blind).
+    pub fn with_model(&self, model: EnergyModel) -> Problem<'g> {
+        Problem {
+            model,
+            ..self.clone()
+        }
+    }
+
+    fn check(&self) -> Result<(), PlanError> {
+        let g = self.grid;
+        for (&c, what) in [(&self.start, "start"), (&self.terminal, "end")] {
+            if (c as usize) >= g.len() || !g.is_free(c) || !self.passable[c as usize] {
+                return Err(PlanError::BadCell {
+                    cell: g.cell(c.min(g.len() as CellId - 1)),
+                    why: format!("the {what} cell is not a free cell of the drone's region"),
+                });
+            }
+        }
+        let mut seen = vec![false; g.len()];
+        let mut queue = VecDeque::from([self.start]);
+        seen[self.start as usize] = true;
+        while let Some(c) = queue.pop_front() {
+            for d in Dir::ALL {
+                if let Some(n) = g.step(&self.passable, c, d) {
+                    if !seen[n as usize] {
+                        seen[n as usize] = true;
+                        queue.push_back(n);
+                    }
+                }
+            }
+        }
+        let mut unreachable: Vec<CellId> = self
+            .targets
+            .iter()
+            .copied()
+            .chain(std::iter::once(self.terminal))
+            .filter(|&c| (c as usize) >= g.len() || !self.passable[c as usize] || !seen[c as usize])
+            .collect();
+        if !unreachable.is_empty() {
+            unreachable.sort_unstable();
+            unreachable.dedup();
+            let n = unreachable.len();
+            let sample: Vec<String> = unreachable
+                .iter()
+                .take(5)
+                .map(|&c| g.cell(c.min(g.len() as CellId - 1)).to_string())
+                .collect();
+            return Err(PlanError::Unreachable {
+                count: n,
+                sample: sample.join(", "),
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,146 @@
+//! One entry point for every single-drone solver, returning a validated
+//! [`Solution`].
+
+use super::dls::dls;
+use super::exact::exact;
+use super::links::{LinkOracle, OracleStats};
+use super::lkhd::{LkhdOptions, SearchStats, improve};
+use super::raster::raster;
+use super::tour::Tour;
+use super::validate::validate;
+use super::{PlanError, Problem};
+use crate::area::CellId;
+use crate::energy::PathStats;
+use serde::Serialize;
+use std::time::{Duration, Instant};
+
+/// Which planner to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// LKH-D: turn-aware local search (the default).
+    Lkhd,
+    /// The same search scoring moves by distance only (turn-blind), then
+    /// charged with the full model: the paper's LKH comparison.
+    Lkh,
+    /// Boustrophedon sweep, best of both axes.
+    Raster,
+    /// Depth-limited search with backtracking (Barrientos et al.).
+    Dls,
+    /// Held–Karp optimum, small areas only.
+    Exact,
+}
+
+impl Algo {
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Lkhd => "lkhd",
+            Algo::Lkh => "lkh",
+            Algo::Raster => "raster",
+            Algo::Dls => "dls",
+            Algo::Exact => "exact",
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct SolveOptions {
+    pub algo: Algo,
+    pub lkhd: LkhdOptions,
+    /// Look-ahead depth of the DLS baseline.
+    pub dls_depth: usize,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        SolveOptions {
+            algo: Algo::Lkhd,
+            lkhd: LkhdOptions::default(),
+            dls_depth: 6,
+        }
+    }
+}
+
+/// A validated plan for one drone.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    pub algo: Algo,
+    /// Tour cells in visiting order, start first.
+    pub order: Vec<CellId>,
+    /// Every cell flown over, start to terminal.
+    pub path: Vec<CellId>,
+    /// Recomputed from the path's coordinates by the validator.
+    pub stats: PathStats,
+    pub runtime: Duration,
+    pub time_to_best: Duration,
+    pub search: Option<SearchStats>,
+    /// Link computations behind the plan.
+    pub links: OracleStats,
+}
+
+/// Plans one drone's coverage and validates the result.
+pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanError> {
+    let started = Instant::now();
+    let mut oracle = LinkOracle::new(problem.grid, &problem.passable, &problem.model);
+    let (tour, search) = match opts.algo {
+        Algo::Raster => (raster(problem, &mut oracle).ok_or(PlanError::NoTour)?, None),
+        Algo::Dls => {
+            let deadline = opts.lkhd.time_limit.map(|t| started + t);
+            (
+                dls(problem, &mut oracle, opts.dls_depth, deadline).ok_or(PlanError::NoTour)?,
+                None,
+            )
+        }
+        Algo::Exact => (exact(problem, &mut oracle)?, None),
+        Algo::Lkhd => {
+            let init = raster(problem, &mut oracle).ok_or(PlanError::NoTour)?;
+            let (t, s) = improve(problem, &mut oracle, init, &opts.lkhd, started);
+            (t, Some(s))
+        }
+        Algo::Lkh => {
+            let blind = problem.with_model(problem.model.distance_only());
+            let mut blind_oracle = LinkOracle::new(blind.grid, &blind.passable, &blind.model);
+            let init = raster(&blind, &mut blind_oracle).ok_or(PlanError::NoTour)?;
+            let (t, s) = improve(&blind, &mut blind_oracle, init, &opts.lkhd, started);
+            let charged = Tour::from_order(problem, &mut oracle, t.cells().to_vec())
+                .ok_or(PlanError::NoTour)?;
+            (charged, Some(s))
+        }
+    };
+    let runtime = started.elapsed();
+    let time_to_best = search.as_ref().map_or(runtime, |s| s.time_to_best);
+    finish(
+        problem,
+        &mut oracle,
+        tour,
+        opts.algo,
+        runtime,
+        time_to_best,
+        search,
+    )
+}
+
+fn finish(
+    problem: &Problem,
+    oracle: &mut LinkOracle,
+    tour: Tour,
+    algo: Algo,
+    runtime: Duration,
+    time_to_best: Duration,
+    search: Option<SearchStats>,
+) -> Result<Solution, PlanError> {
+    let path = tour
+        .expand(oracle)
+        .ok_or_else(|| PlanError::Invalid("a link of the tour could not be expanded".into()))?;
+    let stats = validate(problem, &path, tour.total())?;
+    Ok(Solution {
+        algo,
+        order: tour.cells().to_vec(),
+        path,
+        stats,
+        runtime,
+        time_to_best,
+        search,
+        links: oracle.stats,
+    })
+}

@@ -1,0 +1,237 @@
+//! A tour under construction: the order of the cells, the variant chosen for
+//! each link, and its energy, kept exact under every change.
+//!
+//! Position 0 is the start. Link `i` runs from position `i` to position
+//! `i + 1`, and the last link to the terminal (the start again for a closed
+//! tour). The turn at position `i ≥ 1` is between link `i − 1`'s last heading
+//! and link `i`'s first; at position 0 it is charged only against an initial
+//! heading (open paths), and the turn at the terminal is never charged.
+
+use super::Problem;
+use super::links::{LinkOracle, TurnCosts, Variant};
+use crate::area::{CellId, Dir};
+
+const ABSENT: u32 = u32::MAX;
+
+#[derive(Clone, Debug)]
+pub struct Tour {
+    cells: Vec<CellId>,
+    links: Vec<Variant>,
+    pos: Vec<u32>,
+    terminal: CellId,
+    heading: Option<Dir>,
+    turns: TurnCosts,
+    total: f64,
+}
+
+impl Tour {
+    /// Builds the tour visiting `order` (which must start with the problem's
+    /// start and hold every target once), choosing the best variant for every
+    /// link by dynamic programming along the tour. `None` if some link is
+    /// impossible.
+    pub fn from_order(
+        problem: &Problem,
+        oracle: &mut LinkOracle,
+        order: Vec<CellId>,
+    ) -> Option<Tour> {
+        let turns = *oracle.turns();
+        let n = order.len();
+        let mut pos = vec![ABSENT; problem.grid.len()];
+        for (i, &c) in order.iter().enumerate() {
+            pos[c as usize] = i as u32;
+        }
+        let link_count = if n == 1 && problem.terminal == order[0] {
+            0
+        } else {
+            n
+        };
+        let to = |i: usize| {
+            if i + 1 < n {
+                order[i + 1]
+            } else {
+                problem.terminal
+            }
+        };
+        let options: Vec<_> = (0..link_count)
+            .map(|i| oracle.variants(order[i], to(i)))
+            .collect();
+        if options.iter().any(|o| o.is_empty()) {
+            return None;
+        }
+        // dp[i][v]: cheapest cost of links 0..=i with link i flown as variant v.
+        let mut dp: Vec<[f64; super::links::MAX_VARIANTS]> = Vec::with_capacity(link_count);
+        let mut back: Vec<[u8; super::links::MAX_VARIANTS]> = Vec::with_capacity(link_count);
+        for (i, opts) in options.iter().enumerate() {
+            let mut row = [f64::INFINITY; super::links::MAX_VARIANTS];
+            let mut arg = [0u8; super::links::MAX_VARIANTS];
+            for (k, v) in opts.iter().enumerate() {
+                if i == 0 {
+                    row[k] = v.cost
+                        + problem
+                            .initial_heading
+                            .map_or(0.0, |h| turns.between(h, v.first));
+                } else {
+                    for (u, pu) in options[i - 1].iter().enumerate() {
+                        let c = dp[i - 1][u] + turns.between(pu.last, v.first) + v.cost;
+                        if c < row[k] {
+                            row[k] = c;
+                            arg[k] = u as u8;
+                        }
+                    }
+                }
+            }
+            dp.push(row);
+            back.push(arg);
+        }
+        let mut links = vec![
+            Variant {
+                first: Dir::E,
+                last: Dir::E,
+                cost: 0.0
+            };
+            link_count
+        ];
+        let mut total = 0.0;
+        if link_count > 0 {
+            let last = link_count - 1;
+            let (mut k, best) = dp[last][..options[last].len()].iter().enumerate().fold(
+                (0, f64::INFINITY),
+                |acc, (k, &c)| if c < acc.1 { (k, c) } else { acc },
+            );
+            total = best;
+            for i in (0..link_count).rev() {
+                links[i] = options[i][k];
+                k = back[i][k] as usize;
+            }
+        }
+        Some(Tour {
+            cells: order,
+            links,
+            pos,
+            terminal: problem.terminal,
+            heading: problem.initial_heading,
+            turns,
+            total,
+        })
+    }
+
+    /// Re-chooses every link's variant optimally for the current order.
+    /// Returns the energy saved (≥ 0).
+    pub fn polish(&mut self, problem: &Problem, oracle: &mut LinkOracle) -> f64 {
+        let before = self.total;
+        if let Some(t) = Tour::from_order(problem, oracle, self.cells.clone()) {
+            if t.total < before {
+                *self = t;
+                return before - self.total;
+            }
+        }
+        0.0
+    }
+
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+    pub fn cells(&self) -> &[CellId] {
+        &self.cells
+    }
+    pub fn links(&self) -> &[Variant] {
+        &self.links
+    }
+    pub fn link(&self, i: usize) -> Variant {
+        self.links[i]
+    }
+    pub fn link_count(&self) -> usize {
+        self.links.len()
+    }
+    pub fn cell(&self, i: usize) -> CellId {
+        self.cells[i]
+    }
+    pub fn terminal(&self) -> CellId {
+        self.terminal
+    }
+    pub fn turns(&self) -> &TurnCosts {
+        &self.turns
+    }
+    pub fn heading(&self) -> Option<Dir> {
+        self.heading
+    }
+    /// Energy of the tour, kJ.
+    pub fn total(&self) -> f64 {
+        self.total
+    }
+    /// Position of a cell, if it is in the tour.
+    pub fn pos(&self, c: CellId) -> Option<usize> {
+        match self.pos.get(c as usize) {
+            Some(&p) if p != ABSENT => Some(p as usize),
+            _ => None,
+        }
+    }
+    /// The cell link `i` leads to.
+    pub fn link_target(&self, i: usize) -> CellId {
+        if i + 1 < self.cells.len() {
+            self.cells[i + 1]
+        } else {
+            self.terminal
+        }
+    }
+
+    /// Turn charged at position `i`.
+    pub fn turn_at(&self, i: usize) -> f64 {
+        if i >= self.links.len() {
+            return 0.0;
+        }
+        if i == 0 {
+            self.heading
+                .map_or(0.0, |h| self.turns.between(h, self.links[0].first))
+        } else {
+            self.turns
+                .between(self.links[i - 1].last, self.links[i].first)
+        }
+    }
+
+    /// The energy summed afresh from the links and turns.
+    pub fn recompute_total(&self) -> f64 {
+        let links: f64 = self.links.iter().map(|v| v.cost).sum();
+        let turns: f64 = (0..self.links.len()).map(|i| self.turn_at(i)).sum();
+        links + turns
+    }
+
+    /// Replaces the tour contents (used by the search when it applies or undoes moves).
+    pub(super) fn replace(&mut self, cells: Vec<CellId>, links: Vec<Variant>, total: f64) {
+        for &c in &self.cells {
+            self.pos[c as usize] = ABSENT;
+        }
+        for (i, &c) in cells.iter().enumerate() {
+            self.pos[c as usize] = i as u32;
+        }
+        self.cells = cells;
+        self.links = links;
+        self.total = total;
+    }
+
+    /// Copies another tour of the same problem into this one without reallocating `pos`.
+    pub fn copy_from(&mut self, other: &Tour) {
+        for &c in &self.cells {
+            self.pos[c as usize] = ABSENT;
+        }
+        self.cells.clone_from(&other.cells);
+        self.links.clone_from(&other.links);
+        for (i, &c) in self.cells.iter().enumerate() {
+            self.pos[c as usize] = i as u32;
+        }
+        self.total = other.total;
+    }
+
+    /// The flown path: every cell from the start to the terminal, link paths expanded.
+    pub fn expand(&self, oracle: &mut LinkOracle) -> Option<Vec<CellId>> {
+        let mut path = vec![self.cells[0]];
+        for i in 0..self.links.len() {
+            let seg = oracle.path(self.cells[i], self.link_target(i), self.links[i])?;
+            path.extend(seg);
+        }
+        Some(path)
+    }
+}

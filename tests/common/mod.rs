@@ -1,0 +1,46 @@
+//! Helpers shared by the integration tests: random maps from a seed.
+
+#![allow(dead_code)]
+
+use eecpp::area::{CellId, Grid, Neighbourhood};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A random grid with obstacles, reduced to the free component holding the
+/// most cells (everything else becomes obstacle), plus a start cell in it.
+pub fn random_map(
+    seed: u64,
+    rows: u32,
+    cols: u32,
+    obstacle_pct: u32,
+    nb: Neighbourhood,
+) -> (Grid, CellId) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let free: Vec<bool> = (0..rows * cols)
+        .map(|_| rng.random_range(0..100) >= obstacle_pct)
+        .collect();
+    let g = Grid::new(rows, cols, 10.0, free.clone()).with_neighbourhood(nb);
+    let comps = g.components(g.free_mask());
+    let mut keep = vec![false; free.len()];
+    let main = comps.first().cloned().unwrap_or_default();
+    for &c in &main {
+        keep[c as usize] = true;
+    }
+    let g = Grid::new(rows, cols, 10.0, keep).with_neighbourhood(nb);
+    let start = if main.is_empty() {
+        0
+    } else {
+        main[rng.random_range(0..main.len())]
+    };
+    (g, start)
+}
+
+/// A deterministic shuffle.
+pub fn shuffled(seed: u64, mut v: Vec<CellId>) -> Vec<CellId> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
+    for i in (1..v.len()).rev() {
+        let j = rng.random_range(0..=i);
+        v.swap(i, j);
+    }
+    v
+}
