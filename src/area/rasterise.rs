@@ -149,7 +149,7 @@ mod tests {
     #[test]
     fn boundary_rules_differ_on_a_triangle() {
         let tri = Polygon::new(
-            LineString::from(vec![(0.0, 0.0), (50.0, 0.0), (0.0, 50.0)]),
+            LineString::from(vec![(0.0, 0.0), (55.0, 0.0), (0.0, 55.0)]),
             vec![],
         );
         let inside = rasterise(
