@@ -51,11 +51,7 @@ fn layouts(n: usize, picks: &[usize]) -> Vec<Vec<Seg>> {
                     continue;
                 }
                 for rev in [false, true] {
-                    let moved = Seg {
-                        lo: s as u32,
-                        hi: e as u32,
-                        rev,
-                    };
+                    let moved = Seg { lo: s as u32, hi: e as u32, rev };
                     if p + 1 < s {
                         let mut v = vec![Seg::fwd(0, p), moved, Seg::fwd(p + 1, s - 1)];
                         v.extend(tail(e));
@@ -77,11 +73,7 @@ fn layouts(n: usize, picks: &[usize]) -> Vec<Vec<Seg>> {
 }
 
 fn check(seed: u64, rows: u32, cols: u32, pct: u32, four: bool, open: bool, picks: Vec<usize>) {
-    let nb = if four {
-        Neighbourhood::Four
-    } else {
-        Neighbourhood::Eight
-    };
+    let nb = if four { Neighbourhood::Four } else { Neighbourhood::Eight };
     let (grid, start) = common::random_map(seed, rows, cols, pct, nb);
     if grid.free_count() < 2 {
         return;
@@ -113,6 +105,7 @@ fn check(seed: u64, rows: u32, cols: u32, pct: u32, four: bool, open: bool, pick
     if n < 2 {
         return;
     }
+    check_fast_paths(&tour, &mut oracle, &picks);
     for segs in layouts(n, &picks) {
         let Some(eval) = tour.evaluate(&mut oracle, &segs, false) else {
             panic!("move {segs:?} infeasible on a connected map");
@@ -148,6 +141,91 @@ fn check(seed: u64, rows: u32, cols: u32, pct: u32, four: bool, open: bool, pick
                 "pruning dropped an improving move {segs:?} ({})",
                 eval.delta
             );
+        }
+    }
+}
+
+/// The specialised 2-opt and Or-opt evaluations agree with the generic one.
+fn check_fast_paths(tour: &Tour, oracle: &mut LinkOracle, picks: &[usize]) {
+    let n = tour.len();
+    if n < 4 {
+        return;
+    }
+    let a = picks[0] % n;
+    let b = picks[1] % n;
+    let (p, q) = (a.min(b), a.max(b));
+    if q >= p + 2 {
+        let mut segs = vec![Seg::fwd(0, p), Seg::rev(p + 1, q)];
+        if q + 1 < n {
+            segs.push(Seg::fwd(q + 1, n - 1));
+        }
+        let generic = tour.evaluate(oracle, &segs, false).unwrap();
+        match tour.two_opt_move(oracle, p, q) {
+            Some((fs, fe)) => {
+                assert_eq!(fs.as_slice(), segs.as_slice());
+                assert!(
+                    (fe.delta - generic.delta).abs() < 1e-9,
+                    "2-opt {p},{q}: {} vs {}",
+                    fe.delta,
+                    generic.delta
+                );
+                let mut t = tour.clone();
+                t.apply(&fs, &fe);
+                assert!((t.total() - t.recompute_total()).abs() < 1e-9 * t.total().max(1.0));
+            }
+            None => {
+                assert!(generic.delta >= -1e-9, "2-opt {p},{q} dropped a gain of {}", generic.delta)
+            }
+        }
+    }
+    let s = 1 + picks[0] % (n - 1);
+    for len in 1..=3usize {
+        let e = s + len - 1;
+        if e >= n {
+            break;
+        }
+        for p in 0..n {
+            if !(p + 3 <= s || p >= e + 2) {
+                continue;
+            }
+            for rev in [false, true] {
+                let moved = Seg { lo: s as u32, hi: e as u32, rev };
+                let segs = if p + 3 <= s {
+                    let mut v = vec![Seg::fwd(0, p), moved, Seg::fwd(p + 1, s - 1)];
+                    if e + 1 < n {
+                        v.push(Seg::fwd(e + 1, n - 1));
+                    }
+                    v
+                } else {
+                    let mut v = vec![Seg::fwd(0, s - 1), Seg::fwd(e + 1, p), moved];
+                    if p + 1 < n {
+                        v.push(Seg::fwd(p + 1, n - 1));
+                    }
+                    v
+                };
+                let generic = tour.evaluate(oracle, &segs, false).unwrap();
+                match tour.or_opt_move(oracle, s, e, p, rev) {
+                    Some((fs, fe)) => {
+                        assert_eq!(fs.as_slice(), segs.as_slice());
+                        assert!(
+                            (fe.delta - generic.delta).abs() < 1e-9,
+                            "or-opt {s}..{e}→{p} {rev}: {} vs {}",
+                            fe.delta,
+                            generic.delta
+                        );
+                        let mut t = tour.clone();
+                        t.apply(&fs, &fe);
+                        assert!(
+                            (t.total() - t.recompute_total()).abs() < 1e-9 * t.total().max(1.0)
+                        );
+                    }
+                    None => assert!(
+                        generic.delta >= -1e-9,
+                        "or-opt dropped a gain of {}",
+                        generic.delta
+                    ),
+                }
+            }
         }
     }
 }

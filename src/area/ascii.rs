@@ -65,17 +65,9 @@ pub fn parse_ascii(
         ));
     };
     let grid = Grid::new(rows, cols as u32, cell_m, free).with_neighbourhood(neighbourhood);
-    let area = Area {
-        grid,
-        starts,
-        source: name.to_string(),
-    };
+    let area = Area { grid, starts, source: name.to_string() };
     if area.grid.free_count() == 0 {
-        return Err(AreaError::new(
-            name,
-            None,
-            "the map has no free cell ('.' or 'S')",
-        ));
+        return Err(AreaError::new(name, None, "the map has no free cell ('.' or 'S')"));
     }
     Ok(area)
 }
@@ -113,18 +105,8 @@ mod tests {
 
     #[test]
     fn empty_and_all_obstacle_maps_are_refused() {
-        assert!(
-            parse("; nothing\n\n")
-                .unwrap_err()
-                .message
-                .contains("no rows")
-        );
-        assert!(
-            parse("##\n##\n")
-                .unwrap_err()
-                .message
-                .contains("no free cell")
-        );
+        assert!(parse("; nothing\n\n").unwrap_err().message.contains("no rows"));
+        assert!(parse("##\n##\n").unwrap_err().message.contains("no free cell"));
     }
 
     #[test]
@@ -137,24 +119,9 @@ mod tests {
     #[test]
     fn start_checks() {
         let a = parse("..#\n...\n").unwrap();
-        assert!(
-            a.start_from_rowcol("0,2")
-                .unwrap_err()
-                .message
-                .contains("obstacle")
-        );
-        assert!(
-            a.start_from_rowcol("5,0")
-                .unwrap_err()
-                .message
-                .contains("outside")
-        );
-        assert!(
-            a.start_from_rowcol("x")
-                .unwrap_err()
-                .message
-                .contains("ROW,COL")
-        );
+        assert!(a.start_from_rowcol("0,2").unwrap_err().message.contains("obstacle"));
+        assert!(a.start_from_rowcol("5,0").unwrap_err().message.contains("outside"));
+        assert!(a.start_from_rowcol("x").unwrap_err().message.contains("ROW,COL"));
         assert_eq!(a.start_from_rowcol("1,2").unwrap(), 5);
     }
 }

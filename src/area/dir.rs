@@ -7,16 +7,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct Dir(u8);
 
-const DELTAS: [(i32, i32); 8] = [
-    (0, 1),
-    (-1, 1),
-    (-1, 0),
-    (-1, -1),
-    (0, -1),
-    (1, -1),
-    (1, 0),
-    (1, 1),
-];
+const DELTAS: [(i32, i32); 8] =
+    [(0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (1, 1)];
 
 impl Dir {
     pub const E: Dir = Dir(0);
@@ -25,16 +17,7 @@ impl Dir {
     pub const S: Dir = Dir(6);
 
     /// All eight headings, east first, counter-clockwise.
-    pub const ALL: [Dir; 8] = [
-        Dir(0),
-        Dir(1),
-        Dir(2),
-        Dir(3),
-        Dir(4),
-        Dir(5),
-        Dir(6),
-        Dir(7),
-    ];
+    pub const ALL: [Dir; 8] = [Dir(0), Dir(1), Dir(2), Dir(3), Dir(4), Dir(5), Dir(6), Dir(7)];
 
     /// The heading with this index modulo 8.
     pub fn from_index(i: usize) -> Dir {
@@ -52,10 +35,7 @@ impl Dir {
 
     /// The heading of a one-cell step `(drow, dcol)`, if it is one.
     pub fn from_delta(drow: i32, dcol: i32) -> Option<Dir> {
-        DELTAS
-            .iter()
-            .position(|&d| d == (drow, dcol))
-            .map(Dir::from_index)
+        DELTAS.iter().position(|&d| d == (drow, dcol)).map(Dir::from_index)
     }
 
     pub fn is_diagonal(self) -> bool {
@@ -64,11 +44,7 @@ impl Dir {
 
     /// Step length in cells: 1 or √2.
     pub fn length_cells(self) -> f64 {
-        if self.is_diagonal() {
-            std::f64::consts::SQRT_2
-        } else {
-            1.0
-        }
+        if self.is_diagonal() { std::f64::consts::SQRT_2 } else { 1.0 }
     }
 
     pub fn opposite(self) -> Dir {

@@ -31,14 +31,10 @@ impl LatLon {
         let (a, b) = s
             .split_once(',')
             .ok_or_else(|| format!("'{s}' is not LAT,LON (e.g. 43.0008,-78.7890)"))?;
-        let lat: f64 = a
-            .trim()
-            .parse()
-            .map_err(|_| format!("latitude '{a}' in '{s}' is not a number"))?;
-        let lon: f64 = b
-            .trim()
-            .parse()
-            .map_err(|_| format!("longitude '{b}' in '{s}' is not a number"))?;
+        let lat: f64 =
+            a.trim().parse().map_err(|_| format!("latitude '{a}' in '{s}' is not a number"))?;
+        let lon: f64 =
+            b.trim().parse().map_err(|_| format!("longitude '{b}' in '{s}' is not a number"))?;
         LatLon::new(lat, lon)
     }
 
@@ -78,10 +74,7 @@ impl LocalFrame {
         }
         let bearing = east.atan2(north).to_degrees();
         let p = Geodesic.destination(self.origin.point(), bearing, d);
-        LatLon {
-            lat: p.y(),
-            lon: p.x(),
-        }
+        LatLon { lat: p.y(), lon: p.x() }
     }
 }
 
@@ -95,10 +88,7 @@ mod tests {
         for &(e, n) in &[(0.0, 0.0), (1500.0, -800.0), (-2500.0, 2500.0), (10.0, 0.0)] {
             let g = f.to_geo(e, n);
             let (e2, n2) = f.to_local(g);
-            assert!(
-                (e - e2).abs() < 1e-3 && (n - n2).abs() < 1e-3,
-                "{e},{n} -> {e2},{n2}"
-            );
+            assert!((e - e2).abs() < 1e-3 && (n - n2).abs() < 1e-3, "{e},{n} -> {e2},{n2}");
         }
     }
 

@@ -33,11 +33,7 @@ impl GeoArea {
     /// Cuts the area into cells and snaps the launch points to them.
     pub fn into_area(self, name: &str, opts: &LoadOptions) -> Result<Area, AreaError> {
         let grid = rasterise(name, &self, opts)?;
-        let mut area = Area {
-            grid,
-            starts: Vec::new(),
-            source: name.to_string(),
-        };
+        let mut area = Area { grid, starts: Vec::new(), source: name.to_string() };
         if area.grid.free_count() == 0 {
             return Err(AreaError::new(
                 name,
@@ -139,11 +135,7 @@ fn add_geometry(
     let add_polygon =
         |rings: &Vec<Vec<geojson::Position>>, raw: &mut RawArea| -> Result<(), AreaError> {
             let Some(outer) = rings.first() else {
-                return Err(AreaError::new(
-                    name,
-                    Some(loc.to_string()),
-                    "a polygon with no rings",
-                ));
+                return Err(AreaError::new(name, Some(loc.to_string()), "a polygon with no rings"));
             };
             let outer = ring_from_positions(name, loc, outer)?;
             if role == Some(Role::Obstacle) {
@@ -152,8 +144,7 @@ fn add_geometry(
                 raw.include.push(outer);
             }
             for hole in &rings[1..] {
-                raw.exclude
-                    .push(ring_from_positions(name, &format!("{loc} (hole)"), hole)?);
+                raw.exclude.push(ring_from_positions(name, &format!("{loc} (hole)"), hole)?);
             }
             Ok(())
         };
@@ -196,9 +187,8 @@ fn add_geometry(
 
 /// Parses a GeoJSON area (a Geometry, a Feature or a FeatureCollection).
 pub fn parse_geojson(name: &str, text: &str) -> Result<GeoArea, AreaError> {
-    let gj: GeoJson = text
-        .parse()
-        .map_err(|e| AreaError::new(name, None, format!("not valid GeoJSON: {e}")))?;
+    let gj: GeoJson =
+        text.parse().map_err(|e| AreaError::new(name, None, format!("not valid GeoJSON: {e}")))?;
     let mut raw = RawArea::default();
     match &gj {
         GeoJson::Geometry(g) => add_geometry(name, "geometry", &g.value, None, &mut raw)?,
@@ -235,11 +225,7 @@ fn add_feature(
 
 fn json_f64(v: &Value, name: &str, loc: &str, what: &str) -> Result<f64, AreaError> {
     v.as_f64().ok_or_else(|| {
-        AreaError::new(
-            name,
-            Some(loc.to_string()),
-            format!("{what} must be a number, found {v}"),
-        )
+        AreaError::new(name, Some(loc.to_string()), format!("{what} must be a number, found {v}"))
     })
 }
 
@@ -269,9 +255,7 @@ pub fn parse_qgc_plan(name: &str, text: &str) -> Result<GeoArea, AreaError> {
     }
     let mut raw = RawArea::default();
     let fence = root.get("geoFence");
-    let polygons = fence
-        .and_then(|f| f.get("polygons"))
-        .and_then(Value::as_array);
+    let polygons = fence.and_then(|f| f.get("polygons")).and_then(Value::as_array);
     for (i, p) in polygons.into_iter().flatten().enumerate() {
         let loc = format!("geoFence.polygons[{i}]");
         let inclusion = p.get("inclusion").and_then(Value::as_bool).unwrap_or(true);
@@ -282,10 +266,7 @@ pub fn parse_qgc_plan(name: &str, text: &str) -> Result<GeoArea, AreaError> {
                 "missing \"polygon\": an array of [latitude, longitude]",
             )
         })?;
-        let ring = pts
-            .iter()
-            .map(|v| json_latlon(v, name, &loc))
-            .collect::<Result<Vec<_>, _>>()?;
+        let ring = pts.iter().map(|v| json_latlon(v, name, &loc)).collect::<Result<Vec<_>, _>>()?;
         let ring = check_ring(name, &loc, ring)?;
         if inclusion {
             raw.include.push(ring);
@@ -293,9 +274,7 @@ pub fn parse_qgc_plan(name: &str, text: &str) -> Result<GeoArea, AreaError> {
             raw.exclude.push(ring);
         }
     }
-    let circles = fence
-        .and_then(|f| f.get("circles"))
-        .and_then(Value::as_array);
+    let circles = fence.and_then(|f| f.get("circles")).and_then(Value::as_array);
     for (i, c) in circles.into_iter().flatten().enumerate() {
         let loc = format!("geoFence.circles[{i}]");
         let inclusion = c.get("inclusion").and_then(Value::as_bool).unwrap_or(true);
@@ -303,18 +282,9 @@ pub fn parse_qgc_plan(name: &str, text: &str) -> Result<GeoArea, AreaError> {
             .get("circle")
             .ok_or_else(|| AreaError::new(name, Some(loc.clone()), "missing \"circle\""))?;
         let centre = json_latlon(circle.get("center").unwrap_or(&Value::Null), name, &loc)?;
-        let radius = json_f64(
-            circle.get("radius").unwrap_or(&Value::Null),
-            name,
-            &loc,
-            "radius",
-        )?;
+        let radius = json_f64(circle.get("radius").unwrap_or(&Value::Null), name, &loc, "radius")?;
         if !(radius.is_finite() && radius > 0.0) {
-            return Err(AreaError::new(
-                name,
-                Some(loc),
-                format!("radius {radius} m must be > 0"),
-            ));
+            return Err(AreaError::new(name, Some(loc), format!("radius {radius} m must be > 0")));
         }
         // Inclusion circles become an inscribed polygon (inside the circle),
         // exclusion circles a circumscribed one (covering it): both err on the safe side.
@@ -325,13 +295,9 @@ pub fn parse_qgc_plan(name: &str, text: &str) -> Result<GeoArea, AreaError> {
             raw.exclude.push(ring);
         }
     }
-    if let Some(home) = root
-        .get("mission")
-        .and_then(|m| m.get("plannedHomePosition"))
-    {
+    if let Some(home) = root.get("mission").and_then(|m| m.get("plannedHomePosition")) {
         if !home.is_null() {
-            raw.homes
-                .push(json_latlon(home, name, "mission.plannedHomePosition")?);
+            raw.homes.push(json_latlon(home, name, "mission.plannedHomePosition")?);
         }
     }
     project(
@@ -344,11 +310,8 @@ pub fn parse_qgc_plan(name: &str, text: &str) -> Result<GeoArea, AreaError> {
 fn circle_ring(centre: LatLon, radius: f64, circumscribe: bool) -> Vec<LatLon> {
     const SIDES: usize = 64;
     let frame = LocalFrame::new(centre);
-    let r = if circumscribe {
-        radius / (std::f64::consts::PI / SIDES as f64).cos()
-    } else {
-        radius
-    };
+    let r =
+        if circumscribe { radius / (std::f64::consts::PI / SIDES as f64).cos() } else { radius };
     (0..SIDES)
         .map(|k| {
             let a = 2.0 * std::f64::consts::PI * k as f64 / SIDES as f64;
@@ -368,10 +331,7 @@ fn project(name: &str, raw: RawArea, none_msg: &str) -> Result<GeoArea, AreaErro
         lon0 = lon0.min(p.lon);
         lon1 = lon1.max(p.lon);
     }
-    let frame = LocalFrame::new(LatLon {
-        lat: (lat0 + lat1) / 2.0,
-        lon: (lon0 + lon1) / 2.0,
-    });
+    let frame = LocalFrame::new(LatLon { lat: (lat0 + lat1) / 2.0, lon: (lon0 + lon1) / 2.0 });
     let to_poly = |ring: &Vec<LatLon>| {
         let coords: Vec<Coord<f64>> = ring
             .iter()
@@ -415,18 +375,8 @@ mod tests {
         assert_eq!(e.location.as_deref(), Some("feature 1"));
         assert!(e.message.contains("LineString"), "{e}");
         let bad_lat = r#"{"type":"Polygon","coordinates":[[[0,95],[1,0],[1,1],[0,95]]]}"#;
-        assert!(
-            parse_geojson("b.geojson", bad_lat)
-                .unwrap_err()
-                .message
-                .contains("latitude")
-        );
-        assert!(
-            parse_geojson("c.geojson", "{")
-                .unwrap_err()
-                .message
-                .contains("GeoJSON")
-        );
+        assert!(parse_geojson("b.geojson", bad_lat).unwrap_err().message.contains("latitude"));
+        assert!(parse_geojson("c.geojson", "{").unwrap_err().message.contains("GeoJSON"));
     }
 
     #[test]
@@ -442,18 +392,8 @@ mod tests {
         assert_eq!(g.exclude.len(), 2);
         assert_eq!(g.homes.len(), 1);
         let none = r#"{"fileType":"Plan","geoFence":{"polygons":[]}}"#;
-        assert!(
-            parse_qgc_plan("p.plan", none)
-                .unwrap_err()
-                .message
-                .contains("inclusion")
-        );
+        assert!(parse_qgc_plan("p.plan", none).unwrap_err().message.contains("inclusion"));
         let wrong = r#"{"fileType":"Mission"}"#;
-        assert!(
-            parse_qgc_plan("p.plan", wrong)
-                .unwrap_err()
-                .message
-                .contains("fileType")
-        );
+        assert!(parse_qgc_plan("p.plan", wrong).unwrap_err().message.contains("fileType"));
     }
 }

@@ -18,10 +18,7 @@ pub struct Cell {
 
 impl From<[u32; 2]> for Cell {
     fn from(v: [u32; 2]) -> Self {
-        Cell {
-            row: v[0],
-            col: v[1],
-        }
+        Cell { row: v[0], col: v[1] }
     }
 }
 
@@ -144,19 +141,14 @@ impl Grid {
     }
     /// All free cells in row-major order.
     pub fn free_cells(&self) -> Vec<CellId> {
-        (0..self.free.len() as CellId)
-            .filter(|&i| self.free[i as usize])
-            .collect()
+        (0..self.free.len() as CellId).filter(|&i| self.free[i as usize]).collect()
     }
 
     pub fn id(&self, c: Cell) -> Option<CellId> {
         (c.row < self.rows && c.col < self.cols).then(|| c.row * self.cols + c.col)
     }
     pub fn cell(&self, id: CellId) -> Cell {
-        Cell {
-            row: id / self.cols,
-            col: id % self.cols,
-        }
+        Cell { row: id / self.cols, col: id % self.cols }
     }
 
     /// Centre of a cell in local metres (east, north).
@@ -175,10 +167,7 @@ impl Grid {
         if col < 0.0 || row < 0.0 || col >= f64::from(self.cols) || row >= f64::from(self.rows) {
             return None;
         }
-        self.id(Cell {
-            row: row as u32,
-            col: col as u32,
-        })
+        self.id(Cell { row: row as u32, col: col as u32 })
     }
 
     /// The cell one step from `from` in heading `d`, in bounds or not.
@@ -275,10 +264,7 @@ mod tests {
 
     fn grid(rows: &[&str]) -> Grid {
         let cols = rows[0].len() as u32;
-        let free = rows
-            .iter()
-            .flat_map(|r| r.chars().map(|c| c != '#'))
-            .collect();
+        let free = rows.iter().flat_map(|r| r.chars().map(|c| c != '#')).collect();
         Grid::new(rows.len() as u32, cols, 10.0, free)
     }
 

@@ -48,11 +48,7 @@ impl AreaError {
         location: Option<String>,
         message: impl Into<String>,
     ) -> Self {
-        AreaError {
-            source_name: source.into(),
-            location,
-            message: message.into(),
-        }
+        AreaError { source_name: source.into(), location, message: message.into() }
     }
 }
 
@@ -84,19 +80,13 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Area, AreaError> {
         return Err(AreaError::new(
             "--cell-m",
             None,
-            format!(
-                "cell size {} m is not valid: it must be > 0 (e.g. 10)",
-                opts.cell_m
-            ),
+            format!("cell size {} m is not valid: it must be > 0 (e.g. 10)", opts.cell_m),
         ));
     }
     let text = std::fs::read_to_string(path)
         .map_err(|e| AreaError::new(&name, None, format!("cannot read the area file: {e}")))?;
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-        .unwrap_or_default();
+    let ext =
+        path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
     let area = match ext.as_str() {
         "geojson" | "json" => {
             let geo = parse_geojson(&name, &text)?;
@@ -117,11 +107,7 @@ impl Area {
     pub fn check_connected(&self) -> Result<(), AreaError> {
         let comps = self.grid.components(self.grid.free_mask());
         match comps.len() {
-            0 => Err(AreaError::new(
-                &self.source,
-                None,
-                "the area has no free cell to survey",
-            )),
+            0 => Err(AreaError::new(&self.source, None, "the area has no free cell to survey")),
             1 => Ok(()),
             n => {
                 let parts: Vec<String> = comps

@@ -22,9 +22,7 @@ impl BoundaryRule {
         match s {
             "inside" => Ok(BoundaryRule::Inside),
             "centre" | "center" => Ok(BoundaryRule::Centre),
-            other => Err(format!(
-                "boundary rule '{other}' is not valid: use inside or centre"
-            )),
+            other => Err(format!("boundary rule '{other}' is not valid: use inside or centre")),
         }
     }
 }
@@ -40,14 +38,8 @@ pub fn rasterise(name: &str, area: &GeoArea, opts: &LoadOptions) -> Result<Grid,
             bbox = Some(match bbox {
                 None => r,
                 Some(b) => Rect::new(
-                    Coord {
-                        x: b.min().x.min(r.min().x),
-                        y: b.min().y.min(r.min().y),
-                    },
-                    Coord {
-                        x: b.max().x.max(r.max().x),
-                        y: b.max().y.max(r.max().y),
-                    },
+                    Coord { x: b.min().x.min(r.min().x), y: b.min().y.min(r.min().y) },
+                    Coord { x: b.max().x.max(r.max().x), y: b.max().y.max(r.max().y) },
                 ),
             });
         }
@@ -71,26 +63,14 @@ pub fn rasterise(name: &str, area: &GeoArea, opts: &LoadOptions) -> Result<Grid,
     let (cols, rows) = (cols_f as u32, rows_f as u32);
     let west = bbox.min().x;
     let north = bbox.min().y + rows_f * cell;
-    let obstacles: Vec<(Rect<f64>, &Polygon<f64>)> = area
-        .exclude
-        .iter()
-        .filter_map(|p| p.bounding_rect().map(|r| (r, p)))
-        .collect();
+    let obstacles: Vec<(Rect<f64>, &Polygon<f64>)> =
+        area.exclude.iter().filter_map(|p| p.bounding_rect().map(|r| (r, p))).collect();
     let mut free = Vec::with_capacity((rows * cols) as usize);
     for r in 0..rows {
         for c in 0..cols {
             let x0 = west + f64::from(c) * cell;
             let y1 = north - f64::from(r) * cell;
-            let square = Rect::new(
-                Coord {
-                    x: x0,
-                    y: y1 - cell,
-                },
-                Coord {
-                    x: x0 + cell,
-                    y: y1,
-                },
-            );
+            let square = Rect::new(Coord { x: x0, y: y1 - cell }, Coord { x: x0 + cell, y: y1 });
             let sq_poly = square.to_polygon();
             let inside = match opts.boundary {
                 BoundaryRule::Inside => area.include.iter().any(|p| p.contains(&sq_poly)),
@@ -100,15 +80,15 @@ pub fn rasterise(name: &str, area: &GeoArea, opts: &LoadOptions) -> Result<Grid,
                 }
             };
             let blocked = inside
-                && obstacles
-                    .iter()
-                    .any(|(bb, p)| bb.intersects(&square) && p.intersects(&sq_poly));
+                && obstacles.iter().any(|(bb, p)| bb.intersects(&square) && p.intersects(&sq_poly));
             free.push(inside && !blocked);
         }
     }
-    Ok(Grid::new(rows, cols, cell, free)
-        .with_neighbourhood(opts.neighbourhood)
-        .georeferenced(west, north, Some(area.frame)))
+    Ok(Grid::new(rows, cols, cell, free).with_neighbourhood(opts.neighbourhood).georeferenced(
+        west,
+        north,
+        Some(area.frame),
+    ))
 }
 
 #[cfg(test)]
@@ -118,10 +98,7 @@ mod tests {
     use geo::LineString;
 
     fn square(x0: f64, y0: f64, x1: f64, y1: f64) -> Polygon<f64> {
-        Polygon::new(
-            LineString::from(vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1)]),
-            vec![],
-        )
+        Polygon::new(LineString::from(vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1)]), vec![])
     }
 
     fn area(include: Vec<Polygon<f64>>, exclude: Vec<Polygon<f64>>) -> GeoArea {
@@ -135,10 +112,7 @@ mod tests {
 
     #[test]
     fn obstacle_touching_a_cell_blocks_it() {
-        let a = area(
-            vec![square(0.0, 0.0, 40.0, 30.0)],
-            vec![square(12.0, 12.0, 18.0, 18.0)],
-        );
+        let a = area(vec![square(0.0, 0.0, 40.0, 30.0)], vec![square(12.0, 12.0, 18.0, 18.0)]);
         let g = rasterise("t", &a, &LoadOptions::default()).unwrap();
         assert_eq!((g.rows(), g.cols()), (3, 4));
         // The obstacle sits in the middle row, second column.
@@ -148,23 +122,14 @@ mod tests {
 
     #[test]
     fn boundary_rules_differ_on_a_triangle() {
-        let tri = Polygon::new(
-            LineString::from(vec![(0.0, 0.0), (55.0, 0.0), (0.0, 55.0)]),
-            vec![],
-        );
-        let inside = rasterise(
-            "t",
-            &area(vec![tri.clone()], vec![]),
-            &LoadOptions::default(),
-        )
-        .unwrap();
+        let tri =
+            Polygon::new(LineString::from(vec![(0.0, 0.0), (55.0, 0.0), (0.0, 55.0)]), vec![]);
+        let inside =
+            rasterise("t", &area(vec![tri.clone()], vec![]), &LoadOptions::default()).unwrap();
         let centre = rasterise(
             "t",
             &area(vec![tri], vec![]),
-            &LoadOptions {
-                boundary: BoundaryRule::Centre,
-                ..LoadOptions::default()
-            },
+            &LoadOptions { boundary: BoundaryRule::Centre, ..LoadOptions::default() },
         )
         .unwrap();
         assert!(inside.free_count() < centre.free_count());
@@ -175,15 +140,9 @@ mod tests {
     #[test]
     fn absurd_cell_counts_are_refused() {
         let a = area(vec![square(0.0, 0.0, 100_000.0, 100_000.0)], vec![]);
-        let e = rasterise(
-            "big.geojson",
-            &a,
-            &LoadOptions {
-                cell_m: 1.0,
-                ..LoadOptions::default()
-            },
-        )
-        .unwrap_err();
+        let e =
+            rasterise("big.geojson", &a, &LoadOptions { cell_m: 1.0, ..LoadOptions::default() })
+                .unwrap_err();
         assert!(e.message.contains("--cell-m"), "{e}");
     }
 }

@@ -22,11 +22,7 @@ pub fn draw_path(grid: &Grid, path: &[CellId]) -> String {
     for r in 0..grid.rows() {
         for c in 0..grid.cols() {
             let id = r * grid.cols() + c;
-            let ch = if !grid.is_free(id) {
-                '#'
-            } else {
-                marks[id as usize].unwrap_or('·')
-            };
+            let ch = if !grid.is_free(id) { '#' } else { marks[id as usize].unwrap_or('·') };
             out.push(ch);
         }
         out.push('\n');

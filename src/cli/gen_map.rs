@@ -24,11 +24,7 @@ pub struct GenMapArgs {
 
 pub fn run(args: &GenMapArgs) -> Result<()> {
     if !(8..=2000).contains(&args.rows) || !(8..=2000).contains(&args.cols) {
-        bail!(
-            "--rows and --cols must be within 8..=2000 (got {}×{})",
-            args.rows,
-            args.cols
-        );
+        bail!("--rows and --cols must be within 8..=2000 (got {}×{})", args.rows, args.cols);
     }
     let text = campus_map(args.seed, args.rows, args.cols);
     match &args.out {
@@ -84,10 +80,7 @@ pub fn campus_map(seed: u64, rows: u32, cols: u32) -> String {
         "; campus-like benchmark map: eecpp gen-map --seed {seed} --rows {rows} --cols {cols}\n"
     );
     let mut keep = vec![false; r * c];
-    if let Some(main) = comps
-        .iter()
-        .find(|comp| comp.binary_search(&(start as u32)).is_ok())
-    {
+    if let Some(main) = comps.iter().find(|comp| comp.binary_search(&(start as u32)).is_ok()) {
         for &id in main {
             keep[id as usize] = true;
         }

@@ -192,11 +192,7 @@ fn print_human(area: &Area, sol: &Solution, seed: u64, model: &EnergyModel) {
     );
     let s = &sol.stats;
     let t = &s.turns;
-    println!(
-        "drone 1 from {} — {} (seed {seed})",
-        g.cell(sol.order[0]),
-        sol.algo.name()
-    );
+    println!("drone 1 from {} — {} (seed {seed})", g.cell(sol.order[0]), sol.algo.name());
     println!("  energy    {:.2} kJ", s.energy_kj);
     println!("  distance  {:.1} m", s.distance_m);
     println!(

@@ -17,11 +17,7 @@ pub enum ModelError {
     #[error(
         "{name} = {value} is not valid: it must be a finite number > 0 (the paper's value is {paper})"
     )]
-    NotPositive {
-        name: &'static str,
-        value: f64,
-        paper: f64,
-    },
+    NotPositive { name: &'static str, value: f64, paper: f64 },
 }
 
 impl EnergyModel {
@@ -31,27 +27,19 @@ impl EnergyModel {
     pub const PAPER_GAMMA: f64 = 0.0173;
 
     /// The paper's model.
-    pub const PAPER: EnergyModel = EnergyModel {
-        lambda_kj_per_m: Self::PAPER_LAMBDA,
-        gamma_kj_per_deg: Self::PAPER_GAMMA,
-    };
+    pub const PAPER: EnergyModel =
+        EnergyModel { lambda_kj_per_m: Self::PAPER_LAMBDA, gamma_kj_per_deg: Self::PAPER_GAMMA };
 
     /// A model from user-supplied numbers, refusing zero, negative and non-finite values.
     pub fn new(lambda_kj_per_m: f64, gamma_kj_per_deg: f64) -> Result<Self, ModelError> {
         check("lambda (kJ/m)", lambda_kj_per_m, Self::PAPER_LAMBDA)?;
         check("gamma (kJ/deg)", gamma_kj_per_deg, Self::PAPER_GAMMA)?;
-        Ok(EnergyModel {
-            lambda_kj_per_m,
-            gamma_kj_per_deg,
-        })
+        Ok(EnergyModel { lambda_kj_per_m, gamma_kj_per_deg })
     }
 
     /// A turn-blind model (γ = 0): the distance-only planner the paper compares against.
     pub fn distance_only(self) -> Self {
-        EnergyModel {
-            gamma_kj_per_deg: 0.0,
-            ..self
-        }
+        EnergyModel { gamma_kj_per_deg: 0.0, ..self }
     }
 
     /// Energy of flying `metres` straight, kJ.
@@ -88,9 +76,7 @@ mod tests {
         assert!(EnergyModel::new(0.0, 0.01).is_err());
         assert!(EnergyModel::new(0.1, -0.01).is_err());
         assert!(EnergyModel::new(f64::NAN, 0.01).is_err());
-        let err = EnergyModel::new(0.1, f64::INFINITY)
-            .unwrap_err()
-            .to_string();
+        let err = EnergyModel::new(0.1, f64::INFINITY).unwrap_err().to_string();
         assert!(err.contains("gamma"), "{err}");
         assert_eq!(EnergyModel::new(0.1164, 0.0173), Ok(EnergyModel::PAPER));
     }

@@ -136,13 +136,7 @@ mod tests {
 
     #[test]
     fn stable_angle_agrees_with_eq5() {
-        let pts = [
-            (0.0, 0.0),
-            (3.0, 1.0),
-            (-2.0, 5.0),
-            (7.5, -1.25),
-            (1.0, 1.0),
-        ];
+        let pts = [(0.0, 0.0), (3.0, 1.0), (-2.0, 5.0), (7.5, -1.25), (1.0, 1.0)];
         for a in pts {
             for b in pts {
                 for c in pts {
@@ -155,27 +149,15 @@ mod tests {
             }
         }
         // Straight on, with legs of very different length: exactly zero.
-        assert_eq!(
-            exterior_angle_deg((-1.0, 0.0), (0.0, 0.0), (10.0, 0.0)),
-            0.0
-        );
-        assert_eq!(
-            exterior_angle_deg((0.0, 0.0), (0.7, 0.7), (10.0, 10.0)),
-            0.0
-        );
+        assert_eq!(exterior_angle_deg((-1.0, 0.0), (0.0, 0.0), (10.0, 0.0)), 0.0);
+        assert_eq!(exterior_angle_deg((0.0, 0.0), (0.7, 0.7), (10.0, 10.0)), 0.0);
     }
 
     #[test]
     fn square_loop_charges_three_turns_not_home() {
         // home (0,0) → (10,0) → (10,10) → (0,10) → home: turns at the three
         // corners away from home; the turn at home is free.
-        let pts = [
-            (0.0, 0.0),
-            (10.0, 0.0),
-            (10.0, 10.0),
-            (0.0, 10.0),
-            (0.0, 0.0),
-        ];
+        let pts = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0), (0.0, 0.0)];
         let s = evaluate_polyline(&pts, None, &EnergyModel::PAPER);
         assert!((s.distance_m - 40.0).abs() < 1e-12);
         assert!((s.turn_deg - 270.0).abs() < 1e-9);

@@ -16,31 +16,18 @@ pub fn exact(problem: &Problem, oracle: &mut LinkOracle) -> Result<Tour, PlanErr
     let t = &problem.targets;
     let m = t.len();
     if m + 1 > MAX_EXACT_CELLS {
-        return Err(PlanError::TooLargeForExact {
-            cells: m + 1,
-            max: MAX_EXACT_CELLS,
-        });
+        return Err(PlanError::TooLargeForExact { cells: m + 1, max: MAX_EXACT_CELLS });
     }
     let turns = *oracle.turns();
     if m == 0 {
         return Tour::from_order(problem, oracle, vec![problem.start]).ok_or(PlanError::NoTour);
     }
-    let from_start: Vec<Variants> = t
-        .iter()
-        .map(|&c| oracle.variants(problem.start, c))
-        .collect();
-    let to_end: Vec<Variants> = t
-        .iter()
-        .map(|&c| oracle.variants(c, problem.terminal))
-        .collect();
+    let from_start: Vec<Variants> = t.iter().map(|&c| oracle.variants(problem.start, c)).collect();
+    let to_end: Vec<Variants> = t.iter().map(|&c| oracle.variants(c, problem.terminal)).collect();
     let pair: Vec<Variants> = (0..m * m)
         .map(|k| {
             let (i, j) = (k / m, k % m);
-            if i == j {
-                Variants::new()
-            } else {
-                oracle.variants(t[i], t[j])
-            }
+            if i == j { Variants::new() } else { oracle.variants(t[i], t[j]) }
         })
         .collect();
     let full = (1usize << m) - 1;
@@ -48,10 +35,7 @@ pub fn exact(problem: &Problem, oracle: &mut LinkOracle) -> Result<Tour, PlanErr
     let mut dp = vec![f64::INFINITY; (full + 1) * m * 8];
     for i in 0..m {
         for v in &from_start[i] {
-            let c = v.cost
-                + problem
-                    .initial_heading
-                    .map_or(0.0, |h| turns.between(h, v.first));
+            let c = v.cost + problem.initial_heading.map_or(0.0, |h| turns.between(h, v.first));
             let k = idx(1 << i, i, v.last.index());
             if c < dp[k] {
                 dp[k] = c;

@@ -31,11 +31,7 @@ pub struct Variant {
 impl Variant {
     /// The same path flown backwards.
     pub fn reversed(self) -> Variant {
-        Variant {
-            first: self.last.opposite(),
-            last: self.first.opposite(),
-            cost: self.cost,
-        }
+        Variant { first: self.last.opposite(), last: self.first.opposite(), cost: self.cost }
     }
 }
 
@@ -46,18 +42,11 @@ pub struct Variants {
     items: [Variant; MAX_VARIANTS],
 }
 
-const NO_VARIANT: Variant = Variant {
-    first: Dir::E,
-    last: Dir::E,
-    cost: f64::INFINITY,
-};
+const NO_VARIANT: Variant = Variant { first: Dir::E, last: Dir::E, cost: f64::INFINITY };
 
 impl Variants {
     pub const fn new() -> Self {
-        Variants {
-            len: 0,
-            items: [NO_VARIANT; MAX_VARIANTS],
-        }
+        Variants { len: 0, items: [NO_VARIANT; MAX_VARIANTS] }
     }
     pub fn one(v: Variant) -> Self {
         let mut s = Self::new();
@@ -117,6 +106,27 @@ impl TurnCosts {
     }
 }
 
+/// A cheap handle on a link's variants, resolved with [`LinkOracle::get`].
+#[derive(Clone, Copy, Debug)]
+pub enum LinkRef {
+    /// Neighbouring cells: the single step.
+    Direct(Variant),
+    /// A computed link, flown from its lower cell id to its higher one unless `rev`.
+    Stored { at: u32, len: u8, rev: bool },
+}
+
+impl LinkRef {
+    pub fn len(&self) -> usize {
+        match self {
+            LinkRef::Direct(_) => 1,
+            LinkRef::Stored { len, .. } => *len as usize,
+        }
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// `w` makes `v` useless: whatever headings surround the link, flying `w`
 /// and turning onto/off it costs no more than flying `v` (the turn angle
 /// obeys the triangle inequality on the circle).
@@ -145,11 +155,17 @@ pub struct LinkOracle<'a> {
     offsets: [i64; 8],
     /// (row, col) of each cell.
     rc: Vec<(u32, u32)>,
+    /// Heading of a one-step id difference (`diff + diff_base`), 255 for none;
+    /// empty for grids too narrow for differences to be unambiguous.
+    dir_of_diff: Vec<u8>,
+    diff_base: i64,
     diag_extra: f64,
     step_cost: [f64; 8],
     turns: TurnCosts,
     lb_per_cell: f64,
-    cache: FxHashMap<u64, Variants>,
+    /// Non-adjacent links: (start, count) of their variants in `arena`, oriented low id → high id.
+    cache: FxHashMap<u64, (u32, u8)>,
+    arena: Vec<Variant>,
     scratch: Scratch,
     pub stats: OracleStats,
 }
@@ -243,12 +259,22 @@ impl<'a> LinkOracle<'a> {
             crate::area::Neighbourhood::Eight => std::f64::consts::SQRT_2 - 1.0,
             crate::area::Neighbourhood::Four => 1.0,
         };
+        let diff_base = cols + 1;
+        let mut dir_of_diff = Vec::new();
+        if cols >= 3 {
+            dir_of_diff = vec![255u8; (2 * diff_base + 1) as usize];
+            for (d, &o) in offsets.iter().enumerate() {
+                dir_of_diff[(o + diff_base) as usize] = d as u8;
+            }
+        }
         LinkOracle {
             grid,
             mask,
             moves,
             offsets,
             rc,
+            dir_of_diff,
+            diff_base,
             diag_extra,
             step_cost: std::array::from_fn(|d| {
                 model.distance_kj(Dir::from_index(d).length_cells() * cell)
@@ -256,6 +282,7 @@ impl<'a> LinkOracle<'a> {
             turns: TurnCosts::new(model),
             lb_per_cell: model.distance_kj(cell),
             cache: FxHashMap::default(),
+            arena: Vec::new(),
             scratch: Scratch::new(grid.len() * 8),
             stats: OracleStats::default(),
         }
@@ -277,7 +304,19 @@ impl<'a> LinkOracle<'a> {
 
     /// A cost no link from `a` to `b` can beat (straight-line grid distance).
     pub fn lower_bound(&self, a: CellId, b: CellId) -> f64 {
-        self.lb_per_cell * self.octile(a, b)
+        let (ra, ca) = self.rc[a as usize];
+        let (rb, cb) = self.rc[b as usize];
+        let (dr, dc) = (ra.abs_diff(rb), ca.abs_diff(cb));
+        // A path between cells not on one line of the grid's headings turns at least once.
+        let aligned = dr == 0 || dc == 0 || (dr == dc && self.diag_extra < 1.0);
+        let turn = if aligned {
+            0.0
+        } else if self.diag_extra < 1.0 {
+            self.turns.0[1]
+        } else {
+            self.turns.0[2]
+        };
+        self.lb_per_cell * self.octile(a, b) + turn
     }
 
     /// Octile (or Manhattan, for the 4-neighbourhood) distance in cells.
@@ -296,42 +335,94 @@ impl<'a> LinkOracle<'a> {
     }
 
     /// The single-step variant when `a` and `b` are legal neighbours.
+    #[inline]
     pub fn direct(&self, a: CellId, b: CellId) -> Option<Variant> {
         let diff = i64::from(b) - i64::from(a);
         let m = self.moves[a as usize];
-        (0..8)
-            .find(|&d| m & (1 << d) != 0 && self.offsets[d] == diff)
-            .map(|d| Variant {
-                first: Dir::from_index(d),
-                last: Dir::from_index(d),
-                cost: self.step_cost[d],
-            })
+        let d = if self.dir_of_diff.is_empty() {
+            (0..8).find(|&d| m & (1 << d) != 0 && self.offsets[d] == diff)?
+        } else {
+            let i = diff + self.diff_base;
+            if i < 0 || i as usize >= self.dir_of_diff.len() {
+                return None;
+            }
+            let d = self.dir_of_diff[i as usize] as usize;
+            if d >= 8 || m & (1 << d) == 0 {
+                return None;
+            }
+            d
+        };
+        Some(Variant {
+            first: Dir::from_index(d),
+            last: Dir::from_index(d),
+            cost: self.step_cost[d],
+        })
     }
 
     /// The useful ways to fly from `a` to `b`, cheapest first; empty when `b`
     /// cannot be reached.
     pub fn variants(&mut self, a: CellId, b: CellId) -> Variants {
+        let r = self.link(a, b);
+        let mut out = Variants::new();
+        for k in 0..r.len() {
+            out.push(self.get(&r, k));
+        }
+        out
+    }
+
+    /// A handle on the variants from `a` to `b` (computed and cached on first use).
+    #[inline]
+    pub fn link(&mut self, a: CellId, b: CellId) -> LinkRef {
         if let Some(v) = self.direct(a, b) {
-            return Variants::one(v);
+            return LinkRef::Direct(v);
         }
         let (lo, hi) = if a < b { (a, b) } else { (b, a) };
         let k = key(lo, hi);
-        let vars = match self.cache.get(&k) {
-            Some(v) => *v,
+        let (at, len) = match self.cache.get(&k) {
+            Some(&e) => e,
             None => {
-                let v = self.compute(lo, hi);
-                self.cache.insert(k, v);
-                v
+                let vs = self.compute(lo, hi);
+                let e = (self.arena.len() as u32, vs.len() as u8);
+                self.arena.extend_from_slice(&vs);
+                self.cache.insert(k, e);
+                e
             }
         };
-        if a < b { vars } else { vars.reversed() }
+        LinkRef::Stored { at, len, rev: a > b }
+    }
+
+    /// The variant of `r` cheapest to fly between an arrival heading `tin`
+    /// and a departure heading `tout` (either may be free), and that total.
+    #[inline]
+    pub fn best_between(&self, r: &LinkRef, tin: Option<Dir>, tout: Option<Dir>) -> (Variant, f64) {
+        let mut best = (self.get(r, 0), f64::INFINITY);
+        for k in 0..r.len() {
+            let v = self.get(r, k);
+            let c = tin.map_or(0.0, |d| self.turns.between(d, v.first))
+                + v.cost
+                + tout.map_or(0.0, |d| self.turns.between(v.last, d));
+            if c < best.1 {
+                best = (v, c);
+            }
+        }
+        best
+    }
+
+    /// Variant `k` of a link handle.
+    #[inline]
+    pub fn get(&self, r: &LinkRef, k: usize) -> Variant {
+        match *r {
+            LinkRef::Direct(v) => v,
+            LinkRef::Stored { at, rev, .. } => {
+                let v = self.arena[at as usize + k];
+                if rev { v.reversed() } else { v }
+            }
+        }
     }
 
     /// The cheapest variant's cost, or infinity.
     pub fn best_cost(&mut self, a: CellId, b: CellId) -> f64 {
-        self.variants(a, b)
-            .first()
-            .map_or(f64::INFINITY, |v| v.cost)
+        self.variants(a, b).first().map_or(f64::INFINITY, |v| v.cost)
     }
 
     fn heuristic(&self, c: CellId, target: CellId) -> f64 {
@@ -422,11 +513,7 @@ impl<'a> LinkOracle<'a> {
                 .fold(f64::INFINITY, f64::min);
             let mut local: Vec<Variant> = Vec::new();
             self.search(a, b, f, start_bound, |last, g| {
-                local.push(Variant {
-                    first: f,
-                    last,
-                    cost: g,
-                });
+                local.push(Variant { first: f, last, cost: g });
                 // A variant of this same first heading dominates everything
                 // dearer than it by more than the largest end turn.
                 start_bound.min(g + turns.max())
@@ -435,10 +522,7 @@ impl<'a> LinkOracle<'a> {
         }
         let mut kept: Vec<Variant> = Vec::new();
         found.sort_by(|x, y| {
-            x.cost
-                .total_cmp(&y.cost)
-                .then(x.first.cmp(&y.first))
-                .then(x.last.cmp(&y.last))
+            x.cost.total_cmp(&y.cost).then(x.first.cmp(&y.first)).then(x.last.cmp(&y.last))
         });
         for v in found {
             if !kept.iter().any(|w| dominates(w, &v, &turns)) {
@@ -493,9 +577,7 @@ mod tests {
     use crate::area::parse_ascii;
 
     fn grid(text: &str) -> Grid {
-        parse_ascii("t", text, 10.0, Neighbourhood::Eight)
-            .unwrap()
-            .grid
+        parse_ascii("t", text, 10.0, Neighbourhood::Eight).unwrap().grid
     }
 
     #[test]

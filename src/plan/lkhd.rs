@@ -10,7 +10,7 @@
 //! cheaper tour. Same seed, same kick budget ⇒ same tour.
 
 use super::Problem;
-use super::candidates::{Candidates, DEFAULT_COUNT, DEFAULT_RADIUS};
+use super::candidates::{CandidateList, Candidates, DEFAULT_COUNT, DEFAULT_RADIUS};
 use super::links::LinkOracle;
 use super::reconnect::{Evaluation, Seg, Segs};
 use super::tour::Tour;
@@ -18,7 +18,7 @@ use crate::area::CellId;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use smallvec::smallvec;
+use smallvec::{SmallVec, smallvec};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
@@ -43,8 +43,14 @@ impl Default for LkhdOptions {
             seed: 1,
             kicks: None,
             time_limit: None,
-            candidates: DEFAULT_COUNT,
-            radius: DEFAULT_RADIUS,
+            candidates: std::env::var("EECPP_KC")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(DEFAULT_COUNT),
+            radius: std::env::var("EECPP_R")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(DEFAULT_RADIUS),
         }
     }
 }
@@ -101,6 +107,51 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
         }
     }
 
+    /// The cell at position `i`, or the terminal for `i == len`.
+    fn at(&self, i: usize) -> CellId {
+        if i < self.tour.len() { self.tour.cell(i) } else { self.tour.terminal() }
+    }
+
+    /// Cost of cutting the links at `cuts` (sorted): their energy plus the
+    /// turns at every distinct position they touch.
+    fn cut_cost(&self, cuts: &[usize]) -> f64 {
+        let mut cost = 0.0;
+        let mut last_pos = usize::MAX;
+        for &c in cuts {
+            cost += self.tour.link(c).cost;
+            if c != last_pos {
+                cost += self.tour.turn_at(c);
+            }
+            cost += self.tour.turn_at(c + 1);
+            last_pos = c + 1;
+        }
+        cost
+    }
+
+    /// Whether new links between these cells could possibly beat `old`.
+    fn may_gain(&self, old: f64, links: &[(CellId, CellId)]) -> bool {
+        let lb: f64 = links.iter().map(|&(a, b)| self.oracle.lower_bound(a, b)).sum();
+        lb < old - EPS
+    }
+
+    /// What giving up link `i` could save: its cost and the turns at both ends.
+    fn removable(&self, i: usize) -> f64 {
+        self.tour.link(i).cost + self.tour.turn_at(i) + self.tour.turn_at(i + 1)
+    }
+
+    /// 2-opt reversing positions `p+1..=q`.
+    fn consider_two_opt(&mut self, p: usize, q: usize, best: &mut Option<(Segs, Evaluation)>) {
+        if q < p + 2 {
+            return;
+        }
+        self.stats.evaluations += 1;
+        if let Some((segs, e)) = self.tour.two_opt_move(self.oracle, p, q) {
+            if e.delta < best.as_ref().map_or(-EPS, |(_, b)| b.delta) {
+                *best = Some((segs, e));
+            }
+        }
+    }
+
     fn consider(&mut self, segs: Segs, best: &mut Option<(Segs, Evaluation)>) {
         self.stats.evaluations += 1;
         if let Some(e) = self.tour.evaluate(self.oracle, &segs, true) {
@@ -112,26 +163,29 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
     }
 
     fn two_opt(&mut self, a: CellId) -> Option<(Segs, Evaluation)> {
-        let n = self.tour.len();
         let i = self.tour.pos(a)?;
         let mut best = None;
-        let cands: Vec<CellId> = self.cand.of(a).to_vec();
+        // LK's gain criterion, turn-aware: the link given up (with the turns
+        // at its ends) must cost more than the new link to the candidate.
+        let out_gain = self.removable(i);
+        let in_gain = if i >= 1 { self.removable(i - 1) } else { f64::NEG_INFINITY };
+        let cands = CandidateList::from_slice(self.cand.of(a));
         for c in cands {
             let Some(j) = self.tour.pos(c) else { continue };
             let (p, q) = (i.min(j), i.max(j));
             if q < p + 2 {
                 continue;
             }
-            let mut succ: Segs = smallvec![Seg::fwd(0, p), Seg::rev(p + 1, q)];
-            if q + 1 < n {
-                succ.push(Seg::fwd(q + 1, n - 1));
+            let lb = self.oracle.lower_bound(a, c);
+            // Succ type: new links (a, c) and (a+, c+); removes the link out of
+            // a (when a comes first) or out of c.
+            let succ_gain = if i < j { out_gain } else { self.removable(j) };
+            if succ_gain - lb > EPS {
+                self.consider_two_opt(p, q, &mut best);
             }
-            self.consider(succ, &mut best);
-            if p >= 1 {
-                self.consider(
-                    smallvec![Seg::fwd(0, p - 1), Seg::rev(p, q - 1), Seg::fwd(q, n - 1)],
-                    &mut best,
-                );
+            let pred_gain = if i > j { in_gain } else { self.removable(j - 1) };
+            if p >= 1 && pred_gain - lb > EPS {
+                self.consider_two_opt(p - 1, q - 1, &mut best);
             }
         }
         best
@@ -144,8 +198,10 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             return None;
         }
         let mut best = None;
-        for len in 1..=3usize {
-            let mut spans = vec![(i, i + len - 1)];
+        let max_len: usize =
+            std::env::var("EECPP_L").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
+        for len in 1..=max_len {
+            let mut spans: SmallVec<[(usize, usize); 2]> = smallvec![(i, i + len - 1)];
             if len > 1 && i + 1 >= len {
                 spans.push((i + 1 - len, i));
             }
@@ -153,45 +209,90 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
                 if s < 1 || e > n - 1 {
                     continue;
                 }
-                let mut ends = vec![self.tour.cell(s)];
+                // Taking the segment out must pay for closing the gap.
+                let before = self.tour.cell(s - 1);
+                let after = self.tour.link_target(e);
+                let taken_out = self.tour.link(s - 1).cost
+                    + self.tour.link(e).cost
+                    + self.tour.turn_at(s - 1)
+                    + self.tour.turn_at(s)
+                    + if e != s { self.tour.turn_at(e) } else { 0.0 }
+                    + self.tour.turn_at(e + 1)
+                    - self.oracle.lower_bound(before, after);
+                if taken_out <= EPS {
+                    continue;
+                }
+                let mut ends: SmallVec<[CellId; 2]> = smallvec![self.tour.cell(s)];
                 if e != s {
                     ends.push(self.tour.cell(e));
                 }
                 for x in ends {
-                    let cands: Vec<CellId> = self.cand.of(x).to_vec();
+                    let cands = CandidateList::from_slice(self.cand.of(x));
                     for c in cands {
                         let Some(j) = self.tour.pos(c) else { continue };
                         if (s..=e).contains(&j) {
                             continue;
                         }
-                        for p in [Some(j), j.checked_sub(1)].into_iter().flatten() {
+                        let room =
+                            self.removable(j).max(if j >= 1 { self.removable(j - 1) } else { 0.0 });
+                        if taken_out + room - self.oracle.lower_bound(x, c) <= EPS {
+                            continue;
+                        }
+                        // Insert right after c (link c → x) or right before it
+                        // (link x → c); x's end of the segment faces c, which
+                        // fixes the orientation.
+                        for (p, x_first) in [(Some(j), true), (j.checked_sub(1), false)] {
+                            let Some(p) = p else { continue };
                             if p + 1 >= s && p <= e {
                                 continue;
                             }
-                            for rev in [false, true] {
-                                let moved = Seg {
-                                    lo: s as u32,
-                                    hi: e as u32,
-                                    rev,
-                                };
-                                let mut segs: Segs = smallvec![];
-                                if p + 1 < s {
-                                    segs.push(Seg::fwd(0, p));
-                                    segs.push(moved);
-                                    segs.push(Seg::fwd(p + 1, s - 1));
-                                    if e + 1 < n {
-                                        segs.push(Seg::fwd(e + 1, n - 1));
-                                    }
-                                } else {
-                                    segs.push(Seg::fwd(0, s - 1));
-                                    segs.push(Seg::fwd(e + 1, p));
-                                    segs.push(moved);
-                                    if p + 1 < n {
-                                        segs.push(Seg::fwd(p + 1, n - 1));
+                            let x_is_head = x == self.tour.cell(s);
+                            let rev = x_is_head != x_first;
+                            if p + 3 <= s || p >= e + 2 {
+                                self.stats.evaluations += 1;
+                                if let Some((segs, ev)) =
+                                    self.tour.or_opt_move(self.oracle, s, e, p, rev)
+                                {
+                                    if ev.delta
+                                        < best
+                                            .as_ref()
+                                            .map_or(-EPS, |(_, b): &(Segs, Evaluation)| b.delta)
+                                    {
+                                        best = Some((segs, ev));
                                     }
                                 }
-                                self.consider(segs, &mut best);
+                                continue;
                             }
+                            let (head, tail) = if rev { (e, s) } else { (s, e) };
+                            let mut cuts = [s - 1, e, p];
+                            cuts.sort_unstable();
+                            let old = self.cut_cost(&cuts);
+                            let links = [
+                                (self.at(s - 1), self.at(e + 1)),
+                                (self.at(p), self.at(head)),
+                                (self.at(tail), self.at(p + 1)),
+                            ];
+                            if !self.may_gain(old, &links) {
+                                continue;
+                            }
+                            let moved = Seg { lo: s as u32, hi: e as u32, rev };
+                            let mut segs: Segs = smallvec![];
+                            if p + 1 < s {
+                                segs.push(Seg::fwd(0, p));
+                                segs.push(moved);
+                                segs.push(Seg::fwd(p + 1, s - 1));
+                                if e + 1 < n {
+                                    segs.push(Seg::fwd(e + 1, n - 1));
+                                }
+                            } else {
+                                segs.push(Seg::fwd(0, s - 1));
+                                segs.push(Seg::fwd(e + 1, p));
+                                segs.push(moved);
+                                if p + 1 < n {
+                                    segs.push(Seg::fwd(p + 1, n - 1));
+                                }
+                            }
+                            self.consider(segs, &mut best);
                         }
                     }
                 }
@@ -212,8 +313,8 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
         let t2 = self.tour.cell(x + 1);
         let removed = self.tour.link(x).cost + self.tour.turn_at(x) + self.tour.turn_at(x + 1);
         let mut best = None;
-        let cand_a: Vec<CellId> = self.cand.of(a).to_vec();
-        let cand_t2: Vec<CellId> = self.cand.of(t2).to_vec();
+        let cand_a = CandidateList::from_slice(self.cand.of(a));
+        let cand_t2 = CandidateList::from_slice(self.cand.of(t2));
         let tail = |z: usize| (z + 1 < n).then(|| Seg::fwd(z + 1, n - 1));
         for c in cand_a {
             let Some(y1) = self.tour.pos(c) else { continue };
@@ -222,21 +323,24 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             }
             // a → head of C (C starts at y1): A C B D and A C B' D.
             let y = y1 - 1;
-            let cand_y: Vec<CellId> = self.cand.of(self.tour.cell(y)).to_vec();
-            for (d, reverse_b) in cand_t2
-                .iter()
-                .map(|&d| (d, false))
-                .chain(cand_y.iter().map(|&d| (d, true)))
+            let cand_y = CandidateList::from_slice(self.cand.of(self.tour.cell(y)));
+            for (d, reverse_b) in
+                cand_t2.iter().map(|&d| (d, false)).chain(cand_y.iter().map(|&d| (d, true)))
             {
                 let Some(z) = self.tour.pos(d) else { continue };
                 if z < y1 {
                     continue;
                 }
-                let b = if reverse_b {
-                    Seg::rev(x + 1, y)
+                let old = self.cut_cost(&[x, y, z]);
+                let links = if reverse_b {
+                    [(a, self.at(y1)), (self.at(z), self.at(y)), (t2, self.at(z + 1))]
                 } else {
-                    Seg::fwd(x + 1, y)
+                    [(a, self.at(y1)), (self.at(z), t2), (self.at(y), self.at(z + 1))]
                 };
+                if !self.may_gain(old, &links) {
+                    continue;
+                }
+                let b = if reverse_b { Seg::rev(x + 1, y) } else { Seg::fwd(x + 1, y) };
                 let mut segs: Segs = smallvec![Seg::fwd(0, x), Seg::fwd(y1, z), b];
                 segs.extend(tail(z));
                 self.consider(segs, &mut best);
@@ -249,6 +353,13 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
                     continue;
                 }
                 let y = p - 1;
+                let old = self.cut_cost(&[x, y, z]);
+                if !self.may_gain(
+                    old,
+                    &[(a, self.at(z)), (self.at(y + 1), t2), (self.at(y), self.at(z + 1))],
+                ) {
+                    continue;
+                }
                 let mut segs: Segs =
                     smallvec![Seg::fwd(0, x), Seg::rev(y + 1, z), Seg::fwd(x + 1, y)];
                 segs.extend(tail(z));
@@ -259,6 +370,13 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             for &d in &cand_t2 {
                 let Some(z) = self.tour.pos(d) else { continue };
                 if z <= y {
+                    continue;
+                }
+                let old = self.cut_cost(&[x, y, z]);
+                if !self.may_gain(
+                    old,
+                    &[(a, self.at(y)), (t2, self.at(z)), (self.at(y + 1), self.at(z + 1))],
+                ) {
                     continue;
                 }
                 let mut segs: Segs =
@@ -329,6 +447,39 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             return false;
         };
         let mut cuts = [pa, pb, pc];
+        let kind = std::env::var("EECPP_K").unwrap_or_default();
+        if kind == "ldb" {
+            let w: usize = std::env::var("EECPP_W").ok().and_then(|v| v.parse().ok()).unwrap_or(8);
+            let x = rng.random_range(0..n - 2);
+            cuts = [x, x + rng.random_range(1..=w), 0];
+            cuts[2] = cuts[1] + rng.random_range(1..=w);
+            if cuts[2] > n - 1 {
+                return false;
+            }
+        }
+        if kind == "rev" {
+            let (p, q) = (pa.min(pb), pa.max(pb));
+            if q < p + 2 {
+                return false;
+            }
+            let mut segs: Segs = smallvec![Seg::fwd(0, p), Seg::rev(p + 1, q)];
+            if q + 1 < n {
+                segs.push(Seg::fwd(q + 1, n - 1));
+            }
+            let Some(eval) = self.tour.evaluate(self.oracle, &segs, false) else {
+                return false;
+            };
+            let mut touched = Vec::new();
+            for s in &segs {
+                touched.push(self.tour.cell(s.lo as usize));
+                touched.push(self.tour.cell(s.hi as usize));
+            }
+            self.tour.apply(&segs, &eval);
+            for c in touched {
+                self.push(c);
+            }
+            return true;
+        }
         cuts.sort_unstable();
         let [x, y, z] = cuts;
         if x == y || y == z {
@@ -399,10 +550,12 @@ pub fn improve(
         }
         s.descend();
         let eq: bool = std::env::var("EECPP_EQ").is_ok();
-        if s.tour.total() < best.total() - EPS || (eq && s.tour.total() <= best.total() + EPS) {
+        if s.tour.total() < best.total() - EPS {
             best.copy_from(&s.tour);
             s.stats.improving_kicks += 1;
             s.stats.time_to_best = started.elapsed();
+        } else if eq && s.tour.total() <= best.total() + EPS {
+            best.copy_from(&s.tour);
         } else {
             s.tour.copy_from(&best);
         }

@@ -17,7 +17,7 @@ mod validate;
 
 pub use candidates::Candidates;
 pub use exact::MAX_EXACT_CELLS;
-pub use links::{LinkOracle, OracleStats, TurnCosts, Variant, Variants, dominates};
+pub use links::{LinkOracle, LinkRef, OracleStats, TurnCosts, Variant, Variants, dominates};
 pub use lkhd::{LkhdOptions, SearchStats, default_kicks, improve};
 pub use problem::Problem;
 pub use reconnect::{Evaluation, Seg, Segs};

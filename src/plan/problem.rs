@@ -72,19 +72,8 @@ impl<'g> Problem<'g> {
         targets: Vec<CellId>,
         model: EnergyModel,
     ) -> Result<Self, PlanError> {
-        let targets = targets
-            .into_iter()
-            .filter(|&c| c != start && c != terminal)
-            .collect();
-        let p = Problem {
-            grid,
-            passable,
-            start,
-            terminal,
-            initial_heading,
-            targets,
-            model,
-        };
+        let targets = targets.into_iter().filter(|&c| c != start && c != terminal).collect();
+        let p = Problem { grid, passable, start, terminal, initial_heading, targets, model };
         p.check()?;
         Ok(p)
     }
@@ -103,10 +92,7 @@ impl<'g> Problem<'g> {
 
     /// Same problem with another energy model (e.g. turn-blind).
     pub fn with_model(&self, model: EnergyModel) -> Problem<'g> {
-        Problem {
-            model,
-            ..self.clone()
-        }
+        Problem { model, ..self.clone() }
     }
 
     fn check(&self) -> Result<(), PlanError> {
@@ -148,10 +134,7 @@ impl<'g> Problem<'g> {
                 .take(5)
                 .map(|&c| g.cell(c.min(g.len() as CellId - 1)).to_string())
                 .collect();
-            return Err(PlanError::Unreachable {
-                count: n,
-                sample: sample.join(", "),
-            });
+            return Err(PlanError::Unreachable { count: n, sample: sample.join(", ") });
         }
         Ok(())
     }

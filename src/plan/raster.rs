@@ -17,11 +17,7 @@ pub fn raster(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
         let mut lines: BTreeMap<u32, Vec<(u32, CellId)>> = BTreeMap::new();
         for &c in &problem.targets {
             let cell = grid.cell(c);
-            let (line, along) = if by_rows {
-                (cell.row, cell.col)
-            } else {
-                (cell.col, cell.row)
-            };
+            let (line, along) = if by_rows { (cell.row, cell.col) } else { (cell.col, cell.row) };
             lines.entry(line).or_default().push((along, c));
         }
         for line in lines.values_mut() {

@@ -7,7 +7,7 @@
 //! Reversing a segment keeps its inside cost: a path flown backwards has the
 //! same length and the same turn angles.
 
-use super::links::{LinkOracle, MAX_VARIANTS, Variant, Variants};
+use super::links::{LinkOracle, LinkRef, MAX_VARIANTS, Variant};
 use super::tour::Tour;
 use crate::area::{CellId, Dir};
 use smallvec::SmallVec;
@@ -22,37 +22,23 @@ pub struct Seg {
 
 impl Seg {
     pub fn fwd(lo: usize, hi: usize) -> Seg {
-        Seg {
-            lo: lo as u32,
-            hi: hi as u32,
-            rev: false,
-        }
+        Seg { lo: lo as u32, hi: hi as u32, rev: false }
     }
     pub fn rev(lo: usize, hi: usize) -> Seg {
-        Seg {
-            lo: lo as u32,
-            hi: hi as u32,
-            rev: true,
-        }
+        Seg { lo: lo as u32, hi: hi as u32, rev: true }
     }
     pub fn len(&self) -> usize {
         (self.hi - self.lo + 1) as usize
     }
     fn head(&self) -> usize {
-        if self.rev {
-            self.hi as usize
-        } else {
-            self.lo as usize
-        }
+        if self.rev { self.hi as usize } else { self.lo as usize }
     }
     fn tail(&self) -> usize {
-        if self.rev {
-            self.lo as usize
-        } else {
-            self.hi as usize
-        }
+        if self.rev { self.lo as usize } else { self.hi as usize }
     }
 }
+
+const NONE: Variant = Variant { first: Dir::E, last: Dir::E, cost: 0.0 };
 
 /// Most segments a move may have.
 pub const MAX_SEGS: usize = 6;
@@ -65,20 +51,6 @@ pub type Segs = SmallVec<[Seg; MAX_SEGS]>;
 pub struct Evaluation {
     pub delta: f64,
     choices: SmallVec<[Variant; MAX_SEGS]>,
-}
-
-enum Junction {
-    Fixed(Variant),
-    New(Variants),
-}
-
-impl Junction {
-    fn options(&self) -> &[Variant] {
-        match self {
-            Junction::Fixed(v) => std::slice::from_ref(v),
-            Junction::New(vs) => vs,
-        }
-    }
 }
 
 impl Tour {
@@ -156,90 +128,84 @@ impl Tour {
         debug_assert!(segs[0].lo == 0 && !segs[0].rev);
         let m = segs.len();
         let old = self.cut_cost(segs);
-        if prune {
-            let mut fixed = 0.0;
-            let mut lb = 0.0;
-            for j in 0..m {
-                match self.fixed_junction(segs, j) {
-                    Some(v) => fixed += v.cost,
-                    None => {
-                        let (a, b) = self.junction_cells(segs, j);
-                        lb += oracle.lower_bound(a, b);
-                    }
+        let mut ends = [(0 as CellId, 0 as CellId); MAX_SEGS];
+        let mut fixed: [Option<Variant>; MAX_SEGS] = [None; MAX_SEGS];
+        let mut bound = 0.0;
+        for j in 0..m {
+            fixed[j] = self.fixed_junction(segs, j);
+            match fixed[j] {
+                Some(v) => bound += v.cost,
+                None => {
+                    ends[j] = self.junction_cells(segs, j);
+                    bound += oracle.lower_bound(ends[j].0, ends[j].1);
                 }
             }
-            if lb + fixed >= old - 1e-9 {
-                return None;
-            }
         }
-        let mut junctions: SmallVec<[Junction; MAX_SEGS]> = SmallVec::new();
+        if prune && bound >= old - 1e-9 {
+            return None;
+        }
+        let mut options = [LinkRef::Direct(NONE); MAX_SEGS];
         for j in 0..m {
-            junctions.push(match self.fixed_junction(segs, j) {
-                Some(v) => Junction::Fixed(v),
+            options[j] = match fixed[j] {
+                Some(v) => LinkRef::Direct(v),
                 None => {
-                    let (a, b) = self.junction_cells(segs, j);
-                    let vs = oracle.variants(a, b);
-                    if vs.is_empty() {
+                    let r = oracle.link(ends[j].0, ends[j].1);
+                    if r.is_empty() {
                         return None;
                     }
-                    Junction::New(vs)
+                    r
                 }
-            });
+            };
         }
         let turns = *self.turns();
-        let heading = self.heading();
-        let mut dp = [[f64::INFINITY; MAX_VARIANTS]; MAX_SEGS];
         let mut back = [[0u8; MAX_VARIANTS]; MAX_SEGS];
+        let mut prev = [f64::INFINITY; MAX_VARIANTS];
+        let mut cur = [f64::INFINITY; MAX_VARIANTS];
         for j in 0..m {
-            let seg = segs[j];
-            for (k, v) in junctions[j].options().iter().enumerate() {
+            let seg = &segs[j];
+            let long = seg.len() >= 2;
+            let inner_in = long.then(|| self.inner_in(seg));
+            let next_out = segs.get(j + 1).filter(|t| t.len() >= 2).map(|t| self.inner_out(t));
+            for k in 0..options[j].len() {
+                let v = oracle.get(&options[j], k);
                 let mut base = v.cost;
-                if seg.len() >= 2 {
-                    base += turns.between(self.inner_in(&seg), v.first);
+                if let Some(d) = inner_in {
+                    base += turns.between(d, v.first);
                 } else if j == 0 {
-                    base += heading.map_or(0.0, |h| turns.between(h, v.first));
+                    base += self.heading().map_or(0.0, |h| turns.between(h, v.first));
                 }
-                if let Some(next) = segs.get(j + 1) {
-                    if next.len() >= 2 {
-                        base += turns.between(v.last, self.inner_out(next));
-                    }
+                if let Some(d) = next_out {
+                    base += turns.between(v.last, d);
                 }
                 if j == 0 {
-                    dp[0][k] = base;
+                    cur[k] = base;
                     continue;
                 }
-                for (u, pu) in junctions[j - 1].options().iter().enumerate() {
-                    let couple = if seg.len() == 1 {
-                        turns.between(pu.last, v.first)
-                    } else {
-                        0.0
-                    };
-                    let c = dp[j - 1][u] + couple + base;
-                    if c < dp[j][k] {
-                        dp[j][k] = c;
+                let mut best = f64::INFINITY;
+                for u in 0..options[j - 1].len() {
+                    let pu = oracle.get(&options[j - 1], u);
+                    let couple = if long { 0.0 } else { turns.between(pu.last, v.first) };
+                    let c = prev[u] + couple;
+                    if c < best {
+                        best = c;
                         back[j][k] = u as u8;
                     }
                 }
+                cur[k] = best + base;
             }
+            prev = cur;
         }
-        let last = junctions[m - 1].options().len();
-        let (mut k, new) =
-            dp[m - 1][..last]
-                .iter()
-                .enumerate()
-                .fold((0usize, f64::INFINITY), |acc, (k, &c)| {
-                    if c < acc.1 { (k, c) } else { acc }
-                });
-        let mut choices: SmallVec<[Variant; MAX_SEGS]> =
-            SmallVec::from_elem(junctions[0].options()[0], m);
+        let last = options[m - 1].len();
+        let (mut k, new) = prev[..last]
+            .iter()
+            .enumerate()
+            .fold((0usize, f64::INFINITY), |acc, (k, &c)| if c < acc.1 { (k, c) } else { acc });
+        let mut choices: SmallVec<[Variant; MAX_SEGS]> = SmallVec::from_elem(NONE, m);
         for j in (0..m).rev() {
-            choices[j] = junctions[j].options()[k];
+            choices[j] = oracle.get(&options[j], k);
             k = back[j][k] as usize;
         }
-        Some(Evaluation {
-            delta: new - old,
-            choices,
-        })
+        Some(Evaluation { delta: new - old, choices })
     }
 
     /// Applies an evaluated move.
@@ -272,5 +238,153 @@ impl Tour {
             self.total(),
             self.recompute_total()
         );
+    }
+}
+
+/// Fast exact evaluation of the two most frequent moves in general
+/// position, where the new links do not share a cell whose turn they would
+/// both change: each new link then picks its best variant on its own. They
+/// agree with [`Tour::evaluate`] (checked by the property tests) and, like
+/// it, return `None` early when a lower bound shows no gain, or when a link
+/// is impossible.
+impl Tour {
+    fn turn_into(&self, i: usize) -> Option<Dir> {
+        if i == 0 { self.heading() } else { Some(self.link(i - 1).last) }
+    }
+
+    fn turn_out_of(&self, i: usize) -> Option<Dir> {
+        (i < self.len()).then(|| self.link(i).first)
+    }
+
+    /// 2-opt reversing positions `p+1..=q` (`q ≥ p + 2`).
+    pub fn two_opt_move(
+        &self,
+        oracle: &mut LinkOracle,
+        p: usize,
+        q: usize,
+    ) -> Option<(Segs, Evaluation)> {
+        let n = self.len();
+        debug_assert!(q >= p + 2 && q < n);
+        let (a, b, c, d) = (self.cell(p), self.cell(q), self.cell(p + 1), self.link_target(q));
+        let old = self.link(p).cost
+            + self.link(q).cost
+            + self.turn_at(p)
+            + self.turn_at(p + 1)
+            + self.turn_at(q)
+            + self.turn_at(q + 1);
+        if oracle.lower_bound(a, b) + oracle.lower_bound(c, d) >= old - 1e-9 {
+            return None;
+        }
+        let r1 = oracle.link(a, b);
+        let r2 = oracle.link(c, d);
+        if r1.is_empty() || r2.is_empty() {
+            return None;
+        }
+        let (v1, c1) =
+            oracle.best_between(&r1, self.turn_into(p), Some(self.link(q - 1).last.opposite()));
+        let (v2, c2) = oracle.best_between(
+            &r2,
+            Some(self.link(p + 1).first.opposite()),
+            self.turn_out_of(q + 1),
+        );
+        let mut segs: Segs = smallvec::smallvec![Seg::fwd(0, p), Seg::rev(p + 1, q)];
+        let mut choices: SmallVec<[Variant; MAX_SEGS]> = smallvec::smallvec![v1, v2];
+        if q + 1 < n {
+            segs.push(Seg::fwd(q + 1, n - 1));
+            choices.push(self.link(n - 1));
+        }
+        Some((segs, Evaluation { delta: c1 + c2 - old, choices }))
+    }
+
+    /// Or-opt moving positions `s..=e` (`s ≥ 1`) to just after position `p`,
+    /// reversed when `rev`, for `p ≤ s − 3` or `p ≥ e + 2`.
+    pub fn or_opt_move(
+        &self,
+        oracle: &mut LinkOracle,
+        s: usize,
+        e: usize,
+        p: usize,
+        rev: bool,
+    ) -> Option<(Segs, Evaluation)> {
+        let n = self.len();
+        debug_assert!(s >= 1 && e < n && s <= e && (p + 3 <= s || p >= e + 2) && p < n);
+        let (head, tail) =
+            if rev { (self.cell(e), self.cell(s)) } else { (self.cell(s), self.cell(e)) };
+        let (gap_from, gap_to) = (self.cell(s - 1), self.link_target(e));
+        let (ins_from, ins_to) = (self.cell(p), self.link_target(p));
+        let mut old = self.link(s - 1).cost
+            + self.link(e).cost
+            + self.link(p).cost
+            + self.turn_at(s - 1)
+            + self.turn_at(s)
+            + self.turn_at(e + 1)
+            + self.turn_at(p)
+            + self.turn_at(p + 1);
+        if e != s {
+            old += self.turn_at(e);
+        }
+        let lb = oracle.lower_bound(gap_from, gap_to)
+            + oracle.lower_bound(ins_from, head)
+            + oracle.lower_bound(tail, ins_to);
+        if lb >= old - 1e-9 {
+            return None;
+        }
+        let rc = oracle.link(gap_from, gap_to);
+        let ri = oracle.link(ins_from, head);
+        let ro = oracle.link(tail, ins_to);
+        if rc.is_empty() || ri.is_empty() || ro.is_empty() {
+            return None;
+        }
+        let (vc, cc) = oracle.best_between(&rc, self.turn_into(s - 1), self.turn_out_of(e + 1));
+        let tin = self.turn_into(p);
+        let tout = self.turn_out_of(p + 1);
+        let (vi, vo, cio) = if e > s {
+            let (inner_out, inner_in) = if rev {
+                (self.link(e - 1).last.opposite(), self.link(s).first.opposite())
+            } else {
+                (self.link(s).first, self.link(e - 1).last)
+            };
+            let (vi, ci) = oracle.best_between(&ri, tin, Some(inner_out));
+            let (vo, co) = oracle.best_between(&ro, Some(inner_in), tout);
+            (vi, vo, ci + co)
+        } else {
+            // A single cell: its turn couples the two links into and out of it.
+            let t = self.turns();
+            let mut best = (oracle.get(&ri, 0), oracle.get(&ro, 0), f64::INFINITY);
+            for k in 0..ri.len() {
+                let vi = oracle.get(&ri, k);
+                let ci = tin.map_or(0.0, |d| t.between(d, vi.first)) + vi.cost;
+                for l in 0..ro.len() {
+                    let vo = oracle.get(&ro, l);
+                    let c = ci
+                        + t.between(vi.last, vo.first)
+                        + vo.cost
+                        + tout.map_or(0.0, |d| t.between(vo.last, d));
+                    if c < best.2 {
+                        best = (vi, vo, c);
+                    }
+                }
+            }
+            best
+        };
+        let moved = Seg { lo: s as u32, hi: e as u32, rev };
+        let mut segs: Segs = SmallVec::new();
+        let mut choices: SmallVec<[Variant; MAX_SEGS]> = SmallVec::new();
+        if p + 3 <= s {
+            segs.extend([Seg::fwd(0, p), moved, Seg::fwd(p + 1, s - 1)]);
+            choices.extend([vi, vo, vc]);
+            if e + 1 < n {
+                segs.push(Seg::fwd(e + 1, n - 1));
+                choices.push(self.link(n - 1));
+            }
+        } else {
+            segs.extend([Seg::fwd(0, s - 1), Seg::fwd(e + 1, p), moved]);
+            choices.extend([vc, vi, vo]);
+            if p + 1 < n {
+                segs.push(Seg::fwd(p + 1, n - 1));
+                choices.push(self.link(n - 1));
+            }
+        }
+        Some((segs, Evaluation { delta: cc + cio - old, choices }))
     }
 }

@@ -53,11 +53,7 @@ pub struct SolveOptions {
 
 impl Default for SolveOptions {
     fn default() -> Self {
-        SolveOptions {
-            algo: Algo::Lkhd,
-            lkhd: LkhdOptions::default(),
-            dls_depth: 6,
-        }
+        SolveOptions { algo: Algo::Lkhd, lkhd: LkhdOptions::default(), dls_depth: 6 }
     }
 }
 
@@ -86,10 +82,7 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanErr
         Algo::Raster => (raster(problem, &mut oracle).ok_or(PlanError::NoTour)?, None),
         Algo::Dls => {
             let deadline = opts.lkhd.time_limit.map(|t| started + t);
-            (
-                dls(problem, &mut oracle, opts.dls_depth, deadline).ok_or(PlanError::NoTour)?,
-                None,
-            )
+            (dls(problem, &mut oracle, opts.dls_depth, deadline).ok_or(PlanError::NoTour)?, None)
         }
         Algo::Exact => (exact(problem, &mut oracle)?, None),
         Algo::Lkhd => {
@@ -109,15 +102,7 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanErr
     };
     let runtime = started.elapsed();
     let time_to_best = search.as_ref().map_or(runtime, |s| s.time_to_best);
-    finish(
-        problem,
-        &mut oracle,
-        tour,
-        opts.algo,
-        runtime,
-        time_to_best,
-        search,
-    )
+    finish(problem, &mut oracle, tour, opts.algo, runtime, time_to_best, search)
 }
 
 fn finish(

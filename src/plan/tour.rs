@@ -21,6 +21,8 @@ pub struct Tour {
     terminal: CellId,
     heading: Option<Dir>,
     turns: TurnCosts,
+    /// Turn charged at each position (cached; rebuilt whenever links change).
+    turn: Vec<f64>,
     total: f64,
 }
 
@@ -40,21 +42,11 @@ impl Tour {
         for (i, &c) in order.iter().enumerate() {
             pos[c as usize] = i as u32;
         }
-        let link_count = if n == 1 && problem.terminal == order[0] {
-            0
-        } else {
-            n
-        };
+        let link_count = if n == 1 && problem.terminal == order[0] { 0 } else { n };
         let to = |i: usize| {
-            if i + 1 < n {
-                order[i + 1]
-            } else {
-                problem.terminal
-            }
+            if i + 1 < n { order[i + 1] } else { problem.terminal }
         };
-        let options: Vec<_> = (0..link_count)
-            .map(|i| oracle.variants(order[i], to(i)))
-            .collect();
+        let options: Vec<_> = (0..link_count).map(|i| oracle.variants(order[i], to(i))).collect();
         if options.iter().any(|o| o.is_empty()) {
             return None;
         }
@@ -66,10 +58,8 @@ impl Tour {
             let mut arg = [0u8; super::links::MAX_VARIANTS];
             for (k, v) in opts.iter().enumerate() {
                 if i == 0 {
-                    row[k] = v.cost
-                        + problem
-                            .initial_heading
-                            .map_or(0.0, |h| turns.between(h, v.first));
+                    row[k] =
+                        v.cost + problem.initial_heading.map_or(0.0, |h| turns.between(h, v.first));
                 } else {
                     for (u, pu) in options[i - 1].iter().enumerate() {
                         let c = dp[i - 1][u] + turns.between(pu.last, v.first) + v.cost;
@@ -83,36 +73,32 @@ impl Tour {
             dp.push(row);
             back.push(arg);
         }
-        let mut links = vec![
-            Variant {
-                first: Dir::E,
-                last: Dir::E,
-                cost: 0.0
-            };
-            link_count
-        ];
+        let mut links = vec![Variant { first: Dir::E, last: Dir::E, cost: 0.0 }; link_count];
         let mut total = 0.0;
         if link_count > 0 {
             let last = link_count - 1;
-            let (mut k, best) = dp[last][..options[last].len()].iter().enumerate().fold(
-                (0, f64::INFINITY),
-                |acc, (k, &c)| if c < acc.1 { (k, c) } else { acc },
-            );
+            let (mut k, best) = dp[last][..options[last].len()]
+                .iter()
+                .enumerate()
+                .fold((0, f64::INFINITY), |acc, (k, &c)| if c < acc.1 { (k, c) } else { acc });
             total = best;
             for i in (0..link_count).rev() {
                 links[i] = options[i][k];
                 k = back[i][k] as usize;
             }
         }
-        Some(Tour {
+        let mut t = Tour {
             cells: order,
             links,
             pos,
             terminal: problem.terminal,
             heading: problem.initial_heading,
             turns,
+            turn: Vec::new(),
             total,
-        })
+        };
+        t.rebuild_turns();
+        Some(t)
     }
 
     /// Re-chooses every link's variant optimally for the current order.
@@ -171,31 +157,32 @@ impl Tour {
     }
     /// The cell link `i` leads to.
     pub fn link_target(&self, i: usize) -> CellId {
-        if i + 1 < self.cells.len() {
-            self.cells[i + 1]
+        if i + 1 < self.cells.len() { self.cells[i + 1] } else { self.terminal }
+    }
+
+    /// Turn charged at position `i` (zero at the terminal).
+    #[inline]
+    pub fn turn_at(&self, i: usize) -> f64 {
+        self.turn.get(i).copied().unwrap_or(0.0)
+    }
+
+    fn turn_from_links(&self, i: usize) -> f64 {
+        if i == 0 {
+            self.heading.map_or(0.0, |h| self.turns.between(h, self.links[0].first))
         } else {
-            self.terminal
+            self.turns.between(self.links[i - 1].last, self.links[i].first)
         }
     }
 
-    /// Turn charged at position `i`.
-    pub fn turn_at(&self, i: usize) -> f64 {
-        if i >= self.links.len() {
-            return 0.0;
-        }
-        if i == 0 {
-            self.heading
-                .map_or(0.0, |h| self.turns.between(h, self.links[0].first))
-        } else {
-            self.turns
-                .between(self.links[i - 1].last, self.links[i].first)
-        }
+    fn rebuild_turns(&mut self) {
+        let turn: Vec<f64> = (0..self.links.len()).map(|i| self.turn_from_links(i)).collect();
+        self.turn = turn;
     }
 
     /// The energy summed afresh from the links and turns.
     pub fn recompute_total(&self) -> f64 {
         let links: f64 = self.links.iter().map(|v| v.cost).sum();
-        let turns: f64 = (0..self.links.len()).map(|i| self.turn_at(i)).sum();
+        let turns: f64 = (0..self.links.len()).map(|i| self.turn_from_links(i)).sum();
         links + turns
     }
 
@@ -210,6 +197,7 @@ impl Tour {
         self.cells = cells;
         self.links = links;
         self.total = total;
+        self.rebuild_turns();
     }
 
     /// Copies another tour of the same problem into this one without reallocating `pos`.
@@ -219,6 +207,7 @@ impl Tour {
         }
         self.cells.clone_from(&other.cells);
         self.links.clone_from(&other.links);
+        self.turn.clone_from(&other.turn);
         for (i, &c) in self.cells.iter().enumerate() {
             self.pos[c as usize] = i as u32;
         }

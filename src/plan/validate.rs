@@ -42,10 +42,7 @@ pub fn validate(
             ));
         }
         if !problem.passable[c as usize] {
-            return bad(format!(
-                "the path leaves the drone's region at {}",
-                grid.cell(c)
-            ));
+            return bad(format!("the path leaves the drone's region at {}", grid.cell(c)));
         }
     }
     for w in path.windows(2) {
@@ -65,11 +62,8 @@ pub fn validate(
         return bad(format!("cell {} is never visited", grid.cell(missed)));
     }
     let pts: Vec<(f64, f64)> = path.iter().map(|&c| grid.centre_m(c)).collect();
-    let stats = evaluate_polyline(
-        &pts,
-        problem.initial_heading.map(|h| h.unit_en()),
-        &problem.model,
-    );
+    let stats =
+        evaluate_polyline(&pts, problem.initial_heading.map(|h| h.unit_en()), &problem.model);
     if (stats.energy_kj - claimed_kj).abs() > 1e-9 * claimed_kj.abs().max(1.0) {
         return bad(format!(
             "the planner claimed {claimed_kj} kJ but the path costs {} kJ",

@@ -16,9 +16,8 @@ pub fn random_map(
     nb: Neighbourhood,
 ) -> (Grid, CellId) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let free: Vec<bool> = (0..rows * cols)
-        .map(|_| rng.random_range(0..100) >= obstacle_pct)
-        .collect();
+    let free: Vec<bool> =
+        (0..rows * cols).map(|_| rng.random_range(0..100) >= obstacle_pct).collect();
     let g = Grid::new(rows, cols, 10.0, free.clone()).with_neighbourhood(nb);
     let comps = g.components(g.free_mask());
     let mut keep = vec![false; free.len()];
@@ -27,11 +26,7 @@ pub fn random_map(
         keep[c as usize] = true;
     }
     let g = Grid::new(rows, cols, 10.0, keep).with_neighbourhood(nb);
-    let start = if main.is_empty() {
-        0
-    } else {
-        main[rng.random_range(0..main.len())]
-    };
+    let start = if main.is_empty() { 0 } else { main[rng.random_range(0..main.len())] };
     (g, start)
 }
 
