@@ -10,7 +10,7 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 /// How many candidates a cell keeps.
-pub const DEFAULT_COUNT: usize = 12;
+pub const DEFAULT_COUNT: usize = 6;
 /// How far (in cells of flown distance) candidates are searched for.
 pub const DEFAULT_RADIUS: f64 = 3.0;
 

@@ -131,7 +131,9 @@ impl LinkRef {
 /// and turning onto/off it costs no more than flying `v` (the turn angle
 /// obeys the triangle inequality on the circle).
 pub fn dominates(w: &Variant, v: &Variant, turns: &TurnCosts) -> bool {
-    w.cost + turns.between(v.first, w.first) + turns.between(v.last, w.last) <= v.cost
+    // A tie counts as domination (the variant could never be strictly
+    // better); the tolerance keeps rounding from deciding ties.
+    w.cost + turns.between(v.first, w.first) + turns.between(v.last, w.last) <= v.cost + 1e-9
 }
 
 /// Work counters, for benchmarks.
@@ -164,61 +166,91 @@ pub struct LinkOracle<'a> {
     turns: TurnCosts,
     lb_per_cell: f64,
     /// Non-adjacent links: (start, count) of their variants in `arena`, oriented low id → high id.
-    cache: FxHashMap<u64, (u32, u8)>,
+    cache: FxHashMap<u64, Entry>,
     arena: Vec<Variant>,
     scratch: Scratch,
     pub stats: OracleStats,
 }
 
+#[derive(Clone, Copy)]
+struct Node {
+    stamp: u32,
+    parent: u32,
+    g: f64,
+}
+
+/// Search state reused across searches: a generation stamp marks which
+/// entries belong to the current search, so nothing is cleared between runs.
+/// A node is closed when its stamp is `current | CLOSED`.
 struct Scratch {
-    stamp: Vec<u32>,
-    g: Vec<f64>,
-    parent: Vec<u32>,
-    closed: Vec<bool>,
+    nodes: Vec<Node>,
     current: u32,
     heap: BinaryHeap<Reverse<(u64, u32)>>,
 }
 
 const NO_PARENT: u32 = u32::MAX;
+const CLOSED: u32 = 1 << 31;
 
 impl Scratch {
     fn new(states: usize) -> Self {
         Scratch {
-            stamp: vec![0; states],
-            g: vec![0.0; states],
-            parent: vec![NO_PARENT; states],
-            closed: vec![false; states],
+            nodes: vec![Node { stamp: 0, parent: NO_PARENT, g: 0.0 }; states],
             current: 0,
             heap: BinaryHeap::new(),
         }
     }
 
     fn reset(&mut self) {
-        self.current = self.current.wrapping_add(1);
-        if self.current == 0 {
-            self.stamp.iter_mut().for_each(|s| *s = 0);
+        self.current += 1;
+        if self.current >= CLOSED {
+            self.nodes.iter_mut().for_each(|n| n.stamp = 0);
             self.current = 1;
         }
         self.heap.clear();
     }
 
+    fn is_closed(&self, s: u32) -> bool {
+        self.nodes[s as usize].stamp == self.current | CLOSED
+    }
+
+    fn close(&mut self, s: u32) -> f64 {
+        let n = &mut self.nodes[s as usize];
+        n.stamp = self.current | CLOSED;
+        n.g
+    }
+
+    fn parent(&self, s: u32) -> u32 {
+        self.nodes[s as usize].parent
+    }
+
     /// Relaxes a state; returns true when it improved.
+    #[inline]
     fn relax(&mut self, s: u32, g: f64, parent: u32) -> bool {
-        let i = s as usize;
-        if self.stamp[i] != self.current {
-            self.stamp[i] = self.current;
-            self.g[i] = g;
-            self.parent[i] = parent;
-            self.closed[i] = false;
+        let cur = self.current;
+        let n = &mut self.nodes[s as usize];
+        if n.stamp != cur {
+            if n.stamp == cur | CLOSED {
+                return false;
+            }
+            *n = Node { stamp: cur, parent, g };
             return true;
         }
-        if !self.closed[i] && g < self.g[i] {
-            self.g[i] = g;
-            self.parent[i] = parent;
+        if g < n.g {
+            n.g = g;
+            n.parent = parent;
             return true;
         }
         false
     }
+}
+
+/// What is known about a non-adjacent link.
+#[derive(Clone, Copy, Debug)]
+enum Entry {
+    /// Its variants: (start, count) in the arena.
+    Known(u32, u8),
+    /// Only that no path costs less than this (from a bounded search).
+    AtLeast(f64),
 }
 
 fn key(a: CellId, b: CellId) -> u64 {
@@ -379,16 +411,97 @@ impl<'a> LinkOracle<'a> {
         let (lo, hi) = if a < b { (a, b) } else { (b, a) };
         let k = key(lo, hi);
         let (at, len) = match self.cache.get(&k) {
-            Some(&e) => e,
-            None => {
-                let vs = self.compute(lo, hi);
-                let e = (self.arena.len() as u32, vs.len() as u8);
-                self.arena.extend_from_slice(&vs);
-                self.cache.insert(k, e);
-                e
-            }
+            Some(&Entry::Known(at, len)) => (at, len),
+            _ => self.store(k, lo, hi),
         };
         LinkRef::Stored { at, len, rev: a > b }
+    }
+
+    fn store(&mut self, k: u64, lo: CellId, hi: CellId) -> (u32, u8) {
+        let vs = self.compute(lo, hi);
+        let e = (self.arena.len() as u32, vs.len() as u8);
+        self.arena.extend_from_slice(&vs);
+        self.cache.insert(k, Entry::Known(e.0, e.1));
+        e
+    }
+
+    /// Like [`link`](Self::link), but `None` when no path from `a` to `b`
+    /// costs at most `budget` — found by a cheap bounded search and
+    /// remembered, so a link that cannot pay for a move is never computed in
+    /// full.
+    pub fn link_within(&mut self, a: CellId, b: CellId, budget: f64) -> Option<LinkRef> {
+        if let Some(v) = self.direct(a, b) {
+            return (v.cost <= budget).then_some(LinkRef::Direct(v));
+        }
+        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+        let k = key(lo, hi);
+        let (at, len) = match self.cache.get(&k) {
+            Some(&Entry::Known(at, len)) => (at, len),
+            Some(&Entry::AtLeast(x)) if x >= budget => return None,
+            _ => {
+                if budget.is_finite() && !self.reachable_within(lo, hi, budget) {
+                    self.cache.insert(k, Entry::AtLeast(budget));
+                    return None;
+                }
+                self.store(k, lo, hi)
+            }
+        };
+        let r = LinkRef::Stored { at, len, rev: a > b };
+        (len > 0 && self.get(&r, 0).cost <= budget).then_some(r)
+    }
+
+    /// Whether some path from `a` to `b` costs at most `budget` (turns inside it included).
+    fn reachable_within(&mut self, a: CellId, b: CellId, budget: f64) -> bool {
+        self.stats.searches += 1;
+        self.scratch.reset();
+        let (tr, tc) = self.rc[b as usize];
+        let (lb_cell, diag_extra) = (self.lb_per_cell, self.diag_extra);
+        let h = |rc: (u32, u32)| {
+            let dr = f64::from(rc.0.abs_diff(tr));
+            let dc = f64::from(rc.1.abs_diff(tc));
+            lb_cell * (dr.max(dc) + diag_extra * dr.min(dc))
+        };
+        let moves = self.moves[a as usize];
+        for k in 0..8usize {
+            if moves & (1 << k) != 0 {
+                let nc = (i64::from(a) + self.offsets[k]) as CellId;
+                let g = self.step_cost[k];
+                let f = g + h(self.rc[nc as usize]);
+                let st = nc * 8 + k as u32;
+                if f <= budget && self.scratch.relax(st, g, NO_PARENT) {
+                    self.scratch.heap.push(Reverse((fbits(f), st)));
+                }
+            }
+        }
+        while let Some(Reverse((_, s))) = self.scratch.heap.pop() {
+            if self.scratch.is_closed(s) {
+                continue;
+            }
+            let g = self.scratch.close(s);
+            self.stats.pops += 1;
+            let cell = s / 8;
+            if cell == b {
+                return true;
+            }
+            let d = Dir::from_index((s % 8) as usize);
+            let moves = self.moves[cell as usize];
+            for k in 0..8usize {
+                if moves & (1 << k) == 0 {
+                    continue;
+                }
+                let nc = (i64::from(cell) + self.offsets[k]) as CellId;
+                let ng = g + self.step_cost[k] + self.turns.between(d, Dir::from_index(k));
+                let nf = ng + h(self.rc[nc as usize]);
+                if nf > budget {
+                    continue;
+                }
+                let ns = nc * 8 + k as u32;
+                if self.scratch.relax(ns, ng, s) {
+                    self.scratch.heap.push(Reverse((fbits(nf), ns)));
+                }
+            }
+        }
+        false
     }
 
     /// The variant of `r` cheapest to fly between an arrival heading `tin`
@@ -465,17 +578,23 @@ impl<'a> LinkOracle<'a> {
         self.scratch.heap.push(Reverse((fbits(g0 + h0), s0)));
         let mut bound = initial_bound;
         let mut found = [false; 8];
+        let (tr, tc) = self.rc[b as usize];
+        let lb_cell = self.lb_per_cell;
+        let diag_extra = self.diag_extra;
+        let h = |rc: (u32, u32)| {
+            let dr = f64::from(rc.0.abs_diff(tr));
+            let dc = f64::from(rc.1.abs_diff(tc));
+            lb_cell * (dr.max(dc) + diag_extra * dr.min(dc))
+        };
         while let Some(Reverse((fb, s))) = self.scratch.heap.pop() {
-            let si = s as usize;
-            if self.scratch.closed[si] {
+            if self.scratch.is_closed(s) {
                 continue;
             }
             if f64::from_bits(fb) > bound {
                 break;
             }
-            self.scratch.closed[si] = true;
+            let g = self.scratch.close(s);
             self.stats.pops += 1;
-            let g = self.scratch.g[si];
             let cell = s / 8;
             let d = Dir::from_index((s % 8) as usize);
             if cell == b && !found[d.index()] {
@@ -485,15 +604,21 @@ impl<'a> LinkOracle<'a> {
                     break;
                 }
             }
-            for nd in Dir::ALL {
-                let Some(nc) = self.step(cell, nd) else {
+            let moves = self.moves[cell as usize];
+            for k in 0..8usize {
+                if moves & (1 << k) == 0 {
                     continue;
-                };
-                let ng = g + self.step_cost[nd.index()] + self.turns.between(d, nd);
-                let ns = nc * 8 + nd.index() as u32;
+                }
+                let nd = Dir::from_index(k);
+                let nc = (i64::from(cell) + self.offsets[k]) as CellId;
+                let ng = g + self.step_cost[k] + self.turns.between(d, nd);
+                let nf = ng + h(self.rc[nc as usize]);
+                if nf > bound {
+                    continue;
+                }
+                let ns = nc * 8 + k as u32;
                 if self.scratch.relax(ns, ng, s) {
-                    let h = self.heuristic(nc, b);
-                    self.scratch.heap.push(Reverse((fbits(ng + h), ns)));
+                    self.scratch.heap.push(Reverse((fbits(nf), ns)));
                 }
             }
         }
@@ -503,6 +628,72 @@ impl<'a> LinkOracle<'a> {
     /// All non-dominated variants from `a` to `b` (`a < b`).
     fn compute(&mut self, a: CellId, b: CellId) -> Variants {
         self.stats.links += 1;
+        if let Some(v) = self.open_ground(a, b) {
+            return v;
+        }
+        self.search_variants(a, b)
+    }
+
+    /// Walks `k` steps in heading `d` from `c`; the end cell if every step is legal.
+    fn walk(&self, mut c: CellId, d: Dir, k: u32) -> Option<CellId> {
+        for _ in 0..k {
+            c = self.step(c, d)?;
+        }
+        Some(c)
+    }
+
+    /// Links across open ground, without a search. When the straight line
+    /// between the cells is clear, it is the only useful variant; when the
+    /// cells are not on one line and both two-leg paths (straight then
+    /// diagonal, diagonal then straight — or the two L-shapes in the
+    /// 4-neighbourhood) are clear, those two are. Any other path is longer or
+    /// turns more by at least what it could save at its ends, so it is
+    /// dominated. `None` sends the pair to the full search.
+    fn open_ground(&self, a: CellId, b: CellId) -> Option<Variants> {
+        let (ra, ca) = self.rc[a as usize];
+        let (rb, cb) = self.rc[b as usize];
+        let (dr, dc) = (i64::from(rb) - i64::from(ra), i64::from(cb) - i64::from(ca));
+        let (adr, adc) = (dr.unsigned_abs() as u32, dc.unsigned_abs() as u32);
+        let sign = |x: i64| x.signum() as i32;
+        let eight = self.diag_extra < 1.0;
+        let straight = |v: i32, h: i32| Dir::from_delta(v, h).expect("unit step");
+        if adr == 0 || adc == 0 || (eight && adr == adc) {
+            let d = straight(sign(dr), sign(dc));
+            let k = adr.max(adc);
+            return (self.walk(a, d, k)? == b).then(|| {
+                Variants::one(Variant {
+                    first: d,
+                    last: d,
+                    cost: self.step_cost[d.index()] * f64::from(k),
+                })
+            });
+        }
+        let (d1, k1, d2, k2) = if eight {
+            // Straight along the major axis, diagonal for the minor one.
+            let diag = straight(sign(dr), sign(dc));
+            if adr > adc {
+                (straight(sign(dr), 0), adr - adc, diag, adc)
+            } else {
+                (straight(0, sign(dc)), adc - adr, diag, adr)
+            }
+        } else {
+            (straight(sign(dr), 0), adr, straight(0, sign(dc)), adc)
+        };
+        let cost = self.step_cost[d1.index()] * f64::from(k1)
+            + self.step_cost[d2.index()] * f64::from(k2)
+            + self.turns.between(d1, d2);
+        let first_leg = self.walk(a, d1, k1).and_then(|m| self.walk(m, d2, k2))? == b;
+        let second_leg = self.walk(a, d2, k2).and_then(|m| self.walk(m, d1, k1))? == b;
+        if !(first_leg && second_leg) {
+            return None;
+        }
+        let mut v = Variants::one(Variant { first: d1, last: d2, cost });
+        v.push(Variant { first: d2, last: d1, cost });
+        Some(v)
+    }
+
+    /// All non-dominated variants from `a` to `b` by A* (`a < b`).
+    fn search_variants(&mut self, a: CellId, b: CellId) -> Variants {
         let mut found: Vec<Variant> = Vec::new();
         let turns = self.turns;
         for f in self.first_dirs_toward(a, b) {
@@ -559,7 +750,7 @@ impl<'a> LinkOracle<'a> {
         let mut cells = Vec::new();
         loop {
             cells.push(s / 8);
-            let p = self.scratch.parent[s as usize];
+            let p = self.scratch.parent(s);
             if p == NO_PARENT {
                 break;
             }
@@ -624,6 +815,48 @@ mod tests {
         assert_eq!(*path.last().unwrap(), 2);
         assert!(path.iter().all(|&c| g.is_free(c)));
         assert!(best.cost > o.lower_bound(0, 2) * 2.0);
+    }
+
+    #[test]
+    fn open_ground_shortcut_matches_the_search() {
+        // Every pair on maps with scattered obstacles: whenever the shortcut
+        // answers, the full search must find exactly the same variants.
+        let maps = [
+            "......\n.#....\n......\n...#..\n......\n",
+            "........\n..#.....\n........\n.....#..\n........\n",
+            "#.....\n......\n..##..\n......\n",
+        ];
+        for (k, text) in maps.iter().enumerate() {
+            for nb in [Neighbourhood::Eight, Neighbourhood::Four] {
+                let g = parse_ascii("t", text, 10.0, nb).unwrap().grid;
+                let mask = g.free_mask().to_vec();
+                let o = LinkOracle::new(&g, &mask, &EnergyModel::PAPER);
+                let mut full = LinkOracle::new(&g, &mask, &EnergyModel::PAPER);
+                let mut shortcuts = 0;
+                for a in g.free_cells() {
+                    for b in g.free_cells() {
+                        if a >= b || o.direct(a, b).is_some() {
+                            continue;
+                        }
+                        if let Some(quick) = o.open_ground(a, b) {
+                            shortcuts += 1;
+                            let slow = full.search_variants(a, b);
+                            let key = |v: &Variant| (v.first, v.last);
+                            let mut q: Vec<_> = quick.iter().copied().collect();
+                            let mut s: Vec<_> = slow.iter().copied().collect();
+                            q.sort_by_key(key);
+                            s.sort_by_key(key);
+                            assert_eq!(q.len(), s.len(), "map {k} {nb:?} {a}->{b}: {q:?} vs {s:?}");
+                            for (x, y) in q.iter().zip(&s) {
+                                assert_eq!(key(x), key(y), "map {k} {a}->{b}");
+                                assert!((x.cost - y.cost).abs() < 1e-9);
+                            }
+                        }
+                    }
+                }
+                assert!(shortcuts > 20, "map {k}: only {shortcuts} shortcuts exercised");
+            }
+        }
     }
 
     #[test]

@@ -33,8 +33,15 @@ pub struct LkhdOptions {
     pub kicks: Option<usize>,
     /// Stop kicking after this long (makes the result depend on machine speed).
     pub time_limit: Option<Duration>,
+    /// Candidates per cell and the flown radius (cells) they are drawn from.
     pub candidates: usize,
     pub radius: f64,
+    /// Longest segment Or-opt moves (the classic 3 is too short to move a
+    /// lane of a coverage pattern).
+    pub or_opt_max: usize,
+    /// Keep a kicked tour that is exactly as good as the best: lets the
+    /// search drift across the many equal-energy tours of grid coverage.
+    pub accept_equal: bool,
 }
 
 impl Default for LkhdOptions {
@@ -43,21 +50,17 @@ impl Default for LkhdOptions {
             seed: 1,
             kicks: None,
             time_limit: None,
-            candidates: std::env::var("EECPP_KC")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(DEFAULT_COUNT),
-            radius: std::env::var("EECPP_R")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(DEFAULT_RADIUS),
+            candidates: DEFAULT_COUNT,
+            radius: DEFAULT_RADIUS,
+            or_opt_max: 8,
+            accept_equal: true,
         }
     }
 }
 
 /// The default kick budget for a tour of `n` cells.
 pub fn default_kicks(n: usize) -> usize {
-    (10 * n).clamp(300, 30_000)
+    (3 * n).clamp(300, 6_000)
 }
 
 /// What the search did.
@@ -83,6 +86,9 @@ struct Search<'p, 'g, 'o, 'a> {
     queue: VecDeque<CellId>,
     queued: Vec<bool>,
     stats: SearchStats,
+    or_opt_max: usize,
+    /// Positions changed since the tour last matched the best tour.
+    dirty: Option<(usize, usize)>,
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -198,9 +204,7 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             return None;
         }
         let mut best = None;
-        let max_len: usize =
-            std::env::var("EECPP_L").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
-        for len in 1..=max_len {
+        for len in 1..=self.or_opt_max {
             let mut spans: SmallVec<[(usize, usize); 2]> = smallvec![(i, i + len - 1)];
             if len > 1 && i + 1 >= len {
                 spans.push((i + 1 - len, i));
@@ -394,7 +398,8 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             touched.push(self.tour.cell(s.lo as usize));
             touched.push(self.tour.cell(s.hi as usize));
         }
-        self.tour.apply(segs, eval);
+        let r = self.tour.apply(segs, eval);
+        self.mark(r);
         match kind {
             MoveKind::TwoOpt => self.stats.two_opt_moves += 1,
             MoveKind::OrOpt => self.stats.or_opt_moves += 1,
@@ -447,39 +452,6 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             return false;
         };
         let mut cuts = [pa, pb, pc];
-        let kind = std::env::var("EECPP_K").unwrap_or_default();
-        if kind == "ldb" {
-            let w: usize = std::env::var("EECPP_W").ok().and_then(|v| v.parse().ok()).unwrap_or(8);
-            let x = rng.random_range(0..n - 2);
-            cuts = [x, x + rng.random_range(1..=w), 0];
-            cuts[2] = cuts[1] + rng.random_range(1..=w);
-            if cuts[2] > n - 1 {
-                return false;
-            }
-        }
-        if kind == "rev" {
-            let (p, q) = (pa.min(pb), pa.max(pb));
-            if q < p + 2 {
-                return false;
-            }
-            let mut segs: Segs = smallvec![Seg::fwd(0, p), Seg::rev(p + 1, q)];
-            if q + 1 < n {
-                segs.push(Seg::fwd(q + 1, n - 1));
-            }
-            let Some(eval) = self.tour.evaluate(self.oracle, &segs, false) else {
-                return false;
-            };
-            let mut touched = Vec::new();
-            for s in &segs {
-                touched.push(self.tour.cell(s.lo as usize));
-                touched.push(self.tour.cell(s.hi as usize));
-            }
-            self.tour.apply(&segs, &eval);
-            for c in touched {
-                self.push(c);
-            }
-            return true;
-        }
         cuts.sort_unstable();
         let [x, y, z] = cuts;
         if x == y || y == z {
@@ -497,11 +469,19 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             touched.push(self.tour.cell(s.lo as usize));
             touched.push(self.tour.cell(s.hi as usize));
         }
-        self.tour.apply(&segs, &eval);
+        let r = self.tour.apply(&segs, &eval);
+        self.mark(r);
         for c in touched {
             self.push(c);
         }
         true
+    }
+
+    fn mark(&mut self, (lo, hi): (usize, usize)) {
+        self.dirty = Some(match self.dirty {
+            None => (lo, hi),
+            Some((a, b)) => (a.min(lo), b.max(hi)),
+        });
     }
 }
 
@@ -524,6 +504,8 @@ pub fn improve(
         queue: VecDeque::new(),
         queued: vec![false; grid_len],
         stats: SearchStats::default(),
+        or_opt_max: opts.or_opt_max.max(1),
+        dirty: None,
     };
     if s.tour.len() < 4 {
         s.stats.time_to_best = started.elapsed();
@@ -537,6 +519,7 @@ pub fn improve(
         s.descend();
     }
     let mut best = s.tour.clone();
+    s.dirty = None;
     s.stats.time_to_best = started.elapsed();
     let kicks = opts.kicks.unwrap_or_else(|| default_kicks(s.tour.len()));
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
@@ -549,15 +532,15 @@ pub fn improve(
             continue;
         }
         s.descend();
-        let eq: bool = std::env::var("EECPP_EQ").is_ok();
+        let Some((lo, hi)) = s.dirty.take() else { continue };
         if s.tour.total() < best.total() - EPS {
-            best.copy_from(&s.tour);
+            best.copy_range_from(&s.tour, lo, hi);
             s.stats.improving_kicks += 1;
             s.stats.time_to_best = started.elapsed();
-        } else if eq && s.tour.total() <= best.total() + EPS {
-            best.copy_from(&s.tour);
+        } else if opts.accept_equal && s.tour.total() <= best.total() + EPS {
+            best.copy_range_from(&s.tour, lo, hi);
         } else {
-            s.tour.copy_from(&best);
+            s.tour.copy_range_from(&best, lo, hi);
         }
     }
     let saved = best.polish(s.problem, s.oracle);

@@ -149,7 +149,14 @@ impl Tour {
             options[j] = match fixed[j] {
                 Some(v) => LinkRef::Direct(v),
                 None => {
-                    let r = oracle.link(ends[j].0, ends[j].1);
+                    let (a, b) = ends[j];
+                    let r = if prune {
+                        // What this link may cost for the move to still gain.
+                        let budget = old - bound + oracle.lower_bound(a, b);
+                        oracle.link_within(a, b, budget)?
+                    } else {
+                        oracle.link(a, b)
+                    };
                     if r.is_empty() {
                         return None;
                     }
@@ -208,36 +215,54 @@ impl Tour {
         Some(Evaluation { delta: new - old, choices })
     }
 
-    /// Applies an evaluated move.
-    pub fn apply(&mut self, segs: &[Seg], eval: &Evaluation) {
+    /// Applies an evaluated move, rewriting only the positions between its
+    /// first and last cut. Returns that range of positions (inclusive).
+    pub fn apply(&mut self, segs: &[Seg], eval: &Evaluation) -> (usize, usize) {
         let n = self.len();
-        let mut cells = Vec::with_capacity(n);
-        let mut links = Vec::with_capacity(n);
-        for (j, s) in segs.iter().enumerate() {
+        let m = segs.len();
+        let first = segs[0].hi as usize;
+        let last = &segs[m - 1];
+        // A trailing forward segment that still ends the tour stays where it is.
+        let keep_tail = m > 1 && !last.rev && last.hi as usize == n - 1;
+        let (moved_segs, end) = if keep_tail { (m - 1, last.lo as usize) } else { (m, n) };
+        let mut cells = std::mem::take(&mut self.buf_cells);
+        let mut links = std::mem::take(&mut self.buf_links);
+        cells.clear();
+        links.clear();
+        for (j, s) in segs.iter().enumerate().take(moved_segs).skip(1) {
             let (lo, hi) = (s.lo as usize, s.hi as usize);
             if s.rev {
                 for p in (lo + 1..=hi).rev() {
-                    cells.push(self.cell(p));
-                    links.push(self.link(p - 1).reversed());
+                    cells.push(self.cells[p]);
+                    links.push(self.links[p - 1].reversed());
                 }
-                cells.push(self.cell(lo));
+                cells.push(self.cells[lo]);
             } else {
-                for p in lo..hi {
-                    cells.push(self.cell(p));
-                    links.push(self.link(p));
-                }
-                cells.push(self.cell(hi));
+                cells.extend_from_slice(&self.cells[lo..=hi]);
+                links.extend_from_slice(&self.links[lo..hi]);
             }
             links.push(eval.choices[j]);
         }
-        let total = self.total() + eval.delta;
-        self.replace(cells, links, total);
+        self.links[first] = eval.choices[0];
+        self.cells[first + 1..end].copy_from_slice(&cells);
+        self.links[first + 1..end].copy_from_slice(&links);
+        for p in first + 1..end {
+            self.pos[self.cells[p] as usize] = p as u32;
+        }
+        let hi = end.min(self.links.len() - 1);
+        for p in first..=hi {
+            self.turn[p] = self.turn_from_links(p);
+        }
+        self.buf_cells = cells;
+        self.buf_links = links;
+        self.total += eval.delta;
         debug_assert!(
-            (self.total() - self.recompute_total()).abs() < 1e-6 * self.total().max(1.0),
+            (self.total - self.recompute_total()).abs() < 1e-6 * self.total.max(1.0),
             "tour energy drifted: kept {} recomputed {}",
-            self.total(),
+            self.total,
             self.recompute_total()
         );
+        (first, hi)
     }
 }
 
@@ -272,14 +297,12 @@ impl Tour {
             + self.turn_at(p + 1)
             + self.turn_at(q)
             + self.turn_at(q + 1);
-        if oracle.lower_bound(a, b) + oracle.lower_bound(c, d) >= old - 1e-9 {
+        let (lb1, lb2) = (oracle.lower_bound(a, b), oracle.lower_bound(c, d));
+        if lb1 + lb2 >= old - 1e-9 {
             return None;
         }
-        let r1 = oracle.link(a, b);
-        let r2 = oracle.link(c, d);
-        if r1.is_empty() || r2.is_empty() {
-            return None;
-        }
+        let r1 = oracle.link_within(a, b, old - lb2)?;
+        let r2 = oracle.link_within(c, d, old - lb1)?;
         let (v1, c1) =
             oracle.best_between(&r1, self.turn_into(p), Some(self.link(q - 1).last.opposite()));
         let (v2, c2) = oracle.best_between(
@@ -323,18 +346,18 @@ impl Tour {
         if e != s {
             old += self.turn_at(e);
         }
-        let lb = oracle.lower_bound(gap_from, gap_to)
-            + oracle.lower_bound(ins_from, head)
-            + oracle.lower_bound(tail, ins_to);
+        let lbs = [
+            oracle.lower_bound(gap_from, gap_to),
+            oracle.lower_bound(ins_from, head),
+            oracle.lower_bound(tail, ins_to),
+        ];
+        let lb: f64 = lbs.iter().sum();
         if lb >= old - 1e-9 {
             return None;
         }
-        let rc = oracle.link(gap_from, gap_to);
-        let ri = oracle.link(ins_from, head);
-        let ro = oracle.link(tail, ins_to);
-        if rc.is_empty() || ri.is_empty() || ro.is_empty() {
-            return None;
-        }
+        let rc = oracle.link_within(gap_from, gap_to, old - lb + lbs[0])?;
+        let ri = oracle.link_within(ins_from, head, old - lb + lbs[1])?;
+        let ro = oracle.link_within(tail, ins_to, old - lb + lbs[2])?;
         let (vc, cc) = oracle.best_between(&rc, self.turn_into(s - 1), self.turn_out_of(e + 1));
         let tin = self.turn_into(p);
         let tout = self.turn_out_of(p + 1);

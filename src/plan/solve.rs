@@ -86,14 +86,14 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanErr
         }
         Algo::Exact => (exact(problem, &mut oracle)?, None),
         Algo::Lkhd => {
-            let init = raster(problem, &mut oracle).ok_or(PlanError::NoTour)?;
+            let init = construct(problem, &mut oracle)?;
             let (t, s) = improve(problem, &mut oracle, init, &opts.lkhd, started);
             (t, Some(s))
         }
         Algo::Lkh => {
             let blind = problem.with_model(problem.model.distance_only());
             let mut blind_oracle = LinkOracle::new(blind.grid, &blind.passable, &blind.model);
-            let init = raster(&blind, &mut blind_oracle).ok_or(PlanError::NoTour)?;
+            let init = construct(&blind, &mut blind_oracle)?;
             let (t, s) = improve(&blind, &mut blind_oracle, init, &opts.lkhd, started);
             let charged = Tour::from_order(problem, &mut oracle, t.cells().to_vec())
                 .ok_or(PlanError::NoTour)?;
@@ -103,6 +103,14 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanErr
     let runtime = started.elapsed();
     let time_to_best = search.as_ref().map_or(runtime, |s| s.time_to_best);
     finish(problem, &mut oracle, tour, opts.algo, runtime, time_to_best, search)
+}
+
+/// LKH-D's starting tour: the greedy two-step look-ahead (DLS at depth 2).
+/// It moves to neighbours almost always, so it starts with few long links,
+/// and it already sweeps in lanes; starting from the raster instead costs
+/// more time and ends higher (measured on the 8×15 examples).
+fn construct(problem: &Problem, oracle: &mut LinkOracle) -> Result<Tour, PlanError> {
+    dls(problem, oracle, 2, None).ok_or(PlanError::NoTour)
 }
 
 fn finish(

@@ -15,15 +15,18 @@ const ABSENT: u32 = u32::MAX;
 
 #[derive(Clone, Debug)]
 pub struct Tour {
-    cells: Vec<CellId>,
-    links: Vec<Variant>,
-    pos: Vec<u32>,
+    pub(super) cells: Vec<CellId>,
+    pub(super) links: Vec<Variant>,
+    pub(super) pos: Vec<u32>,
     terminal: CellId,
     heading: Option<Dir>,
     turns: TurnCosts,
     /// Turn charged at each position (cached; rebuilt whenever links change).
-    turn: Vec<f64>,
-    total: f64,
+    pub(super) turn: Vec<f64>,
+    pub(super) total: f64,
+    /// Scratch space for applying moves.
+    pub(super) buf_cells: Vec<CellId>,
+    pub(super) buf_links: Vec<Variant>,
 }
 
 impl Tour {
@@ -96,6 +99,8 @@ impl Tour {
             turns,
             turn: Vec::new(),
             total,
+            buf_cells: Vec::new(),
+            buf_links: Vec::new(),
         };
         t.rebuild_turns();
         Some(t)
@@ -166,7 +171,7 @@ impl Tour {
         self.turn.get(i).copied().unwrap_or(0.0)
     }
 
-    fn turn_from_links(&self, i: usize) -> f64 {
+    pub(super) fn turn_from_links(&self, i: usize) -> f64 {
         if i == 0 {
             self.heading.map_or(0.0, |h| self.turns.between(h, self.links[0].first))
         } else {
@@ -186,20 +191,6 @@ impl Tour {
         links + turns
     }
 
-    /// Replaces the tour contents (used by the search when it applies or undoes moves).
-    pub(super) fn replace(&mut self, cells: Vec<CellId>, links: Vec<Variant>, total: f64) {
-        for &c in &self.cells {
-            self.pos[c as usize] = ABSENT;
-        }
-        for (i, &c) in cells.iter().enumerate() {
-            self.pos[c as usize] = i as u32;
-        }
-        self.cells = cells;
-        self.links = links;
-        self.total = total;
-        self.rebuild_turns();
-    }
-
     /// Copies another tour of the same problem into this one without reallocating `pos`.
     pub fn copy_from(&mut self, other: &Tour) {
         for &c in &self.cells {
@@ -210,6 +201,18 @@ impl Tour {
         self.turn.clone_from(&other.turn);
         for (i, &c) in self.cells.iter().enumerate() {
             self.pos[c as usize] = i as u32;
+        }
+        self.total = other.total;
+    }
+
+    /// Copies positions `lo..=hi` from another tour of the same cells that
+    /// differs from this one only there.
+    pub fn copy_range_from(&mut self, other: &Tour, lo: usize, hi: usize) {
+        self.cells[lo..=hi].copy_from_slice(&other.cells[lo..=hi]);
+        self.links[lo..=hi].copy_from_slice(&other.links[lo..=hi]);
+        self.turn[lo..=hi].copy_from_slice(&other.turn[lo..=hi]);
+        for p in lo..=hi {
+            self.pos[self.cells[p] as usize] = p as u32;
         }
         self.total = other.total;
     }
