@@ -251,6 +251,8 @@ enum Entry {
     Known(u32, u8),
     /// Only that no path costs less than this (from a bounded search).
     AtLeast(f64),
+    /// The cheapest path's cost, variants not yet computed.
+    Cheapest(f64),
 }
 
 fn key(a: CellId, b: CellId) -> u64 {
@@ -425,33 +427,42 @@ impl<'a> LinkOracle<'a> {
         e
     }
 
-    /// Like [`link`](Self::link), but `None` when no path from `a` to `b`
-    /// costs at most `budget` — found by a cheap bounded search and
-    /// remembered, so a link that cannot pay for a move is never computed in
-    /// full.
-    pub fn link_within(&mut self, a: CellId, b: CellId, budget: f64) -> Option<LinkRef> {
+    /// The cost of the cheapest path from `a` to `b` (its own turns
+    /// included) if it is at most `budget`, else `None`. Found by one cheap
+    /// bounded search and remembered, so links that cannot pay for a move
+    /// are never computed in full.
+    pub fn cheapest_within(&mut self, a: CellId, b: CellId, budget: f64) -> Option<f64> {
         if let Some(v) = self.direct(a, b) {
-            return (v.cost <= budget).then_some(LinkRef::Direct(v));
+            return (v.cost <= budget).then_some(v.cost);
         }
         let (lo, hi) = if a < b { (a, b) } else { (b, a) };
         let k = key(lo, hi);
-        let (at, len) = match self.cache.get(&k) {
-            Some(&Entry::Known(at, len)) => (at, len),
+        let c = match self.cache.get(&k) {
+            Some(&Entry::Known(at, len)) => {
+                if len == 0 {
+                    return None;
+                }
+                self.arena[at as usize].cost
+            }
+            Some(&Entry::Cheapest(c)) => c,
             Some(&Entry::AtLeast(x)) if x >= budget => return None,
-            _ => {
-                if budget.is_finite() && !self.reachable_within(lo, hi, budget) {
+            _ => match self.cheapest_search(lo, hi, budget) {
+                Some(c) => {
+                    self.cache.insert(k, Entry::Cheapest(c));
+                    c
+                }
+                None => {
                     self.cache.insert(k, Entry::AtLeast(budget));
                     return None;
                 }
-                self.store(k, lo, hi)
-            }
+            },
         };
-        let r = LinkRef::Stored { at, len, rev: a > b };
-        (len > 0 && self.get(&r, 0).cost <= budget).then_some(r)
+        (c <= budget).then_some(c)
     }
 
-    /// Whether some path from `a` to `b` costs at most `budget` (turns inside it included).
-    fn reachable_within(&mut self, a: CellId, b: CellId, budget: f64) -> bool {
+    /// The cheapest path cost from `a` to `b` if at most `budget`: A* from
+    /// all first steps at once, stopping at the first arrival.
+    fn cheapest_search(&mut self, a: CellId, b: CellId, budget: f64) -> Option<f64> {
         self.stats.searches += 1;
         self.scratch.reset();
         let (tr, tc) = self.rc[b as usize];
@@ -481,7 +492,7 @@ impl<'a> LinkOracle<'a> {
             self.stats.pops += 1;
             let cell = s / 8;
             if cell == b {
-                return true;
+                return Some(g);
             }
             let d = Dir::from_index((s % 8) as usize);
             let moves = self.moves[cell as usize];
@@ -501,7 +512,7 @@ impl<'a> LinkOracle<'a> {
                 }
             }
         }
-        false
+        None
     }
 
     /// The variant of `r` cheapest to fly between an arrival heading `tin`

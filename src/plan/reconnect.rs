@@ -141,22 +141,20 @@ impl Tour {
                 }
             }
         }
-        if prune && bound >= old - 1e-9 {
-            return None;
+        if prune {
+            let fixed_cost: f64 = fixed[..m].iter().flatten().map(|v| v.cost).sum();
+            let new_links: SmallVec<[(CellId, CellId); MAX_SEGS]> =
+                (0..m).filter(|&j| fixed[j].is_none()).map(|j| ends[j]).collect();
+            if bound >= old - 1e-9 || !could_gain(oracle, old - fixed_cost, &new_links) {
+                return None;
+            }
         }
         let mut options = [LinkRef::Direct(NONE); MAX_SEGS];
         for j in 0..m {
             options[j] = match fixed[j] {
                 Some(v) => LinkRef::Direct(v),
                 None => {
-                    let (a, b) = ends[j];
-                    let r = if prune {
-                        // What this link may cost for the move to still gain.
-                        let budget = old - bound + oracle.lower_bound(a, b);
-                        oracle.link_within(a, b, budget)?
-                    } else {
-                        oracle.link(a, b)
-                    };
+                    let r = oracle.link(ends[j].0, ends[j].1);
                     if r.is_empty() {
                         return None;
                     }
@@ -266,6 +264,30 @@ impl Tour {
     }
 }
 
+/// Whether new links between these cell pairs could cost less than `old`
+/// in total: first by straight-line lower bounds, then by the cheapest path
+/// of each link under what the others leave it (bounded searches, cached),
+/// so that full link variants are only ever computed for moves that may gain.
+pub fn could_gain(oracle: &mut LinkOracle, old: f64, links: &[(CellId, CellId)]) -> bool {
+    let mut low: SmallVec<[f64; MAX_SEGS]> =
+        links.iter().map(|&(a, b)| oracle.lower_bound(a, b)).collect();
+    let mut sum: f64 = low.iter().sum();
+    if sum >= old - 1e-9 {
+        return false;
+    }
+    for (j, &(a, b)) in links.iter().enumerate() {
+        let budget = old - (sum - low[j]);
+        match oracle.cheapest_within(a, b, budget) {
+            Some(c) => {
+                sum += c - low[j];
+                low[j] = c;
+            }
+            None => return false,
+        }
+    }
+    sum < old - 1e-9
+}
+
 /// Fast exact evaluation of the two most frequent moves in general
 /// position, where the new links do not share a cell whose turn they would
 /// both change: each new link then picks its best variant on its own. They
@@ -297,12 +319,10 @@ impl Tour {
             + self.turn_at(p + 1)
             + self.turn_at(q)
             + self.turn_at(q + 1);
-        let (lb1, lb2) = (oracle.lower_bound(a, b), oracle.lower_bound(c, d));
-        if lb1 + lb2 >= old - 1e-9 {
+        if !could_gain(oracle, old, &[(a, b), (c, d)]) {
             return None;
         }
-        let r1 = oracle.link_within(a, b, old - lb2)?;
-        let r2 = oracle.link_within(c, d, old - lb1)?;
+        let (r1, r2) = (oracle.link(a, b), oracle.link(c, d));
         let (v1, c1) =
             oracle.best_between(&r1, self.turn_into(p), Some(self.link(q - 1).last.opposite()));
         let (v2, c2) = oracle.best_between(
@@ -346,18 +366,12 @@ impl Tour {
         if e != s {
             old += self.turn_at(e);
         }
-        let lbs = [
-            oracle.lower_bound(gap_from, gap_to),
-            oracle.lower_bound(ins_from, head),
-            oracle.lower_bound(tail, ins_to),
-        ];
-        let lb: f64 = lbs.iter().sum();
-        if lb >= old - 1e-9 {
+        if !could_gain(oracle, old, &[(gap_from, gap_to), (ins_from, head), (tail, ins_to)]) {
             return None;
         }
-        let rc = oracle.link_within(gap_from, gap_to, old - lb + lbs[0])?;
-        let ri = oracle.link_within(ins_from, head, old - lb + lbs[1])?;
-        let ro = oracle.link_within(tail, ins_to, old - lb + lbs[2])?;
+        let rc = oracle.link(gap_from, gap_to);
+        let ri = oracle.link(ins_from, head);
+        let ro = oracle.link(tail, ins_to);
         let (vc, cc) = oracle.best_between(&rc, self.turn_into(s - 1), self.turn_out_of(e + 1));
         let tin = self.turn_into(p);
         let tout = self.turn_out_of(p + 1);
