@@ -27,6 +27,9 @@ impl BoundaryRule {
     }
 }
 
+/// How far (m) a cell may poke out of the area and still count as inside.
+const EDGE_TOLERANCE_M: f64 = 0.1;
+
 /// Largest grid we agree to build; beyond this the cell size is surely a mistake.
 const MAX_CELLS: f64 = 4_000_000.0;
 
@@ -73,7 +76,17 @@ pub fn rasterise(name: &str, area: &GeoArea, opts: &LoadOptions) -> Result<Grid,
             let square = Rect::new(Coord { x: x0, y: y1 - cell }, Coord { x: x0 + cell, y: y1 });
             let sq_poly = square.to_polygon();
             let inside = match opts.boundary {
-                BoundaryRule::Inside => area.include.iter().any(|p| p.contains(&sq_poly)),
+                BoundaryRule::Inside => {
+                    // Shrunk by a few centimetres so that a cell on a straight
+                    // edge is not lost to the projection's curvature.
+                    let t = EDGE_TOLERANCE_M.min(cell / 4.0);
+                    let inner = Rect::new(
+                        Coord { x: x0 + t, y: y1 - cell + t },
+                        Coord { x: x0 + cell - t, y: y1 - t },
+                    )
+                    .to_polygon();
+                    area.include.iter().any(|p| p.contains(&inner))
+                }
                 BoundaryRule::Centre => {
                     let centre = Point::new(x0 + cell / 2.0, y1 - cell / 2.0);
                     area.include.iter().any(|p| p.contains(&centre))

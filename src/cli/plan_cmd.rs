@@ -16,7 +16,7 @@ pub struct PlanArgs {
     #[arg(long = "map", visible_alias = "area", value_name = "FILE")]
     pub map: PathBuf,
     /// Cell side in metres.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     pub cell_m: f64,
     /// Planner.
     #[arg(long, value_enum, default_value_t = Algo::Lkhd)]
@@ -34,10 +34,10 @@ pub struct PlanArgs {
     #[arg(long, default_value = "8", value_parser = Neighbourhood::parse)]
     pub neighbourhood: Neighbourhood,
     /// Energy per metre, kJ/m.
-    #[arg(long, default_value_t = EnergyModel::PAPER_LAMBDA)]
+    #[arg(long, default_value_t = EnergyModel::PAPER_LAMBDA, allow_negative_numbers = true)]
     pub lambda: f64,
     /// Energy per degree of turn, kJ/deg.
-    #[arg(long, default_value_t = EnergyModel::PAPER_GAMMA)]
+    #[arg(long, default_value_t = EnergyModel::PAPER_GAMMA, allow_negative_numbers = true)]
     pub gamma: f64,
     /// Launch cell as ROW,COL (or LAT,LON for geo areas) when the file marks none.
     #[arg(long)]

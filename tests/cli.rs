@@ -1,0 +1,130 @@
+//! The `eecpp` binary end to end: the README's first command, JSON output,
+//! and clear errors (exit code 2, a message naming the problem) for bad input.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn eecpp(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_eecpp"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs the binary")
+}
+
+fn tmp(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("eecpp-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn fails_with(args: &[&str], needle: &str) {
+    let out = eecpp(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: expected exit 2, stderr: {err}");
+    assert!(err.contains(needle), "{args:?}: stderr lacks {needle:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+}
+
+#[test]
+fn readme_first_command_plans_the_example() {
+    let out = eecpp(&["plan", "--map", "config/examples/area4.txt"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    for field in ["energy", "distance", "turns", "cells", "runtime"] {
+        assert!(text.contains(field), "output lacks {field}: {text}");
+    }
+}
+
+#[test]
+fn json_has_the_numbers_and_the_tour() {
+    let out = eecpp(&["plan", "--map", "config/examples/area1.txt", "--json", "--seed", "3"]);
+    assert!(out.status.success());
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let d = &doc["drones"][0];
+    let cells = d["cells"].as_u64().unwrap();
+    assert_eq!(cells, doc["area"]["free_cells"].as_u64().unwrap());
+    assert_eq!(d["tour"].as_array().unwrap().len() as u64, cells);
+    assert_eq!(d["tour"][0], serde_json::json!([0, 14]));
+    let wps = d["waypoints"].as_array().unwrap();
+    assert!(wps.len() >= 4);
+    assert_eq!(wps[0]["row"], 0);
+    assert!(wps[0]["x_m"].as_f64().unwrap() > 0.0);
+    let e = d["energy_kj"].as_f64().unwrap();
+    let dist = d["distance_m"].as_f64().unwrap();
+    let turns = d["turn_deg"].as_f64().unwrap();
+    assert!((e - (0.1164 * dist + 0.0173 * turns)).abs() < 1e-9 * e);
+    assert_eq!(d["seed"], 3);
+}
+
+#[test]
+fn every_algorithm_runs_from_the_command_line() {
+    for algo in ["lkhd", "lkh", "raster", "dls", "exact"] {
+        let map = if algo == "exact" {
+            "config/examples/rect2x4.txt"
+        } else {
+            "config/examples/area2.txt"
+        };
+        let out = eecpp(&["plan", "--map", map, "--algo", algo, "--json"]);
+        assert!(out.status.success(), "{algo}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+}
+
+#[test]
+fn geo_areas_plan_with_lat_lon_waypoints() {
+    for f in ["config/examples/field.geojson", "config/examples/field.plan"] {
+        let out = eecpp(&["plan", "--area", f, "--json"]);
+        assert!(out.status.success(), "{f}: {}", String::from_utf8_lossy(&out.stderr));
+        let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let wp = &doc["drones"][0]["waypoints"][0];
+        let lat = wp["lat"].as_f64().unwrap();
+        let lon = wp["lon"].as_f64().unwrap();
+        assert!((lat - 43.0).abs() < 0.01 && (lon + 78.789).abs() < 0.01, "{lat},{lon}");
+    }
+}
+
+#[test]
+fn bad_input_is_a_clear_error() {
+    let ragged = tmp("ragged.txt", "S...\n...\n");
+    fails_with(&["plan", "--map", ragged.to_str().unwrap()], "ragged.txt:2: row has 3 cells");
+    let unknown = tmp("unknown.txt", "S..\n.x.\n");
+    fails_with(
+        &["plan", "--map", unknown.to_str().unwrap()],
+        "unknown.txt:2:2: unknown character 'x'",
+    );
+    let split = tmp("split.txt", "S.#..\n..#..\n");
+    fails_with(&["plan", "--map", split.to_str().unwrap()], "2 separate regions");
+    let none = tmp("nostart.txt", "...\n...\n");
+    fails_with(&["plan", "--map", none.to_str().unwrap()], "no launch cell");
+    fails_with(&["plan", "--map", none.to_str().unwrap(), "--start", "0,9"], "outside");
+    let wall = tmp("wall.txt", "..#\n...\n");
+    fails_with(&["plan", "--map", wall.to_str().unwrap(), "--start", "0,2"], "obstacle");
+    fails_with(&["plan", "--map", "no/such/file.txt"], "cannot read the area file");
+    fails_with(&["plan", "--map", "config/examples/area1.txt", "--lambda", "-1"], "lambda");
+    fails_with(&["plan", "--map", "config/examples/area1.txt", "--cell-m", "0"], "--cell-m");
+    fails_with(
+        &["plan", "--map", "config/examples/area1.txt", "--algo", "exact"],
+        "at most 18 cells",
+    );
+    let bad_geo = tmp("bad.geojson", r#"{"type":"Point","coordinates":[0,0]}"#);
+    fails_with(&["plan", "--map", bad_geo.to_str().unwrap()], "no Polygon");
+    // clap's own errors for malformed flags.
+    let out = eecpp(&["plan", "--map", "config/examples/area1.txt", "--neighbourhood", "5"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("use 8 or 4"));
+}
+
+#[test]
+fn shipped_campus_map_matches_its_generator() {
+    let shipped = std::fs::read_to_string("config/examples/campus.txt").unwrap();
+    assert_eq!(shipped, eecpp::cli::campus_map(7, 62, 72));
+    let free = shipped
+        .lines()
+        .filter(|l| !l.starts_with(';'))
+        .flat_map(|l| l.chars())
+        .filter(|&c| c != '#')
+        .count();
+    assert!(free >= 3000, "campus map has only {free} free cells");
+}
