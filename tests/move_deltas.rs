@@ -18,7 +18,7 @@ fn layouts(n: usize, picks: &[usize]) -> Vec<Vec<Seg>> {
     let tail = |z: usize| (z + 1 < n).then(|| Seg::fwd(z + 1, n - 1));
     // 2-opt: reverse (p, q].
     if let [p, q, ..] = cuts[..] {
-        if q >= p + 1 {
+        if q > p {
             let mut v = vec![Seg::fwd(0, p), Seg::rev(p + 1, q)];
             v.extend(tail(q));
             out.push(v);

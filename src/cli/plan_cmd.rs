@@ -80,12 +80,20 @@ pub fn run(args: &PlanArgs) -> Result<()> {
             "area": area_json(&area),
             "model": model,
             "drones": [drone_json(&area.grid, 1, &sol, args.seed)],
+            "peak_rss_kb": peak_rss_kb(),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print_human(&area, &sol, args.seed, &model);
     }
     Ok(())
+}
+
+/// Peak resident memory of this process (Linux), for the benchmark's memory figure.
+pub fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 fn pick_start(area: &Area, spec: Option<&str>) -> Result<CellId> {

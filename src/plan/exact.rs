@@ -33,8 +33,8 @@ pub fn exact(problem: &Problem, oracle: &mut LinkOracle) -> Result<Tour, PlanErr
     let full = (1usize << m) - 1;
     let idx = |set: usize, i: usize, d: usize| (set * m + i) * 8 + d;
     let mut dp = vec![f64::INFINITY; (full + 1) * m * 8];
-    for i in 0..m {
-        for v in &from_start[i] {
+    for (i, vs) in from_start.iter().enumerate() {
+        for v in vs {
             let c = v.cost + problem.initial_heading.map_or(0.0, |h| turns.between(h, v.first));
             let k = idx(1 << i, i, v.last.index());
             if c < dp[k] {

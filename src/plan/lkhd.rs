@@ -93,9 +93,9 @@ struct Search<'p, 'g, 'o, 'a> {
 
 #[derive(Clone, Copy, PartialEq)]
 enum MoveKind {
-    TwoOpt,
-    OrOpt,
-    ThreeOpt,
+    Two,
+    Or,
+    Three,
 }
 
 impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
@@ -401,9 +401,9 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
         let r = self.tour.apply(segs, eval);
         self.mark(r);
         match kind {
-            MoveKind::TwoOpt => self.stats.two_opt_moves += 1,
-            MoveKind::OrOpt => self.stats.or_opt_moves += 1,
-            MoveKind::ThreeOpt => self.stats.three_opt_moves += 1,
+            MoveKind::Two => self.stats.two_opt_moves += 1,
+            MoveKind::Or => self.stats.or_opt_moves += 1,
+            MoveKind::Three => self.stats.three_opt_moves += 1,
         }
         for c in touched {
             self.push(c);
@@ -416,9 +416,9 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             self.queued[a as usize] = false;
             let found = self
                 .two_opt(a)
-                .map(|m| (MoveKind::TwoOpt, m))
-                .or_else(|| self.or_opt(a).map(|m| (MoveKind::OrOpt, m)))
-                .or_else(|| self.three_opt(a).map(|m| (MoveKind::ThreeOpt, m)));
+                .map(|m| (MoveKind::Two, m))
+                .or_else(|| self.or_opt(a).map(|m| (MoveKind::Or, m)))
+                .or_else(|| self.three_opt(a).map(|m| (MoveKind::Three, m)));
             if let Some((kind, (segs, eval))) = found {
                 self.apply(kind, &segs, &eval);
                 self.push(a);

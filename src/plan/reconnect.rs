@@ -30,6 +30,10 @@ impl Seg {
     pub fn len(&self) -> usize {
         (self.hi - self.lo + 1) as usize
     }
+    /// Segments always hold at least one position.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
     fn head(&self) -> usize {
         if self.rev { self.hi as usize } else { self.lo as usize }
     }
@@ -187,10 +191,10 @@ impl Tour {
                     continue;
                 }
                 let mut best = f64::INFINITY;
-                for u in 0..options[j - 1].len() {
+                for (u, &pc) in prev.iter().enumerate().take(options[j - 1].len()) {
                     let pu = oracle.get(&options[j - 1], u);
                     let couple = if long { 0.0 } else { turns.between(pu.last, v.first) };
-                    let c = prev[u] + couple;
+                    let c = pc + couple;
                     if c < best {
                         best = c;
                         back[j][k] = u as u8;
