@@ -15,7 +15,8 @@ fn load(name: &str) -> Area {
 
 fn run(area: &Area, algo: Algo, seed: u64) -> Solution {
     let p = Problem::closed_tour(&area.grid, area.starts[0], EnergyModel::PAPER).expect("problem");
-    let opts = SolveOptions { algo, lkhd: LkhdOptions { seed, ..LkhdOptions::default() }, dls_depth: 6 };
+    let opts =
+        SolveOptions { algo, lkhd: LkhdOptions { seed, ..LkhdOptions::default() }, dls_depth: 6 };
     solve(&p, &opts).expect("plans")
 }
 
@@ -45,8 +46,16 @@ fn table(maps: &[&str]) -> Vec<(String, f64, f64, Option<f64>, f64)> {
     let mut summary = Vec::new();
     for name in maps {
         let area = load(name);
-        println!("\n== {name}: {}×{} cells, {} free", area.grid.rows(), area.grid.cols(), area.grid.free_count());
-        println!("{:<8} {:>10} {:>10} {:>8} {:>6} {:>10}", "algo", "energy kJ", "dist m", "turn °", "cells", "time ms");
+        println!(
+            "\n== {name}: {}×{} cells, {} free",
+            area.grid.rows(),
+            area.grid.cols(),
+            area.grid.free_count()
+        );
+        println!(
+            "{:<8} {:>10} {:>10} {:>8} {:>6} {:>10}",
+            "algo", "energy kJ", "dist m", "turn °", "cells", "time ms"
+        );
         let raster = run(&area, Algo::Raster, 1);
         row("raster", &raster, ms(raster.runtime), "");
         let dls = run(&area, Algo::Dls, 1);
@@ -62,7 +71,9 @@ fn table(maps: &[&str]) -> Vec<(String, f64, f64, Option<f64>, f64)> {
             "lkhd",
             &runs[0],
             ttb,
-            &format!("(seed 1; median over {SEEDS} seeds: best found at {ttb:.1} ms, run {total:.1} ms; energy mean {mean:.2}, best {best:.2})"),
+            &format!(
+                "(seed 1; median over {SEEDS} seeds: best found at {ttb:.1} ms, run {total:.1} ms; energy mean {mean:.2}, best {best:.2})"
+            ),
         );
         let exact = (area.grid.free_count() <= MAX_EXACT_CELLS).then(|| run(&area, Algo::Exact, 1));
         if let Some(x) = &exact {
@@ -82,13 +93,23 @@ fn table(maps: &[&str]) -> Vec<(String, f64, f64, Option<f64>, f64)> {
             print!("  lkhd/exact {:.4}", l / x.stats.energy_kj);
         }
         println!();
-        summary.push((name.to_string(), l / raster.stats.energy_kj, l / dls.stats.energy_kj, exact.map(|x| l / x.stats.energy_kj), ttb));
+        summary.push((
+            name.to_string(),
+            l / raster.stats.energy_kj,
+            l / dls.stats.energy_kj,
+            exact.map(|x| l / x.stats.energy_kj),
+            ttb,
+        ));
     }
     summary
 }
 
 fn main() {
-    println!("eecpp planner benchmark (λ = {} kJ/m, γ = {} kJ/deg, 10 m cells)", EnergyModel::PAPER_LAMBDA, EnergyModel::PAPER_GAMMA);
+    println!(
+        "eecpp planner benchmark (λ = {} kJ/m, γ = {} kJ/deg, 10 m cells)",
+        EnergyModel::PAPER_LAMBDA,
+        EnergyModel::PAPER_GAMMA
+    );
     println!("\n### Rectangles without obstacles (paper Fig. 6)");
     table(&["rect2x4", "rect3x6", "rect4x8", "rect5x10"]);
     println!("\n### 8×15 maps with obstacles (paper Fig. 8, Table I)");
@@ -104,7 +125,10 @@ fn main() {
     let exe = env!("CARGO_BIN_EXE_eecpp");
     let map = format!("{}/config/examples/campus.txt", env!("CARGO_MANIFEST_DIR"));
     for algo in ["raster", "lkh", "lkhd"] {
-        let out = Command::new(exe).args(["plan", "--map", &map, "--algo", algo, "--json"]).output().expect("runs eecpp");
+        let out = Command::new(exe)
+            .args(["plan", "--map", &map, "--algo", algo, "--json"])
+            .output()
+            .expect("runs eecpp");
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
         let d = &doc["drones"][0];
