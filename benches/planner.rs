@@ -42,7 +42,9 @@ fn row(name: &str, s: &Solution, time: f64, extra: &str) {
     );
 }
 
-fn table(maps: &[&str]) -> Vec<(String, f64, f64, Option<f64>, f64)> {
+type Summary = Vec<(String, f64, f64, Option<f64>, Vec<f64>)>;
+
+fn table(maps: &[&str]) -> Summary {
     let mut summary = Vec::new();
     for name in maps {
         let area = load(name);
@@ -98,7 +100,7 @@ fn table(maps: &[&str]) -> Vec<(String, f64, f64, Option<f64>, f64)> {
             l / raster.stats.energy_kj,
             l / dls.stats.energy_kj,
             exact.map(|x| l / x.stats.energy_kj),
-            ttb,
+            runs.iter().map(|s| ms(s.time_to_best)).collect(),
         ));
     }
     summary
@@ -114,9 +116,10 @@ fn main() {
     table(&["rect2x4", "rect3x6", "rect4x8", "rect5x10"]);
     println!("\n### 8×15 maps with obstacles (paper Fig. 8, Table I)");
     let s = table(&["area1", "area2", "area3", "area4"]);
-    let ttbs: Vec<f64> = s.iter().map(|r| r.4).collect();
+    let ttbs: Vec<f64> = s.iter().flat_map(|r| r.4.iter().copied()).collect();
+    let runs = ttbs.len();
     println!(
-        "\nobstacle maps: LKH-D better than raster by {} %; median time to best {:.1} ms",
+        "\nobstacle maps: LKH-D better than raster by {} %; median time to best over all {runs} runs {:.1} ms",
         s.iter().map(|r| format!("{:.1}", 100.0 * (1.0 - r.1))).collect::<Vec<_>>().join(" / "),
         median(ttbs)
     );

@@ -60,7 +60,7 @@ impl Default for LkhdOptions {
 
 /// The default kick budget for a tour of `n` cells.
 pub fn default_kicks(n: usize) -> usize {
-    (3 * n).clamp(300, 6_000)
+    (3 * n).clamp(300, 4_000)
 }
 
 /// What the search did.
