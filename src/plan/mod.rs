@@ -3,6 +3,7 @@
 //! exact solver and the validator every result passes. Pure and
 //! deterministic: no I/O, no clocks except for reporting run time.
 
+mod balance;
 mod candidates;
 mod dls;
 mod exact;
@@ -15,6 +16,7 @@ mod solve;
 mod tour;
 mod validate;
 
+pub use balance::{DronePlan, FleetOptions, FleetPlan, Progress, Split, plan_fleet, spread_homes};
 pub use candidates::Candidates;
 pub use exact::MAX_EXACT_CELLS;
 pub use links::{LinkOracle, LinkRef, OracleStats, TurnCosts, Variant, Variants, dominates};
@@ -44,4 +46,6 @@ pub enum PlanError {
     NoTour,
     #[error("plan failed validation: {0}")]
     Invalid(String),
+    #[error("{0}")]
+    Fleet(String),
 }

@@ -35,7 +35,10 @@ impl<'g> Problem<'g> {
         Self::region_tour(grid, &grid.free_cells(), start, model)
     }
 
-    /// Cover `region` (which must contain `start`) and return, flying only over the region.
+    /// Cover `region` from `start` and return. When the region holds the
+    /// start and is connected, the drone flies only over its own region;
+    /// otherwise (a launch point shared with other drones, or a scattered
+    /// region) it may cross any free cell on the way.
     pub fn region_tour(
         grid: &'g Grid,
         region: &[CellId],
@@ -47,6 +50,12 @@ impl<'g> Problem<'g> {
             if grid.is_free(c) {
                 passable[c as usize] = true;
             }
+        }
+        let own = passable.get(start as usize).copied().unwrap_or(false)
+            && reach(grid, &passable, start).iter().filter(|&&r| r).count()
+                == passable.iter().filter(|&&p| p).count();
+        if !own {
+            passable.copy_from_slice(grid.free_mask());
         }
         let targets = region.iter().copied().filter(|&c| c != start).collect();
         let p = Problem {
@@ -105,19 +114,7 @@ impl<'g> Problem<'g> {
                 });
             }
         }
-        let mut seen = vec![false; g.len()];
-        let mut queue = VecDeque::from([self.start]);
-        seen[self.start as usize] = true;
-        while let Some(c) = queue.pop_front() {
-            for d in Dir::ALL {
-                if let Some(n) = g.step(&self.passable, c, d) {
-                    if !seen[n as usize] {
-                        seen[n as usize] = true;
-                        queue.push_back(n);
-                    }
-                }
-            }
-        }
+        let seen = reach(g, &self.passable, self.start);
         let mut unreachable: Vec<CellId> = self
             .targets
             .iter()
@@ -138,4 +135,25 @@ impl<'g> Problem<'g> {
         }
         Ok(())
     }
+}
+
+/// Cells reachable from `from` by legal moves within `mask`.
+fn reach(g: &Grid, mask: &[bool], from: CellId) -> Vec<bool> {
+    let mut seen = vec![false; g.len()];
+    if (from as usize) >= g.len() || !mask[from as usize] {
+        return seen;
+    }
+    let mut queue = VecDeque::from([from]);
+    seen[from as usize] = true;
+    while let Some(c) = queue.pop_front() {
+        for d in Dir::ALL {
+            if let Some(n) = g.step(mask, c, d) {
+                if !seen[n as usize] {
+                    seen[n as usize] = true;
+                    queue.push_back(n);
+                }
+            }
+        }
+    }
+    seen
 }
