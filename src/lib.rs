@@ -8,6 +8,8 @@
 //!   a grid of free and obstacle cells, legal moves, the local metric frame.
 //! - [`plan`] — one drone's tour: turn-aware links, LKH-D, the raster and DLS
 //!   baselines, the exact solver, and the validator every plan passes.
+//! - [`mission`] — tours as autopilot missions: QGC `.plan` and WPL 110 files.
+//! - [`picture`] — SVG briefing pictures of a fleet plan.
 //! - [`cli`] — the `eecpp` command line.
 //!
 //! The planner (`energy`, `area`, `plan`) is pure and deterministic for a
@@ -16,4 +18,6 @@
 pub mod area;
 pub mod cli;
 pub mod energy;
+pub mod mission;
+pub mod picture;
 pub mod plan;

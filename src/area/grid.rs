@@ -73,6 +73,8 @@ pub struct Grid {
     /// Local north coordinate of the grid's north edge, metres.
     north_m: f64,
     frame: Option<LocalFrame>,
+    /// Cells outside the surveyed area (geo areas); all other non-free cells are obstacles.
+    outside: Vec<bool>,
 }
 
 impl Grid {
@@ -92,7 +94,21 @@ impl Grid {
             west_m: 0.0,
             north_m: f64::from(rows) * cell_m,
             frame: None,
+            outside: Vec::new(),
         }
+    }
+
+    /// Marks which non-free cells lie outside the area rather than on an obstacle.
+    pub fn with_outside(mut self, outside: Vec<bool>) -> Self {
+        if outside.len() == self.free.len() {
+            self.outside = outside;
+        }
+        self
+    }
+
+    /// Whether a cell lies outside the surveyed area (as opposed to on an obstacle).
+    pub fn is_outside(&self, id: CellId) -> bool {
+        self.outside.get(id as usize).copied().unwrap_or(false)
     }
 
     pub fn with_neighbourhood(mut self, n: Neighbourhood) -> Self {

@@ -69,6 +69,7 @@ pub fn rasterise(name: &str, area: &GeoArea, opts: &LoadOptions) -> Result<Grid,
     let obstacles: Vec<(Rect<f64>, &Polygon<f64>)> =
         area.exclude.iter().filter_map(|p| p.bounding_rect().map(|r| (r, p))).collect();
     let mut free = Vec::with_capacity((rows * cols) as usize);
+    let mut outside = Vec::with_capacity((rows * cols) as usize);
     for r in 0..rows {
         for c in 0..cols {
             let x0 = west + f64::from(c) * cell;
@@ -95,13 +96,13 @@ pub fn rasterise(name: &str, area: &GeoArea, opts: &LoadOptions) -> Result<Grid,
             let blocked = inside
                 && obstacles.iter().any(|(bb, p)| bb.intersects(&square) && p.intersects(&sq_poly));
             free.push(inside && !blocked);
+            outside.push(!inside);
         }
     }
-    Ok(Grid::new(rows, cols, cell, free).with_neighbourhood(opts.neighbourhood).georeferenced(
-        west,
-        north,
-        Some(area.frame),
-    ))
+    Ok(Grid::new(rows, cols, cell, free)
+        .with_outside(outside)
+        .with_neighbourhood(opts.neighbourhood)
+        .georeferenced(west, north, Some(area.frame)))
 }
 
 #[cfg(test)]

@@ -1,14 +1,24 @@
-//! `eecpp plan`: load an area, plan, validate, report.
+//! `eecpp plan`: load an area, split it among the drones, plan each tour,
+//! validate, report, and (with `--out`) write missions, a picture and a summary.
 
 use super::draw::draw_path;
-use crate::area::{self, Area, BoundaryRule, CellId, Grid, LatLon, LoadOptions, Neighbourhood};
+use crate::area::{
+    self, Area, BoundaryRule, CellId, Grid, LatLon, LoadOptions, LocalFrame, Neighbourhood,
+};
 use crate::energy::EnergyModel;
-use crate::plan::{Algo, LkhdOptions, Problem, Solution, SolveOptions, solve};
-use anyhow::{Context, Result, bail};
+use crate::mission::{
+    MissionEnd, MissionSettings, mission_for_path, turn_points, write_qgc_plan, write_wpl,
+};
+use crate::picture::{DroneLayer, plan_svg};
+use crate::plan::{
+    Algo, DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split, plan_fleet, solve,
+};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
-use serde_json::json;
-use std::path::PathBuf;
-use std::time::Duration;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 #[derive(Args, Debug)]
 pub struct PlanArgs {
@@ -18,16 +28,26 @@ pub struct PlanArgs {
     /// Cell side in metres.
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     pub cell_m: f64,
-    /// Planner.
+    /// Number of drones (default: one per launch point).
+    #[arg(long)]
+    pub drones: Option<usize>,
+    /// Launch point of a drone, ROW,COL or (geo areas / --origin) LAT,LON; repeat per drone.
+    /// One launch point for several drones means they share it.
+    #[arg(long, value_name = "ROW,COL|LAT,LON")]
+    pub start: Vec<String>,
+    /// Planner for each drone's tour.
     #[arg(long, value_enum, default_value_t = Algo::Lkhd)]
     pub algo: Algo,
-    /// Seed of LKH-D's kicks (same seed, same tour).
+    /// How the area is divided among drones.
+    #[arg(long, value_enum, default_value_t = Split::Grow)]
+    pub split: Split,
+    /// Seed of LKH-D's kicks (same seed, same tours).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Stop searching after this many milliseconds (LKH-D kicks, DLS look-ahead).
+    /// Stop searching after this many milliseconds (LKH-D kicks, DLS look-ahead), per tour.
     #[arg(long, value_name = "MS")]
     pub time_ms: Option<u64>,
-    /// Number of LKH-D kicks (default: 3 per cell, 300..4000).
+    /// Number of LKH-D kicks per tour (default: 3 per cell, 300..4000).
     #[arg(long)]
     pub kicks: Option<usize>,
     /// Moves between cells: 8 (diagonals, no corner cutting) or 4.
@@ -39,32 +59,58 @@ pub struct PlanArgs {
     /// Energy per degree of turn, kJ/deg.
     #[arg(long, default_value_t = EnergyModel::PAPER_GAMMA, allow_negative_numbers = true)]
     pub gamma: f64,
-    /// Launch cell as ROW,COL (or LAT,LON for geo areas) when the file marks none.
-    #[arg(long)]
-    pub start: Option<String>,
     /// Geo areas: cells on the edge count when wholly inside (inside) or when their centre is (centre).
     #[arg(long, default_value = "inside", value_parser = BoundaryRule::parse)]
     pub boundary: BoundaryRule,
+    /// Place an ASCII map on the globe: LAT,LON of its north-west corner.
+    #[arg(long, value_name = "LAT,LON")]
+    pub origin: Option<String>,
     /// Look-ahead depth of the DLS baseline.
     #[arg(long, default_value_t = 6)]
     pub dls_depth: usize,
-    /// Print the result as JSON.
+    /// Write drone-<k>.plan, drone-<k>.waypoints, plan.svg and summary.json here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Mission altitude above home, metres.
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+    pub alt: f64,
+    /// Mission ground speed, m/s.
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+    pub speed: f64,
+    /// How missions end.
+    #[arg(long, value_enum, default_value_t = MissionEnd::Rtl)]
+    pub end: MissionEnd,
+    /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
 }
 
+/// The plan of every drone, however it was made.
+struct Outcome {
+    drones: Vec<DronePlan>,
+    runtime: Duration,
+    split: Option<(Split, usize, usize)>,
+}
+
 pub fn run(args: &PlanArgs) -> Result<()> {
     let model = EnergyModel::new(args.lambda, args.gamma)?;
+    let settings = MissionSettings { alt_m: args.alt, speed_m_s: args.speed, end: args.end };
+    settings.check().map_err(|e| anyhow!("--alt/--speed: {e}"))?;
     let opts = LoadOptions {
         cell_m: args.cell_m,
         neighbourhood: args.neighbourhood,
         boundary: args.boundary,
     };
-    let area = area::load(&args.map, &opts)?;
-    area.check_connected()?;
-    let start = pick_start(&area, args.start.as_deref())?;
-    let problem = Problem::closed_tour(&area.grid, start, model)?;
-    let solve_opts = SolveOptions {
+    let mut area = area::load(&args.map, &opts)?;
+    if let Some(o) = &args.origin {
+        if area.grid.frame().is_some() {
+            bail!("--origin is only for ASCII maps; {} is already geo-referenced", area.source);
+        }
+        let p = LatLon::parse(o).map_err(|m| anyhow!("--origin: {m}"))?;
+        area.grid = area.grid.clone().georeferenced(0.0, 0.0, Some(LocalFrame::new(p)));
+    }
+    let homes = pick_homes(&area, &args.start, args.drones)?;
+    let tours = SolveOptions {
         algo: args.algo,
         lkhd: LkhdOptions {
             seed: args.seed,
@@ -74,51 +120,109 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         },
         dls_depth: args.dls_depth,
     };
-    let sol = solve(&problem, &solve_opts).with_context(|| format!("planning {}", area.source))?;
-    if args.json {
-        let doc = json!({
-            "area": area_json(&area),
-            "model": model,
-            "drones": [drone_json(&area.grid, 1, &sol, args.seed)],
-            "peak_rss_kb": peak_rss_kb(),
-        });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
+    let outcome = if homes.len() == 1 {
+        area.check_connected()?;
+        let started = Instant::now();
+        let problem = Problem::closed_tour(&area.grid, homes[0], model)?;
+        let solution =
+            solve(&problem, &tours).with_context(|| format!("planning {}", area.source))?;
+        let region = area.grid.free_cells();
+        Outcome {
+            drones: vec![DronePlan { home: homes[0], region, solution }],
+            runtime: started.elapsed(),
+            split: None,
+        }
     } else {
-        print_human(&area, &sol, args.seed, &model);
+        let fleet_opts = FleetOptions { tours, split: args.split, ..FleetOptions::default() };
+        let fleet = with_progress(fleet_opts.max_rounds + fleet_opts.polish_rounds, |report| {
+            plan_fleet(&area.grid, &homes, model, &fleet_opts, report)
+        })
+        .with_context(|| format!("planning {} for {} drones", area.source, homes.len()))?;
+        Outcome {
+            runtime: fleet.runtime,
+            split: Some((fleet.split, fleet.rounds, fleet.transfers)),
+            drones: fleet.drones,
+        }
+    };
+    let mut summary = summary_json(&area, &model, &outcome, args);
+    if let Some(dir) = &args.out {
+        let written = write_outputs(dir, &area, &outcome, &settings, &model)?;
+        summary["files"] = json!(written);
+        let text = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(dir.join("summary.json"), text + "\n")
+            .map_err(|e| anyhow!("cannot write {}: {e}", dir.join("summary.json").display()))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print_human(&area, &outcome, &model, args);
     }
     Ok(())
 }
 
-/// Peak resident memory of this process (Linux), for the benchmark's memory figure.
-pub fn peak_rss_kb() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
+/// Runs `work`, showing a progress bar on stderr only once it has taken a second.
+fn with_progress<T>(
+    len: usize,
+    work: impl FnOnce(&mut dyn FnMut(&crate::plan::Progress)) -> T,
+) -> T {
+    let started = Instant::now();
+    let bar = ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::hidden());
+    if let Ok(style) = ProgressStyle::with_template(
+        "{spinner} balancing {bar:30} {pos}/{len} transfers tried  {msg}",
+    ) {
+        bar.set_style(style);
+    }
+    let mut shown = false;
+    let out = work(&mut |p| {
+        if !shown && started.elapsed() > Duration::from_secs(1) {
+            bar.set_draw_target(ProgressDrawTarget::stderr());
+            shown = true;
+        }
+        bar.set_length(p.max_rounds as u64);
+        bar.set_position(p.round as u64);
+        bar.set_message(format!(
+            "max {:.1} kJ, max/mean {:.3}",
+            p.max_kj,
+            p.max_kj / p.mean_kj.max(1e-9)
+        ));
+    });
+    bar.finish_and_clear();
+    out
 }
 
-fn pick_start(area: &Area, spec: Option<&str>) -> Result<CellId> {
-    if let Some(s) = spec {
-        if area.grid.frame().is_some() && s.contains('.') {
-            let p = LatLon::parse(s).map_err(|m| anyhow::anyhow!("--start: {m}"))?;
-            return Ok(area.start_from_latlon(p, "--start")?);
-        }
-        return Ok(area.start_from_rowcol(s)?);
+fn parse_start(area: &Area, spec: &str) -> Result<CellId> {
+    if area.grid.frame().is_some() && spec.contains('.') {
+        let p = LatLon::parse(spec).map_err(|m| anyhow!("--start {spec}: {m}"))?;
+        return Ok(area.start_from_latlon(p, "--start")?);
     }
-    match area.starts.as_slice() {
-        [one] => Ok(*one),
-        [] => bail!(
+    Ok(area.start_from_rowcol(spec)?)
+}
+
+fn pick_homes(area: &Area, specs: &[String], drones: Option<usize>) -> Result<Vec<CellId>> {
+    let given: Vec<CellId> = if specs.is_empty() {
+        area.starts.clone()
+    } else {
+        specs.iter().map(|s| parse_start(area, s)).collect::<Result<_>>()?
+    };
+    if given.is_empty() {
+        bail!(
             "{}: no launch cell: mark one with 'S' in the map (or a home point in a geo file) or pass --start ROW,COL",
             area.source
-        ),
-        many => bail!(
-            "{}: the file marks {} launch cells but single-drone planning needs one; keep one 'S' or pass --start ROW,COL",
-            area.source,
-            many.len()
+        );
+    }
+    match drones {
+        None => Ok(given),
+        Some(0) => bail!("--drones 0: at least one drone is needed"),
+        Some(k) if k == given.len() => Ok(given),
+        Some(k) if given.len() == 1 => Ok(vec![given[0]; k]),
+        Some(k) => bail!(
+            "{} launch points for {k} drones: give one launch point per drone (--start, repeated) or a single shared one",
+            given.len()
         ),
     }
 }
 
-fn area_json(area: &Area) -> serde_json::Value {
+fn area_json(area: &Area) -> Value {
     let g = &area.grid;
     json!({
         "source": area.source,
@@ -131,24 +235,17 @@ fn area_json(area: &Area) -> serde_json::Value {
     })
 }
 
-/// Turn points of a flown path: start, every cell where the heading changes, end.
-pub fn waypoints(grid: &Grid, path: &[CellId]) -> Vec<CellId> {
-    let mut out = Vec::new();
-    for (k, &c) in path.iter().enumerate() {
-        let keep = k == 0
-            || k + 1 == path.len()
-            || grid.step_dir(grid.free_mask(), path[k - 1], c)
-                != grid.step_dir(grid.free_mask(), c, path[k + 1]);
-        if keep {
-            out.push(c);
-        }
-    }
-    out
+/// Peak resident memory of this process (Linux), for the benchmark's memory figure.
+pub fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
-fn drone_json(grid: &Grid, drone: usize, sol: &Solution, seed: u64) -> serde_json::Value {
+fn drone_json(grid: &Grid, k: usize, d: &DronePlan, seed: u64) -> Value {
+    let sol = &d.solution;
     let tour: Vec<[u32; 2]> = sol.order.iter().map(|&c| grid.cell(c).into()).collect();
-    let wps: Vec<serde_json::Value> = waypoints(grid, &sol.path)
+    let wps: Vec<Value> = turn_points(grid, &sol.path)
         .into_iter()
         .map(|c| {
             let cell = grid.cell(c);
@@ -163,11 +260,11 @@ fn drone_json(grid: &Grid, drone: usize, sol: &Solution, seed: u64) -> serde_jso
         })
         .collect();
     json!({
-        "drone": drone,
+        "drone": k + 1,
         "algo": sol.algo,
         "seed": seed,
-        "start": <[u32; 2]>::from(grid.cell(sol.order[0])),
-        "cells": sol.order.len(),
+        "start": <[u32; 2]>::from(grid.cell(d.home)),
+        "cells": d.region.len(),
         "energy_kj": sol.stats.energy_kj,
         "distance_m": sol.stats.distance_m,
         "turn_deg": sol.stats.turn_deg,
@@ -181,7 +278,111 @@ fn drone_json(grid: &Grid, drone: usize, sol: &Solution, seed: u64) -> serde_jso
     })
 }
 
-fn print_human(area: &Area, sol: &Solution, seed: u64, model: &EnergyModel) {
+fn summary_json(area: &Area, model: &EnergyModel, o: &Outcome, args: &PlanArgs) -> Value {
+    let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
+    let max = e.iter().copied().fold(0.0, f64::max);
+    let mean = e.iter().sum::<f64>() / e.len().max(1) as f64;
+    let mut fleet = json!({
+        "drones": o.drones.len(),
+        "max_kj": max,
+        "mean_kj": mean,
+        "max_over_mean": if mean > 0.0 { max / mean } else { 1.0 },
+        "total_kj": e.iter().sum::<f64>(),
+        "runtime_ms": o.runtime.as_secs_f64() * 1e3,
+    });
+    if let Some((split, rounds, transfers)) = o.split {
+        fleet["split"] = json!(split);
+        fleet["transfer_rounds"] = json!(rounds);
+        fleet["transfers"] = json!(transfers);
+    }
+    json!({
+        "area": area_json(area),
+        "model": model,
+        "fleet": fleet,
+        "drones": o.drones.iter().enumerate().map(|(k, d)| drone_json(&area.grid, k, d, args.seed)).collect::<Vec<_>>(),
+        "peak_rss_kb": peak_rss_kb(),
+    })
+}
+
+fn write_file(path: &Path, text: &str) -> Result<String> {
+    std::fs::write(path, text).map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;
+    Ok(path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default())
+}
+
+fn write_outputs(
+    dir: &Path,
+    area: &Area,
+    o: &Outcome,
+    s: &MissionSettings,
+    model: &EnergyModel,
+) -> Result<Vec<String>> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| anyhow!("cannot create the output directory {}: {e}", dir.display()))?;
+    let g = &area.grid;
+    let mut written = Vec::new();
+    match g.frame() {
+        Some(frame) => {
+            for (k, d) in o.drones.iter().enumerate() {
+                let m = mission_for_path(g, frame, &d.solution.path, s);
+                let plan = serde_json::to_string_pretty(&write_qgc_plan(&m))?;
+                written
+                    .push(write_file(&dir.join(format!("drone-{}.plan", k + 1)), &(plan + "\n"))?);
+                written.push(write_file(
+                    &dir.join(format!("drone-{}.waypoints", k + 1)),
+                    &write_wpl(&m),
+                )?);
+            }
+        }
+        None => eprintln!(
+            "note: missions not written: {} has no geographic position; give --origin LAT,LON (its north-west corner) to write .plan and .waypoints files",
+            area.source
+        ),
+    }
+    let layers: Vec<DroneLayer> = o
+        .drones
+        .iter()
+        .map(|d| DroneLayer {
+            region: &d.region,
+            path: &d.solution.path,
+            home: d.home,
+            legend: format!(
+                "{:.1} kJ · {} cells · {:.2} km · {:.0}° turns",
+                d.solution.stats.energy_kj,
+                d.region.len(),
+                d.solution.stats.distance_m / 1000.0,
+                d.solution.stats.turn_deg
+            ),
+        })
+        .collect();
+    let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
+    let max = e.iter().copied().fold(0.0, f64::max);
+    let mean = e.iter().sum::<f64>() / e.len().max(1) as f64;
+    let title = format!(
+        "{} — {} drone{}, {} cells of {} m",
+        area.source,
+        o.drones.len(),
+        if o.drones.len() == 1 { "" } else { "s" },
+        g.free_count(),
+        g.cell_m()
+    );
+    let footer = vec![
+        format!(
+            "fleet max {max:.1} kJ · mean {mean:.1} kJ · max/mean {:.3}",
+            if mean > 0.0 { max / mean } else { 1.0 }
+        ),
+        format!(
+            "λ = {} kJ/m · γ = {} kJ/deg · altitude {} m · {} m/s",
+            model.lambda_kj_per_m, model.gamma_kj_per_deg, s.alt_m, s.speed_m_s
+        ),
+        "numbers: launch points; arrows: direction of flight".to_string(),
+    ];
+    let doc = plan_svg(g, &title, &layers, &footer);
+    written.push(write_file(&dir.join("plan.svg"), &doc.to_string())?);
+    written.push("summary.json".to_string());
+    Ok(written)
+}
+
+fn print_human(area: &Area, o: &Outcome, model: &EnergyModel, args: &PlanArgs) {
     let g = &area.grid;
     let nb = match g.neighbourhood() {
         Neighbourhood::Eight => 8,
@@ -198,28 +399,50 @@ fn print_human(area: &Area, sol: &Solution, seed: u64, model: &EnergyModel) {
         model.lambda_kj_per_m,
         model.gamma_kj_per_deg
     );
-    let s = &sol.stats;
-    let t = &s.turns;
-    println!("drone 1 from {} — {} (seed {seed})", g.cell(sol.order[0]), sol.algo.name());
-    println!("  energy    {:.2} kJ", s.energy_kj);
-    println!("  distance  {:.1} m", s.distance_m);
-    println!(
-        "  turns     {:.0}° (45°×{} 90°×{} 135°×{} 180°×{})",
-        s.turn_deg, t.deg45, t.deg90, t.deg135, t.deg180
-    );
-    println!(
-        "  cells     {} ({} flown over, {} waypoints)",
-        sol.order.len(),
-        sol.path.len() - 1,
-        waypoints(g, &sol.path).len()
-    );
-    println!(
-        "  runtime   {:.1} ms (best found at {:.1} ms)",
-        sol.runtime.as_secs_f64() * 1e3,
-        sol.time_to_best.as_secs_f64() * 1e3
-    );
-    if g.cols() <= 100 && g.rows() <= 60 {
+    for (k, d) in o.drones.iter().enumerate() {
+        let sol = &d.solution;
+        let s = &sol.stats;
+        let t = &s.turns;
+        println!(
+            "drone {} from {} — {} (seed {})",
+            k + 1,
+            g.cell(d.home),
+            sol.algo.name(),
+            args.seed
+        );
+        println!("  energy    {:.2} kJ", s.energy_kj);
+        println!("  distance  {:.1} m", s.distance_m);
+        println!(
+            "  turns     {:.0}° (45°×{} 90°×{} 135°×{} 180°×{})",
+            s.turn_deg, t.deg45, t.deg90, t.deg135, t.deg180
+        );
+        println!(
+            "  cells     {} ({} flown over, {} waypoints)",
+            d.region.len(),
+            sol.path.len() - 1,
+            turn_points(g, &sol.path).len()
+        );
+        println!(
+            "  runtime   {:.1} ms (best found at {:.1} ms)",
+            sol.runtime.as_secs_f64() * 1e3,
+            sol.time_to_best.as_secs_f64() * 1e3
+        );
+    }
+    if o.drones.len() > 1 {
+        let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
+        let max = e.iter().copied().fold(0.0, f64::max);
+        let mean = e.iter().sum::<f64>() / e.len() as f64;
+        println!(
+            "fleet: max {max:.2} kJ, mean {mean:.2} kJ, max/mean {:.3}; planned in {:.0} ms",
+            max / mean,
+            o.runtime.as_secs_f64() * 1e3
+        );
+    }
+    if let Some(dir) = &args.out {
+        println!("wrote {}", dir.display());
+    }
+    if o.drones.len() == 1 && g.cols() <= 100 && g.rows() <= 60 && args.out.is_none() {
         println!();
-        print!("{}", draw_path(g, &sol.path));
+        print!("{}", draw_path(g, &o.drones[0].solution.path));
     }
 }

@@ -1,0 +1,261 @@
+//! Missions: a planned tour as the waypoint list an autopilot flies, and
+//! that list to and from files — QGroundControl `.plan` JSON and the
+//! QGC WPL 110 text format (Mission Planner's, the reference's). MAVLink
+//! command and frame numbers are the common dialect's.
+
+mod qgc_plan;
+mod wpl;
+
+pub use qgc_plan::{read_qgc_plan, write_qgc_plan};
+pub use wpl::{read_wpl, write_wpl};
+
+use crate::area::{CellId, Grid, LatLon, LocalFrame};
+use serde::Serialize;
+
+/// MAVLink `MAV_CMD` numbers used in our missions.
+pub mod cmd {
+    pub const NAV_WAYPOINT: u16 = 16;
+    pub const NAV_RETURN_TO_LAUNCH: u16 = 20;
+    pub const NAV_LAND: u16 = 21;
+    pub const NAV_TAKEOFF: u16 = 22;
+    pub const DO_CHANGE_SPEED: u16 = 178;
+}
+
+/// MAVLink `MAV_FRAME` numbers used in our missions.
+pub mod frame {
+    pub const GLOBAL: u8 = 0;
+    pub const MISSION: u8 = 2;
+    pub const GLOBAL_RELATIVE_ALT: u8 = 3;
+}
+
+/// How the drone ends its mission.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum MissionEnd {
+    /// NAV_RETURN_TO_LAUNCH: the autopilot flies home and lands.
+    Rtl,
+    /// NAV_LAND at the home position (the tour already ends there).
+    Land,
+}
+
+/// Altitude, speed and ending of generated missions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MissionSettings {
+    /// Flight altitude above home, metres.
+    pub alt_m: f64,
+    /// Ground speed, m/s.
+    pub speed_m_s: f64,
+    pub end: MissionEnd,
+}
+
+impl Default for MissionSettings {
+    fn default() -> Self {
+        MissionSettings { alt_m: 30.0, speed_m_s: 5.0, end: MissionEnd::Rtl }
+    }
+}
+
+impl MissionSettings {
+    /// Refuses settings no drone should fly.
+    pub fn check(&self) -> Result<(), MissionError> {
+        if !(self.alt_m.is_finite() && self.alt_m > 0.0 && self.alt_m <= 500.0) {
+            return Err(MissionError::new(format!(
+                "altitude {} m is not valid: use 0 < alt ≤ 500 m above home",
+                self.alt_m
+            )));
+        }
+        if !(self.speed_m_s.is_finite() && self.speed_m_s > 0.0 && self.speed_m_s <= 30.0) {
+            return Err(MissionError::new(format!(
+                "speed {} m/s is not valid: use 0 < speed ≤ 30 m/s",
+                self.speed_m_s
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// One mission item, as MAVLink's MISSION_ITEM_INT carries it (x/y as degrees).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MissionItem {
+    pub command: u16,
+    pub frame: u8,
+    /// param1..param4; NaN means "unset/keep" (written as null in `.plan`).
+    pub params: [f64; 4],
+    pub lat: f64,
+    pub lon: f64,
+    pub alt: f64,
+    pub autocontinue: bool,
+}
+
+impl MissionItem {
+    fn at(command: u16, frame: u8, params: [f64; 4], p: LatLon, alt: f64) -> Self {
+        MissionItem { command, frame, params, lat: p.lat, lon: p.lon, alt, autocontinue: true }
+    }
+}
+
+/// A mission: the home position and the items after it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mission {
+    pub home: LatLon,
+    /// Home altitude AMSL when known (0 otherwise; autopilots use their own).
+    pub home_alt_m: f64,
+    pub items: Vec<MissionItem>,
+    /// Cruise speed recorded in `.plan` files, m/s.
+    pub speed_m_s: f64,
+}
+
+impl Mission {
+    /// Takeoff at home, the speed, every waypoint at the survey altitude, then RTL or LAND.
+    pub fn survey(home: LatLon, waypoints: &[LatLon], s: &MissionSettings) -> Mission {
+        let mut items = vec![
+            MissionItem::at(
+                cmd::NAV_TAKEOFF,
+                frame::GLOBAL_RELATIVE_ALT,
+                [0.0, 0.0, 0.0, f64::NAN],
+                home,
+                s.alt_m,
+            ),
+            MissionItem {
+                command: cmd::DO_CHANGE_SPEED,
+                frame: frame::MISSION,
+                params: [1.0, s.speed_m_s, -1.0, 0.0],
+                lat: 0.0,
+                lon: 0.0,
+                alt: 0.0,
+                autocontinue: true,
+            },
+        ];
+        for &w in waypoints {
+            items.push(MissionItem::at(
+                cmd::NAV_WAYPOINT,
+                frame::GLOBAL_RELATIVE_ALT,
+                [0.0, 0.0, 0.0, f64::NAN],
+                w,
+                s.alt_m,
+            ));
+        }
+        items.push(match s.end {
+            MissionEnd::Rtl => MissionItem {
+                command: cmd::NAV_RETURN_TO_LAUNCH,
+                frame: frame::MISSION,
+                params: [0.0; 4],
+                lat: 0.0,
+                lon: 0.0,
+                alt: 0.0,
+                autocontinue: true,
+            },
+            MissionEnd::Land => MissionItem::at(
+                cmd::NAV_LAND,
+                frame::GLOBAL_RELATIVE_ALT,
+                [0.0, 0.0, 0.0, f64::NAN],
+                home,
+                0.0,
+            ),
+        });
+        Mission { home, home_alt_m: 0.0, items, speed_m_s: s.speed_m_s }
+    }
+
+    /// The NAV_WAYPOINT positions, in order.
+    pub fn waypoints(&self) -> Vec<LatLon> {
+        self.items
+            .iter()
+            .filter(|i| i.command == cmd::NAV_WAYPOINT)
+            .map(|i| LatLon { lat: i.lat, lon: i.lon })
+            .collect()
+    }
+}
+
+/// Something wrong with a mission file or setting.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("{message}")]
+pub struct MissionError {
+    pub message: String,
+}
+
+impl MissionError {
+    pub fn new(message: impl Into<String>) -> Self {
+        MissionError { message: message.into() }
+    }
+}
+
+/// Turn points of a flown cell path: the first and last cell and every cell
+/// where the heading changes. Collinear cell centres in between are merged
+/// into one leg; they all still lie on it.
+pub fn turn_points(grid: &Grid, path: &[CellId]) -> Vec<CellId> {
+    let mask = grid.free_mask();
+    let mut out = Vec::new();
+    for (k, &c) in path.iter().enumerate() {
+        let keep = k == 0
+            || k + 1 == path.len()
+            || grid.step_dir(mask, path[k - 1], c) != grid.step_dir(mask, c, path[k + 1]);
+        if keep {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The geographic position of a cell centre.
+pub fn cell_position(grid: &Grid, frame: &LocalFrame, c: CellId) -> LatLon {
+    let (e, n) = grid.centre_m(c);
+    frame.to_geo(e, n)
+}
+
+/// A drone's survey mission from its flown path (home first and last).
+pub fn mission_for_path(
+    grid: &Grid,
+    frame: &LocalFrame,
+    path: &[CellId],
+    s: &MissionSettings,
+) -> Mission {
+    let pts = turn_points(grid, path);
+    let home = cell_position(grid, frame, pts[0]);
+    // The first and last turn points are home itself: takeoff and the end cover them.
+    let inner = if pts.len() > 2 { &pts[1..pts.len() - 1] } else { &[][..] };
+    let wps: Vec<LatLon> = inner.iter().map(|&c| cell_position(grid, frame, c)).collect();
+    Mission::survey(home, &wps, s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::area::{Neighbourhood, parse_ascii};
+
+    #[test]
+    fn collinear_centres_merge_but_stay_on_the_path() {
+        let g = parse_ascii("t", "S....\n.....\n", 10.0, Neighbourhood::Eight).unwrap().grid;
+        // Along the top row and back along the bottom.
+        let path = [0, 1, 2, 3, 4, 9, 8, 7, 6, 5, 0];
+        let tp = turn_points(&g, &path);
+        assert_eq!(tp, vec![0, 4, 9, 5, 0]);
+        // Every dropped centre lies on the segment between its turn points.
+        for w in tp.windows(2) {
+            let (a, b) = (g.centre_m(w[0]), g.centre_m(w[1]));
+            let ia = path.iter().position(|&c| c == w[0]).unwrap();
+            for &c in path.iter().skip(ia + 1).take_while(|&&c| c != w[1]) {
+                let p = g.centre_m(c);
+                let cross = (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0);
+                assert!(cross.abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn survey_mission_shape() {
+        let home = LatLon { lat: 43.0, lon: -78.79 };
+        let wps = [LatLon { lat: 43.001, lon: -78.79 }, LatLon { lat: 43.001, lon: -78.789 }];
+        let m = Mission::survey(home, &wps, &MissionSettings::default());
+        let cmds: Vec<u16> = m.items.iter().map(|i| i.command).collect();
+        assert_eq!(cmds, vec![22, 178, 16, 16, 20]);
+        assert_eq!(m.items[2].frame, frame::GLOBAL_RELATIVE_ALT);
+        assert_eq!(m.items[2].alt, 30.0);
+        assert_eq!(m.waypoints(), wps.to_vec());
+        let land = Mission::survey(
+            home,
+            &wps,
+            &MissionSettings { end: MissionEnd::Land, ..Default::default() },
+        );
+        assert_eq!(land.items.last().unwrap().command, cmd::NAV_LAND);
+        assert!(MissionSettings { alt_m: -5.0, ..Default::default() }.check().is_err());
+        assert!(MissionSettings { speed_m_s: 0.0, ..Default::default() }.check().is_err());
+    }
+}
