@@ -128,3 +128,109 @@ fn shipped_campus_map_matches_its_generator() {
         .count();
     assert!(free >= 3000, "campus map has only {free} free cells");
 }
+
+#[test]
+fn fleet_plan_writes_missions_picture_and_summary() {
+    let dir = std::env::temp_dir().join(format!("eecpp-fleet-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = eecpp(&[
+        "plan",
+        "--area",
+        "config/examples/field.geojson",
+        "--drones",
+        "3",
+        "--start",
+        "42.9998,-78.7900",
+        "--start",
+        "43.0008,-78.7900",
+        "--start",
+        "43.0002,-78.7880",
+        "--out",
+        dir.to_str().unwrap(),
+        "--alt",
+        "40",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["fleet"]["drones"], 3);
+    let ratio = summary["fleet"]["max_over_mean"].as_f64().unwrap();
+    assert!((1.0..1.25).contains(&ratio), "{ratio}");
+    let cells: u64 =
+        summary["drones"].as_array().unwrap().iter().map(|d| d["cells"].as_u64().unwrap()).sum();
+    assert_eq!(cells, summary["area"]["free_cells"].as_u64().unwrap());
+    for k in 1..=3 {
+        let plan = std::fs::read_to_string(dir.join(format!("drone-{k}.plan"))).unwrap();
+        let m = eecpp::mission::read_qgc_plan(&plan).unwrap();
+        assert!(m.waypoints().len() > 5);
+        assert!(m.items.iter().all(|i| i.command != 16 || i.alt == 40.0));
+        let wpl = std::fs::read_to_string(dir.join(format!("drone-{k}.waypoints"))).unwrap();
+        assert_eq!(eecpp::mission::read_wpl(&wpl).unwrap().waypoints().len(), m.waypoints().len());
+    }
+    let svg = std::fs::read_to_string(dir.join("plan.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("Drone 3") && svg.contains("max/mean"));
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(saved["fleet"], summary["fleet"]);
+}
+
+#[test]
+fn ascii_fleet_with_origin_and_a_shared_launch_point() {
+    let dir = std::env::temp_dir().join(format!("eecpp-ascii-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = eecpp(&[
+        "plan",
+        "--map",
+        "config/examples/area2.txt",
+        "--drones",
+        "2",
+        "--origin",
+        "43.0,-78.79",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("fleet: max"));
+    let m =
+        eecpp::mission::read_qgc_plan(&std::fs::read_to_string(dir.join("drone-2.plan")).unwrap())
+            .unwrap();
+    // Both drones launch from the S cell at the north-east corner.
+    assert!(m.home.lat < 43.0 && m.home.lat > 42.999 && m.home.lon > -78.79);
+}
+
+#[test]
+fn impossible_fleets_are_clear_errors() {
+    fails_with(
+        &["plan", "--map", "config/examples/rect2x4.txt", "--drones", "9"],
+        "9 drones but only 8 free cells",
+    );
+    fails_with(
+        &[
+            "plan",
+            "--map",
+            "config/examples/rect2x4.txt",
+            "--drones",
+            "3",
+            "--start",
+            "0,0",
+            "--start",
+            "1,1",
+        ],
+        "2 launch points for 3 drones",
+    );
+    let wall = tmp("fleetwall.txt", "S.#\n...\n");
+    fails_with(
+        &["plan", "--map", wall.to_str().unwrap(), "--start", "0,0", "--start", "0,2"],
+        "obstacle",
+    );
+    let split = tmp("fleetsplit.txt", "S.#..\n..#..\n");
+    fails_with(&["plan", "--map", split.to_str().unwrap(), "--drones", "2"], "cannot be reached");
+    fails_with(
+        &["plan", "--map", "config/examples/area1.txt", "--out", "/proc/none/x"],
+        "cannot create",
+    );
+    fails_with(
+        &["plan", "--map", "config/examples/field.geojson", "--origin", "1,2"],
+        "already geo-referenced",
+    );
+}
