@@ -10,14 +10,19 @@
 //!   baselines, the exact solver, and the validator every plan passes.
 //! - [`mission`] — tours as autopilot missions: QGC `.plan` and WPL 110 files.
 //! - [`picture`] — SVG briefing pictures of a fleet plan.
+//! - [`charts`] — plotted charts (power and energy of a flight).
+//! - [`store`] — the energy log: append-only CRC-framed flight files, a
+//!   `sled` index rebuilt from them when needed.
 //! - [`cli`] — the `eecpp` command line.
 //!
 //! The planner (`energy`, `area`, `plan`) is pure and deterministic for a
 //! seed: no I/O beyond reading the area file, no async, no hardware.
 
 pub mod area;
+pub mod charts;
 pub mod cli;
 pub mod energy;
 pub mod mission;
 pub mod picture;
 pub mod plan;
+pub mod store;

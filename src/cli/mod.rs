@@ -3,6 +3,7 @@
 
 mod draw;
 mod gen_map;
+mod logs_cmd;
 mod plan_cmd;
 
 use clap::{Parser, Subcommand};
@@ -27,6 +28,8 @@ pub enum Command {
     Plan(plan_cmd::PlanArgs),
     /// Generate a campus-like benchmark map (deterministic for a seed).
     GenMap(gen_map::GenMapArgs),
+    /// List, export and plot flights in the energy log.
+    Logs(logs_cmd::LogsArgs),
 }
 
 /// Runs the command line; errors are printed to stderr with exit code 2.
@@ -35,9 +38,15 @@ pub fn run() -> ExitCode {
     let result = match cli.command {
         Command::Plan(args) => plan_cmd::run(&args),
         Command::GenMap(args) => gen_map::run(&args),
+        Command::Logs(args) => logs_cmd::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // A reader that stopped early (`| head`) is not an error.
+        Err(e) if e.chain().any(|c| {
+            c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+                || c.downcast_ref::<csv::Error>().is_some_and(|x| matches!(x.kind(), csv::ErrorKind::Io(io) if io.kind() == std::io::ErrorKind::BrokenPipe))
+        }) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)

@@ -1,0 +1,225 @@
+//! `eecpp logs`: list, export and plot flights in the energy log. The store
+//! is opened directly; while the daemon holds it these commands say so.
+
+use crate::charts::power_chart;
+use crate::energy::EnergyModel;
+use crate::store::{SampleRecord, Store, StoreConfig, export};
+use anyhow::{Result, anyhow, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Args, Debug)]
+pub struct LogsArgs {
+    /// The energy store directory.
+    #[arg(long, env = "EECPP_STORE", default_value = "/var/lib/eecpp/store")]
+    pub store: PathBuf,
+    #[command(subcommand)]
+    pub command: LogsCommand,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum LogsCommand {
+    /// List the flights in the store.
+    List {
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write a flight's samples or segments as CSV or JSON lines.
+    Export {
+        flight: u64,
+        #[arg(long, value_enum, default_value_t = Format::Csv)]
+        format: Format,
+        #[arg(long, value_enum, default_value_t = What::Samples)]
+        what: What,
+        /// Write here instead of stdout.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Draw a flight's power and cumulative energy against time (SVG).
+    Plot {
+        flight: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Test helper: log synthetic samples in real time until killed or done.
+    #[command(name = "__writer", hide = true)]
+    Writer {
+        #[arg(long, default_value_t = 860)]
+        rate: u32,
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Limit file sizes (RLIMIT_FSIZE) to simulate a full disk.
+        #[arg(long)]
+        fsize_limit: Option<u64>,
+    },
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Format {
+    Csv,
+    Jsonl,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum What {
+    Samples,
+    Segments,
+}
+
+fn open(dir: &std::path::Path) -> Result<Store> {
+    let (store, report) = Store::open(StoreConfig::new(dir))?;
+    if !report.recovered.is_empty() {
+        eprintln!(
+            "note: closed interrupted flight(s) {:?} with totals recomputed from their samples",
+            report.recovered
+        );
+    }
+    if report.index_rebuilt {
+        eprintln!("note: the store index would not open; it was rebuilt from the flight logs");
+    }
+    if report.truncated_bytes > 0 {
+        eprintln!(
+            "note: cut {} bytes of torn data from the end of flight logs",
+            report.truncated_bytes
+        );
+    }
+    Ok(store)
+}
+
+pub fn run(args: &LogsArgs) -> Result<()> {
+    match &args.command {
+        LogsCommand::List { json } => {
+            let store = open(&args.store)?;
+            let flights = store.flights()?;
+            if *json {
+                println!("{}", serde_json::to_string_pretty(&flights)?);
+                return Ok(());
+            }
+            println!(
+                "{:>6}  {:>20}  {:>9}  {:>9}  {:>10}  {:>9}  note",
+                "flight", "started (UTC)", "duration", "samples", "energy kJ", "bytes"
+            );
+            for m in flights {
+                let t = m.totals.unwrap_or_default();
+                println!(
+                    "{:>6}  {:>20}  {:>9}  {:>9}  {:>10.2}  {:>9}  {}{}",
+                    m.id,
+                    utc(m.started_unix_ms),
+                    format!("{}:{:04.1}", (t.duration_s / 60.0).floor(), t.duration_s % 60.0),
+                    t.samples,
+                    t.energy_kj,
+                    m.bytes,
+                    if m.recovered { "(recovered) " } else { "" },
+                    m.note
+                );
+            }
+            Ok(())
+        }
+        LogsCommand::Export { flight, format, what, out } => {
+            let store = open(&args.store)?;
+            let data = store.read_flight(*flight)?;
+            let sink: Box<dyn Write> = match out {
+                Some(p) => Box::new(std::io::BufWriter::new(
+                    std::fs::File::create(p)
+                        .map_err(|e| anyhow!("cannot write {}: {e}", p.display()))?,
+                )),
+                None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+            };
+            match (what, format) {
+                (What::Samples, Format::Csv) => export::samples_csv(&data.samples, sink)?,
+                (What::Samples, Format::Jsonl) => export::samples_jsonl(&data.samples, sink)?,
+                (What::Segments, Format::Csv) => export::segments_csv(&data.segments, sink)?,
+                (What::Segments, Format::Jsonl) => export::segments_jsonl(&data.segments, sink)?,
+            }
+            Ok(())
+        }
+        LogsCommand::Plot { flight, out } => {
+            let store = open(&args.store)?;
+            let data = store.read_flight(*flight)?;
+            if data.samples.is_empty() {
+                bail!("flight {flight} has no samples to plot");
+            }
+            let title = format!(
+                "flight {flight}: {:.2} kJ",
+                data.meta.totals.unwrap_or_default().energy_kj
+            );
+            let svg = power_chart(&title, &data.samples)
+                .map_err(|e| anyhow!("drawing the chart: {e}"))?;
+            std::fs::write(out, svg).map_err(|e| anyhow!("cannot write {}: {e}", out.display()))?;
+            Ok(())
+        }
+        LogsCommand::Writer { rate, seconds, fsize_limit } => {
+            writer(&args.store, *rate, *seconds, *fsize_limit)
+        }
+    }
+}
+
+fn utc(ms: u64) -> String {
+    let s = ms / 1000;
+    let (days, rem) = (s / 86_400, s % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// The crash-test writer: samples at `rate` per second of real time.
+fn writer(dir: &std::path::Path, rate: u32, seconds: f64, fsize_limit: Option<u64>) -> Result<()> {
+    if let Some(limit) = fsize_limit {
+        limit_file_size(limit)?;
+    }
+    let (store, _) = Store::open(StoreConfig::new(dir))?;
+    let mut flight = store.begin_flight(EnergyModel::PAPER, "crash-test writer")?;
+    let started = Instant::now();
+    println!("started {}", flight.id());
+    std::io::stdout().flush()?;
+    let period = Duration::from_secs_f64(1.0 / f64::from(rate.max(1)));
+    let mut n: u64 = 0;
+    let mut errors = 0u64;
+    while started.elapsed().as_secs_f64() < seconds {
+        let due = period.mul_f64(n as f64);
+        let now = started.elapsed();
+        if now < due {
+            std::thread::sleep(due - now);
+            continue;
+        }
+        let t_us = started.elapsed().as_micros() as u64;
+        let phase = n as f64 * 0.01;
+        // Channel 4 counts samples (1 mA per sample, modulo 20 A) so a reader can check none is missing.
+        let amps = [10.0 + phase.sin(), 10.5 + phase.cos(), 9.5, (n % 20_000) as f64 / 1000.0];
+        if let Err(e) = flight.push(SampleRecord::new(t_us, amps, 22.2, 0)) {
+            errors += 1;
+            if errors == 1 || errors % 100 == 0 {
+                eprintln!("write error ({errors}): {e}");
+            }
+        }
+        n += 1;
+    }
+    let meta = flight.close(&store)?;
+    println!("closed {} samples {}", meta.id, meta.totals.map_or(0, |t| t.samples));
+    Ok(())
+}
+
+#[allow(unsafe_code)]
+fn limit_file_size(limit: u64) -> Result<()> {
+    let lim = libc::rlimit { rlim_cur: limit as libc::rlim_t, rlim_max: limit as libc::rlim_t };
+    // SAFETY: plain libc calls with a valid, initialised struct; ignoring
+    // SIGXFSZ makes over-limit writes fail with EFBIG instead of killing us.
+    let ok = unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+        libc::setrlimit(libc::RLIMIT_FSIZE, &lim)
+    };
+    if ok != 0 {
+        bail!("setrlimit(RLIMIT_FSIZE) failed: {}", std::io::Error::last_os_error());
+    }
+    Ok(())
+}

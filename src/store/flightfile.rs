@@ -1,0 +1,134 @@
+//! One flight's log file: an 12-byte header (`EECPPLOG`, format version)
+//! then CRC frames — the flight's opening metadata, sample batches, segments,
+//! gap notes and, when it ended cleanly, its closing totals. Only ever
+//! appended to; the file alone is enough to rebuild the flight.
+
+use super::frame;
+use super::record::{FlightMeta, SampleRecord, SegmentRecord, Totals, decode_samples};
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::Write;
+use std::path::Path;
+
+pub const MAGIC: &[u8; 8] = b"EECPPLOG";
+/// Version of the file layout this build writes and reads.
+pub const FORMAT: u32 = 1;
+pub const HEADER: usize = 12;
+
+pub mod kind {
+    pub const OPEN: u8 = 1;
+    pub const SAMPLES: u8 = 2;
+    pub const SEGMENT: u8 = 3;
+    pub const GAP: u8 = 4;
+    pub const CLOSE: u8 = 5;
+}
+
+/// A stretch without samples and why.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GapRecord {
+    pub t_us: u64,
+    pub reason: String,
+}
+
+/// How a flight ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CloseRecord {
+    pub ended_unix_ms: u64,
+    pub totals: Totals,
+    pub recovered: bool,
+}
+
+/// Everything intact in a flight file.
+#[derive(Clone, Debug, Default)]
+pub struct Contents {
+    pub meta: Option<FlightMeta>,
+    pub samples: Vec<SampleRecord>,
+    pub segments: Vec<SegmentRecord>,
+    pub gaps: Vec<GapRecord>,
+    pub close: Option<CloseRecord>,
+    /// Where intact data ends; bytes after it are a torn tail.
+    pub valid_end: u64,
+    pub file_len: u64,
+    /// Frames with a good checksum whose contents could not be decoded (skipped, kept on disk).
+    pub bad_frames: u32,
+}
+
+/// Why a flight file cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    #[error("not an eecpp flight log (bad header)")]
+    NotALog,
+    #[error(
+        "written by a newer eecpp (log format {0}; this build reads format {FORMAT}): upgrade eecpp to read it"
+    )]
+    Newer(u32),
+}
+
+/// Starts a flight file with its header and opening frame, durably.
+pub fn create(path: &Path, meta: &FlightMeta) -> std::io::Result<File> {
+    let mut buf = Vec::with_capacity(256);
+    buf.extend_from_slice(MAGIC);
+    buf.extend_from_slice(&FORMAT.to_le_bytes());
+    let json = serde_json::to_vec(meta).map_err(std::io::Error::other)?;
+    frame::encode(kind::OPEN, &json, &mut buf);
+    let mut f = File::options().create_new(true).append(true).open(path)?;
+    f.write_all(&buf)?;
+    f.sync_all()?;
+    if let Some(dir) = path.parent() {
+        sync_dir(dir);
+    }
+    Ok(f)
+}
+
+/// Makes a new directory entry durable (best effort: not every filesystem allows it).
+pub fn sync_dir(dir: &Path) {
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+}
+
+/// Reads every intact frame of a flight file.
+pub fn read(path: &Path) -> Result<Contents, FileError> {
+    let buf = std::fs::read(path)?;
+    parse(&buf)
+}
+
+/// Parses flight file bytes (see [`read`]).
+pub fn parse(buf: &[u8]) -> Result<Contents, FileError> {
+    let mut c = Contents { file_len: buf.len() as u64, ..Contents::default() };
+    if buf.len() < HEADER {
+        // A file torn before its header was complete holds nothing yet.
+        if MAGIC.starts_with(&buf[..buf.len().min(8)]) {
+            return Ok(c);
+        }
+        return Err(FileError::NotALog);
+    }
+    if &buf[..8] != MAGIC {
+        return Err(FileError::NotALog);
+    }
+    let version = u32::from_le_bytes([buf[8], buf[9], buf[10], buf[11]]);
+    if version > FORMAT {
+        return Err(FileError::Newer(version));
+    }
+    let (frames, end) = frame::decode_all(buf, HEADER);
+    c.valid_end = end as u64;
+    for f in frames {
+        let ok = match f.kind {
+            kind::OPEN => serde_json::from_slice(f.payload).map(|m| c.meta = Some(m)).is_ok(),
+            kind::SAMPLES => decode_samples(f.payload, &mut c.samples).is_some(),
+            kind::SEGMENT => serde_json::from_slice(f.payload).map(|s| c.segments.push(s)).is_ok(),
+            kind::GAP => serde_json::from_slice(f.payload).map(|g| c.gaps.push(g)).is_ok(),
+            kind::CLOSE => serde_json::from_slice(f.payload).map(|x| c.close = Some(x)).is_ok(),
+            // Frames of kinds added by later builds are skipped.
+            _ => true,
+        };
+        if !ok {
+            // A good checksum over contents we cannot decode is not a torn
+            // write: skip it, but never truncate data after it.
+            c.bad_frames += 1;
+        }
+    }
+    Ok(c)
+}

@@ -1,0 +1,581 @@
+//! The energy log. Each flight is an append-only file of CRC-framed records
+//! (`flights/<id>.log`): its metadata, sample batches, segments, gap notes
+//! and closing totals. Fits go to `fits.log` the same way. A `sled` database
+//! (`index/`) indexes them for fast listing — the user's choice of engine,
+//! kept behind [`index`] and never the only copy of anything: if it will
+//! not open it is set aside and rebuilt from the files, so earlier flights
+//! are never lost with it.
+//!
+//! Promises: samples reach the disk (fdatasync) at least once per
+//! `flush_interval` of flight time (default 0.5 s), so a power cut loses at
+//! most about a second; on opening after a crash, torn tails are cut off at the last
+//! intact frame and interrupted flights are closed with totals recomputed
+//! from their samples. One process at a time holds the store (a lock file).
+
+pub mod export;
+mod flightfile;
+mod frame;
+mod index;
+mod record;
+
+pub use flightfile::{CloseRecord, Contents, GapRecord};
+pub use record::{FitRecord, FlightMeta, SAMPLE_BYTES, SampleRecord, SegmentRecord, Totals, flag};
+
+use crate::energy::EnergyModel;
+use flightfile::kind;
+use index::Index;
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Version of the store layout (`store.json`, index contents).
+pub const SCHEMA: u32 = 1;
+
+/// Why the store cannot do what was asked.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error(
+        "cannot use {dir} as the energy store: {source} (it must be a writable directory; check the path and permissions)"
+    )]
+    NotWritable { dir: PathBuf, source: std::io::Error },
+    #[error(
+        "the energy store {dir} is in use by another process (the eecpp daemon?); use the daemon's API or stop it first"
+    )]
+    Busy { dir: PathBuf },
+    #[error(
+        "{what} was written by a newer eecpp (schema {found}; this build understands {supported}): upgrade eecpp, or move the store aside"
+    )]
+    Newer { what: String, found: u32, supported: u32 },
+    #[error("energy store index: {0}")]
+    Index(String),
+    #[error("no flight {0} in the store (see `eecpp logs list`)")]
+    NoSuchFlight(u64),
+    #[error("{path}: {msg}")]
+    Corrupt { path: PathBuf, msg: String },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
+    move |source| StoreError::Io { path: path.to_path_buf(), source }
+}
+
+/// Where the store lives and how much it keeps.
+#[derive(Clone, Debug)]
+pub struct StoreConfig {
+    pub dir: PathBuf,
+    /// Keep at most this many flights (oldest deleted first, never the current one).
+    pub max_flights: Option<usize>,
+    /// Keep at most this many bytes of flight logs.
+    pub max_bytes: Option<u64>,
+    /// Samples are made durable at least this often (flight time).
+    pub flush_interval: Duration,
+}
+
+impl StoreConfig {
+    pub fn new(dir: impl Into<PathBuf>) -> Self {
+        // Half a second leaves room for a slow fdatasync within the one-second promise.
+        StoreConfig {
+            dir: dir.into(),
+            max_flights: None,
+            max_bytes: None,
+            flush_interval: Duration::from_millis(500),
+        }
+    }
+}
+
+/// What opening found and repaired.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct OpenReport {
+    pub flights: usize,
+    /// Flights that had not been closed (crash or power cut) and were closed now.
+    pub recovered: Vec<u64>,
+    /// Bytes of torn tails cut off.
+    pub truncated_bytes: u64,
+    /// The index could not be opened and was rebuilt from the flight files.
+    pub index_rebuilt: bool,
+    /// Files that are not flight logs (left alone).
+    pub skipped: Vec<String>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct StoreFile {
+    schema: u32,
+}
+
+/// A flight read back in full.
+#[derive(Clone, Debug)]
+pub struct FlightData {
+    pub meta: FlightMeta,
+    pub samples: Vec<SampleRecord>,
+    pub segments: Vec<SegmentRecord>,
+    pub gaps: Vec<GapRecord>,
+}
+
+pub struct Store {
+    cfg: StoreConfig,
+    index: Index,
+    _lock: File,
+}
+
+fn unix_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
+}
+
+fn flight_name(id: u64) -> String {
+    format!("{id:06}.log")
+}
+
+impl Store {
+    fn flights_dir(&self) -> PathBuf {
+        self.cfg.dir.join("flights")
+    }
+    fn flight_path(&self, id: u64) -> PathBuf {
+        self.flights_dir().join(flight_name(id))
+    }
+
+    /// Opens (creating if needed) the store, repairing what a crash left.
+    pub fn open(cfg: StoreConfig) -> Result<(Store, OpenReport), StoreError> {
+        let dir = cfg.dir.clone();
+        let not_writable = |source| StoreError::NotWritable { dir: dir.clone(), source };
+        std::fs::create_dir_all(dir.join("flights")).map_err(not_writable)?;
+        let lock = File::options()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(dir.join("store.lock"))
+            .map_err(not_writable)?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => return Err(StoreError::Busy { dir }),
+            Err(std::fs::TryLockError::Error(e)) => return Err(not_writable(e)),
+        }
+        check_schema(&dir)?;
+        let mut report = OpenReport::default();
+        let index_path = dir.join("index");
+        let index = match Index::open(&index_path) {
+            Ok(i) => i,
+            Err(first) => {
+                // The files hold everything: set the broken index aside and rebuild.
+                let aside = dir.join(format!("index.broken-{}", unix_ms()));
+                std::fs::rename(&index_path, &aside).map_err(io(&index_path))?;
+                report.index_rebuilt = true;
+                Index::open(&index_path).map_err(|e| {
+                    StoreError::Index(format!("{e} (after setting aside a broken index: {first})"))
+                })?
+            }
+        };
+        if let Some(v) = index.schema()? {
+            if v > SCHEMA {
+                return Err(StoreError::Newer {
+                    what: format!("the index in {}", dir.display()),
+                    found: v,
+                    supported: SCHEMA,
+                });
+            }
+        }
+        let mut store = Store { cfg, index, _lock: lock };
+        store.reconcile(&mut report)?;
+        store.index.set_schema(SCHEMA)?;
+        store.index.flush()?;
+        Ok((store, report))
+    }
+
+    /// Brings the index in line with the flight files, repairing torn or unclosed flights.
+    fn reconcile(&mut self, report: &mut OpenReport) -> Result<(), StoreError> {
+        let known: std::collections::HashMap<u64, FlightMeta> =
+            self.index.flights()?.into_iter().map(|m| (m.id, m)).collect();
+        let dir = self.flights_dir();
+        let mut on_disk = Vec::new();
+        for entry in std::fs::read_dir(&dir).map_err(io(&dir))? {
+            let entry = entry.map_err(io(&dir))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let id = name.strip_suffix(".log").and_then(|s| s.parse::<u64>().ok());
+            match id {
+                Some(id) => on_disk.push((id, entry.path())),
+                None => report.skipped.push(name),
+            }
+        }
+        on_disk.sort();
+        for (id, path) in &on_disk {
+            let len = std::fs::metadata(path).map_err(io(path))?.len();
+            if let Some(m) = known.get(id) {
+                if m.totals.is_some() && m.bytes == len {
+                    report.flights += 1;
+                    continue;
+                }
+            }
+            match self.repair(*id, path, report)? {
+                Some(meta) => {
+                    self.index.put_flight(&meta)?;
+                    report.flights += 1;
+                }
+                None => report.skipped.push(flight_name(*id)),
+            }
+        }
+        for id in known.keys() {
+            if !on_disk.iter().any(|(d, _)| d == id) {
+                self.index.remove_flight(*id)?;
+            }
+        }
+        self.reconcile_fits()?;
+        Ok(())
+    }
+
+    /// Reads one flight file, cuts a torn tail, closes it if it was left open.
+    fn repair(
+        &self,
+        id: u64,
+        path: &Path,
+        report: &mut OpenReport,
+    ) -> Result<Option<FlightMeta>, StoreError> {
+        let c = match flightfile::read(path) {
+            Ok(c) => c,
+            Err(flightfile::FileError::Newer(v)) => {
+                return Err(StoreError::Newer {
+                    what: path.display().to_string(),
+                    found: v,
+                    supported: flightfile::FORMAT,
+                });
+            }
+            Err(flightfile::FileError::NotALog) => return Ok(None),
+            Err(flightfile::FileError::Io(e)) => {
+                return Err(StoreError::Io { path: path.to_path_buf(), source: e });
+            }
+        };
+        let Some(mut meta) = c.meta.clone() else {
+            // Torn before its first frame was written: it never held a sample.
+            if c.samples.is_empty() {
+                std::fs::remove_file(path).map_err(io(path))?;
+            }
+            return Ok(None);
+        };
+        if c.valid_end < c.file_len {
+            let f = File::options().write(true).open(path).map_err(io(path))?;
+            f.set_len(c.valid_end).map_err(io(path))?;
+            f.sync_all().map_err(io(path))?;
+            report.truncated_bytes += c.file_len - c.valid_end;
+        }
+        let close = match c.close {
+            Some(close) => close,
+            None => {
+                let mut totals = Totals::default();
+                for s in &c.samples {
+                    totals.add(s);
+                }
+                let close = CloseRecord { ended_unix_ms: unix_ms(), totals, recovered: true };
+                let mut buf = Vec::new();
+                frame::encode(
+                    kind::CLOSE,
+                    &serde_json::to_vec(&close).map_err(|e| StoreError::Index(e.to_string()))?,
+                    &mut buf,
+                );
+                let mut f = File::options().append(true).open(path).map_err(io(path))?;
+                f.write_all(&buf).map_err(io(path))?;
+                f.sync_data().map_err(io(path))?;
+                report.recovered.push(id);
+                close
+            }
+        };
+        meta.id = id;
+        meta.ended_unix_ms = Some(close.ended_unix_ms);
+        meta.totals = Some(close.totals);
+        meta.recovered = close.recovered;
+        meta.bytes = std::fs::metadata(path).map_err(io(path))?.len();
+        Ok(Some(meta))
+    }
+
+    fn fits_path(&self) -> PathBuf {
+        self.cfg.dir.join("fits.log")
+    }
+
+    fn reconcile_fits(&self) -> Result<(), StoreError> {
+        let from_file = self.read_fits_file()?;
+        if self.index.fits()?.len() != from_file.len() {
+            self.index.clear_fits()?;
+            for (seq, f) in from_file.iter().enumerate() {
+                self.index.put_fit(seq as u64, f)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn read_fits_file(&self) -> Result<Vec<FitRecord>, StoreError> {
+        let path = self.fits_path();
+        let buf = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+            Err(e) => return Err(StoreError::Io { path, source: e }),
+        };
+        let (frames, end) = frame::decode_all(&buf, 0);
+        if end < buf.len() {
+            let f = File::options().write(true).open(&path).map_err(io(&path))?;
+            f.set_len(end as u64).map_err(io(&path))?;
+        }
+        Ok(frames.iter().filter_map(|f| serde_json::from_slice(f.payload).ok()).collect())
+    }
+
+    /// Appends a fit to the history.
+    pub fn record_fit(&self, fit: &FitRecord) -> Result<(), StoreError> {
+        let path = self.fits_path();
+        let seq = self.index.fits()?.len() as u64;
+        let mut buf = Vec::new();
+        frame::encode(
+            1,
+            &serde_json::to_vec(fit).map_err(|e| StoreError::Index(e.to_string()))?,
+            &mut buf,
+        );
+        let mut f = File::options().create(true).append(true).open(&path).map_err(io(&path))?;
+        f.write_all(&buf).map_err(io(&path))?;
+        f.sync_data().map_err(io(&path))?;
+        self.index.put_fit(seq, fit)
+    }
+
+    /// The fit history, oldest first.
+    pub fn fits(&self) -> Result<Vec<FitRecord>, StoreError> {
+        self.index.fits()
+    }
+
+    /// Every flight, oldest first.
+    pub fn flights(&self) -> Result<Vec<FlightMeta>, StoreError> {
+        self.index.flights()
+    }
+
+    /// Reads a flight's samples, segments and gaps.
+    pub fn read_flight(&self, id: u64) -> Result<FlightData, StoreError> {
+        let meta =
+            self.flights()?.into_iter().find(|m| m.id == id).ok_or(StoreError::NoSuchFlight(id))?;
+        let path = self.flight_path(id);
+        let c = flightfile::read(&path)
+            .map_err(|e| StoreError::Corrupt { path: path.clone(), msg: e.to_string() })?;
+        Ok(FlightData { meta, samples: c.samples, segments: c.segments, gaps: c.gaps })
+    }
+
+    /// Bytes of flight logs and index on disk.
+    pub fn bytes_on_disk(&self) -> u64 {
+        let logs: u64 = self.flights().map(|v| v.iter().map(|m| m.bytes).sum()).unwrap_or(0);
+        logs + self.index.size_on_disk()
+    }
+
+    /// Deletes oldest flights until a new one fits the retention limits.
+    fn enforce_retention(&self) -> Result<Vec<u64>, StoreError> {
+        let mut flights = self.flights()?;
+        flights.sort_by_key(|m| m.id);
+        let mut deleted = Vec::new();
+        loop {
+            let count = flights.len();
+            let bytes: u64 = flights.iter().map(|m| m.bytes).sum();
+            let over_count = self.cfg.max_flights.is_some_and(|n| count + 1 > n.max(1));
+            let over_bytes = self.cfg.max_bytes.is_some_and(|b| bytes > b);
+            if !(over_count || over_bytes) || flights.is_empty() {
+                break;
+            }
+            let old = flights.remove(0);
+            let path = self.flight_path(old.id);
+            match std::fs::remove_file(&path) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(StoreError::Io { path, source: e }),
+            }
+            self.index.remove_flight(old.id)?;
+            deleted.push(old.id);
+        }
+        Ok(deleted)
+    }
+
+    /// Opens a new flight (retention applied first); samples go to the returned writer.
+    pub fn begin_flight(&self, model: EnergyModel, note: &str) -> Result<FlightWriter, StoreError> {
+        self.enforce_retention()?;
+        let id = self.flights()?.iter().map(|m| m.id).max().map_or(1, |m| m + 1);
+        let meta = FlightMeta {
+            id,
+            started_unix_ms: unix_ms(),
+            ended_unix_ms: None,
+            model,
+            totals: None,
+            recovered: false,
+            bytes: 0,
+            note: note.to_string(),
+        };
+        let path = self.flight_path(id);
+        let file = flightfile::create(&path, &meta).map_err(io(&path))?;
+        let good_len = file.metadata().map_err(io(&path))?.len();
+        let mut m = meta.clone();
+        m.bytes = good_len;
+        self.index.put_flight(&m)?;
+        Ok(FlightWriter {
+            meta,
+            path,
+            file,
+            good_len,
+            buf: Vec::with_capacity(1024),
+            pending: Vec::new(),
+            totals: Totals::default(),
+            last_flush_us: 0,
+            flush_us: self.cfg.flush_interval.as_micros().max(1) as u64,
+            dropped: 0,
+        })
+    }
+
+    pub fn flush_index(&self) -> Result<(), StoreError> {
+        self.index.flush()
+    }
+}
+
+fn check_schema(dir: &Path) -> Result<(), StoreError> {
+    let path = dir.join("store.json");
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            let f: StoreFile = serde_json::from_str(&text).map_err(|e| StoreError::Corrupt {
+                path: path.clone(),
+                msg: format!("not a store description: {e}"),
+            })?;
+            if f.schema > SCHEMA {
+                return Err(StoreError::Newer {
+                    what: format!("the store {}", dir.display()),
+                    found: f.schema,
+                    supported: SCHEMA,
+                });
+            }
+            Ok(())
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let tmp = dir.join("store.json.tmp");
+            let text = serde_json::to_string(&StoreFile { schema: SCHEMA })
+                .map_err(|e| StoreError::Index(e.to_string()))?;
+            std::fs::write(&tmp, text + "\n").map_err(io(&tmp))?;
+            std::fs::rename(&tmp, &path).map_err(io(&path))?;
+            flightfile::sync_dir(dir);
+            Ok(())
+        }
+        Err(e) => Err(StoreError::Io { path, source: e }),
+    }
+}
+
+/// Appends one flight. Samples are buffered and written as one frame (then
+/// fdatasync'd) every flush interval of flight time; a write that fails (a
+/// full disk) is cut back to the last whole frame and retried at the next
+/// flush, so the file never holds a torn frame in its middle.
+pub struct FlightWriter {
+    meta: FlightMeta,
+    path: PathBuf,
+    file: File,
+    good_len: u64,
+    buf: Vec<SampleRecord>,
+    pending: Vec<u8>,
+    totals: Totals,
+    last_flush_us: u64,
+    flush_us: u64,
+    dropped: u64,
+}
+
+/// Most bytes kept in memory while the disk refuses writes (≈ 9 min at 860 Hz).
+const MAX_PENDING: usize = 8 << 20;
+
+impl FlightWriter {
+    pub fn id(&self) -> u64 {
+        self.meta.id
+    }
+
+    /// Totals of everything pushed so far.
+    pub fn totals(&self) -> &Totals {
+        &self.totals
+    }
+
+    /// Samples dropped because the disk refused them for too long.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Adds a sample (time-ordered); writes a batch when one is due.
+    pub fn push(&mut self, s: SampleRecord) -> Result<(), StoreError> {
+        if let Some(last) = self.buf.last() {
+            if s.t_us < last.t_us || s.t_us - last.t_us > u64::from(u32::MAX) {
+                self.flush()?;
+            }
+        }
+        self.totals.add(&s);
+        self.buf.push(s);
+        if s.t_us.saturating_sub(self.last_flush_us) >= self.flush_us || self.buf.len() >= 16_384 {
+            self.last_flush_us = s.t_us;
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Records a segment (written at once).
+    pub fn push_segment(&mut self, seg: &SegmentRecord) -> Result<(), StoreError> {
+        self.stage_samples();
+        let json = serde_json::to_vec(seg).map_err(|e| StoreError::Index(e.to_string()))?;
+        frame::encode(kind::SEGMENT, &json, &mut self.pending);
+        self.write_pending()
+    }
+
+    /// Notes a stretch without samples (sensor fault).
+    pub fn mark_gap(&mut self, t_us: u64, reason: &str) -> Result<(), StoreError> {
+        self.stage_samples();
+        let json = serde_json::to_vec(&GapRecord { t_us, reason: reason.to_string() })
+            .map_err(|e| StoreError::Index(e.to_string()))?;
+        frame::encode(kind::GAP, &json, &mut self.pending);
+        self.write_pending()
+    }
+
+    fn stage_samples(&mut self) {
+        if self.buf.is_empty() {
+            return;
+        }
+        let mut payload = Vec::with_capacity(12 + self.buf.len() * SAMPLE_BYTES);
+        record::encode_samples(&self.buf, &mut payload);
+        frame::encode(kind::SAMPLES, &payload, &mut self.pending);
+        self.buf.clear();
+    }
+
+    /// Writes buffered samples and makes them durable.
+    pub fn flush(&mut self) -> Result<(), StoreError> {
+        self.stage_samples();
+        self.write_pending()
+    }
+
+    fn write_pending(&mut self) -> Result<(), StoreError> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let result = self.file.write_all(&self.pending).and_then(|_| self.file.sync_data());
+        match result {
+            Ok(()) => {
+                self.good_len += self.pending.len() as u64;
+                self.pending.clear();
+                Ok(())
+            }
+            Err(e) => {
+                // Cut any partial frame so later appends stay readable.
+                let _ = self.file.set_len(self.good_len);
+                if self.pending.len() > MAX_PENDING {
+                    self.dropped += (self.pending.len() / SAMPLE_BYTES) as u64;
+                    self.pending.clear();
+                }
+                Err(StoreError::Io { path: self.path.clone(), source: e })
+            }
+        }
+    }
+
+    /// Writes the remaining samples and the closing totals; updates the index.
+    pub fn close(mut self, store: &Store) -> Result<FlightMeta, StoreError> {
+        self.stage_samples();
+        let close = CloseRecord { ended_unix_ms: unix_ms(), totals: self.totals, recovered: false };
+        let json = serde_json::to_vec(&close).map_err(|e| StoreError::Index(e.to_string()))?;
+        frame::encode(kind::CLOSE, &json, &mut self.pending);
+        self.write_pending()?;
+        let mut meta = self.meta.clone();
+        meta.ended_unix_ms = Some(close.ended_unix_ms);
+        meta.totals = Some(close.totals);
+        meta.bytes = self.good_len;
+        store.index.put_flight(&meta)?;
+        store.index.flush()?;
+        Ok(meta)
+    }
+}
