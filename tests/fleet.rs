@@ -40,11 +40,11 @@ fn four_connected(g: &Grid, region: &[CellId]) -> bool {
     while let Some(c) = q.pop_front() {
         n += 1;
         for d in [Dir::E, Dir::N, Dir::W, Dir::S] {
-            if let Some(x) = g.step(&inside, c, d) {
-                if !seen[x as usize] {
-                    seen[x as usize] = true;
-                    q.push_back(x);
-                }
+            if let Some(x) = g.step(&inside, c, d)
+                && !seen[x as usize]
+            {
+                seen[x as usize] = true;
+                q.push_back(x);
             }
         }
     }

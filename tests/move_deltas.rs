@@ -17,12 +17,12 @@ fn layouts(n: usize, picks: &[usize]) -> Vec<Vec<Seg>> {
     cuts.dedup();
     let tail = |z: usize| (z + 1 < n).then(|| Seg::fwd(z + 1, n - 1));
     // 2-opt: reverse (p, q].
-    if let [p, q, ..] = cuts[..] {
-        if q > p {
-            let mut v = vec![Seg::fwd(0, p), Seg::rev(p + 1, q)];
-            v.extend(tail(q));
-            out.push(v);
-        }
+    if let [p, q, ..] = cuts[..]
+        && q > p
+    {
+        let mut v = vec![Seg::fwd(0, p), Seg::rev(p + 1, q)];
+        v.extend(tail(q));
+        out.push(v);
     }
     // 3-opt reconnections of A=[0..x] B=[x+1..y] C=[y+1..z] D.
     if let [x, y, z, ..] = cuts[..] {
@@ -43,28 +43,28 @@ fn layouts(n: usize, picks: &[usize]) -> Vec<Vec<Seg>> {
         out.push(v);
     }
     // Or-opt: move a segment of 1..=3 cells, both orientations, before or after.
-    if let [s, p, ..] = cuts[..] {
-        if s >= 1 {
-            for len in 1..=3usize {
-                let e = s + len - 1;
-                if e >= n {
-                    continue;
+    if let [s, p, ..] = cuts[..]
+        && s >= 1
+    {
+        for len in 1..=3usize {
+            let e = s + len - 1;
+            if e >= n {
+                continue;
+            }
+            for rev in [false, true] {
+                let moved = Seg { lo: s as u32, hi: e as u32, rev };
+                if p + 1 < s {
+                    let mut v = vec![Seg::fwd(0, p), moved, Seg::fwd(p + 1, s - 1)];
+                    v.extend(tail(e));
+                    out.push(v);
+                } else if p > e {
+                    let mut v = vec![Seg::fwd(0, s - 1), Seg::fwd(e + 1, p), moved];
+                    v.extend(tail(p));
+                    out.push(v);
                 }
-                for rev in [false, true] {
-                    let moved = Seg { lo: s as u32, hi: e as u32, rev };
-                    if p + 1 < s {
-                        let mut v = vec![Seg::fwd(0, p), moved, Seg::fwd(p + 1, s - 1)];
-                        v.extend(tail(e));
-                        out.push(v);
-                    } else if p > e {
-                        let mut v = vec![Seg::fwd(0, s - 1), Seg::fwd(e + 1, p), moved];
-                        v.extend(tail(p));
-                        out.push(v);
-                    }
-                    // Segment to the very end (before the terminal).
-                    if e + 1 < n {
-                        out.push(vec![Seg::fwd(0, s - 1), Seg::fwd(e + 1, n - 1), moved]);
-                    }
+                // Segment to the very end (before the terminal).
+                if e + 1 < n {
+                    out.push(vec![Seg::fwd(0, s - 1), Seg::fwd(e + 1, n - 1), moved]);
                 }
             }
         }

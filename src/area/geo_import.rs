@@ -295,10 +295,10 @@ pub fn parse_qgc_plan(name: &str, text: &str) -> Result<GeoArea, AreaError> {
             raw.exclude.push(ring);
         }
     }
-    if let Some(home) = root.get("mission").and_then(|m| m.get("plannedHomePosition")) {
-        if !home.is_null() {
-            raw.homes.push(json_latlon(home, name, "mission.plannedHomePosition")?);
-        }
+    if let Some(home) = root.get("mission").and_then(|m| m.get("plannedHomePosition"))
+        && !home.is_null()
+    {
+        raw.homes.push(json_latlon(home, name, "mission.plannedHomePosition")?);
     }
     project(
         name,

@@ -258,11 +258,11 @@ impl Grid {
             while let Some(c) = queue.pop_front() {
                 comp.push(c);
                 for d in Dir::ALL {
-                    if let Some(n) = self.step(mask, c, d) {
-                        if !seen[n as usize] {
-                            seen[n as usize] = true;
-                            queue.push_back(n);
-                        }
+                    if let Some(n) = self.step(mask, c, d)
+                        && !seen[n as usize]
+                    {
+                        seen[n as usize] = true;
+                        queue.push_back(n);
                     }
                 }
             }

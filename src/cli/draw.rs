@@ -9,10 +9,10 @@ const ARROWS: [char; 8] = ['→', '↗', '↑', '↖', '←', '↙', '↓', '↘
 pub fn draw_path(grid: &Grid, path: &[CellId]) -> String {
     let mut marks: Vec<Option<char>> = vec![None; grid.len()];
     for w in path.windows(2) {
-        if marks[w[0] as usize].is_none() {
-            if let Some(d) = grid.step_dir(grid.free_mask(), w[0], w[1]) {
-                marks[w[0] as usize] = Some(ARROWS[d.index()]);
-            }
+        if marks[w[0] as usize].is_none()
+            && let Some(d) = grid.step_dir(grid.free_mask(), w[0], w[1])
+        {
+            marks[w[0] as usize] = Some(ARROWS[d.index()]);
         }
     }
     if let Some(&h) = path.first() {

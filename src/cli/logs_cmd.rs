@@ -198,7 +198,7 @@ fn writer(dir: &std::path::Path, rate: u32, seconds: f64, fsize_limit: Option<u6
         let amps = [10.0 + phase.sin(), 10.5 + phase.cos(), 9.5, (n % 20_000) as f64 / 1000.0];
         if let Err(e) = flight.push(SampleRecord::new(t_us, amps, 22.2, 0)) {
             errors += 1;
-            if errors == 1 || errors % 100 == 0 {
+            if errors == 1 || errors.is_multiple_of(100) {
                 eprintln!("write error ({errors}): {e}");
             }
         }

@@ -51,7 +51,7 @@ impl Lookahead<'_> {
         best: &mut Option<Choice>,
     ) {
         self.nodes += 1;
-        if self.nodes % 4096 == 0 && self.deadline.is_some_and(|d| Instant::now() >= d) {
+        if self.nodes.is_multiple_of(4096) && self.deadline.is_some_and(|d| Instant::now() >= d) {
             self.out_of_time = true;
         }
         if let Some((fc, fd)) = first {
@@ -94,11 +94,11 @@ fn wavefront(problem: &Problem, from: CellId) -> Vec<u32> {
     wave[from as usize] = 0;
     while let Some(c) = q.pop_front() {
         for d in Dir::ALL {
-            if let Some(n) = problem.grid.step(&problem.passable, c, d) {
-                if wave[n as usize] == u32::MAX {
-                    wave[n as usize] = wave[c as usize] + 1;
-                    q.push_back(n);
-                }
+            if let Some(n) = problem.grid.step(&problem.passable, c, d)
+                && wave[n as usize] == u32::MAX
+            {
+                wave[n as usize] = wave[c as usize] + 1;
+                q.push_back(n);
             }
         }
     }
@@ -181,11 +181,11 @@ fn nearest_unvisited(problem: &Problem, unvisited: &[bool], from: CellId) -> Vec
             continue;
         }
         for d in Dir::ALL {
-            if let Some(n) = problem.grid.step(&problem.passable, c, d) {
-                if dist[n as usize] == u32::MAX {
-                    dist[n as usize] = dc + 1;
-                    q.push_back(n);
-                }
+            if let Some(n) = problem.grid.step(&problem.passable, c, d)
+                && dist[n as usize] == u32::MAX
+            {
+                dist[n as usize] = dc + 1;
+                q.push_back(n);
             }
         }
     }

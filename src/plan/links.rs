@@ -741,10 +741,11 @@ impl<'a> LinkOracle<'a> {
     /// The cells flown by variant `v` from `a` to `b`, excluding `a`,
     /// ending with `b`. `None` if the variant does not exist.
     pub fn path(&mut self, a: CellId, b: CellId, v: Variant) -> Option<Vec<CellId>> {
-        if let Some(d) = self.direct(a, b) {
-            if d.first == v.first && d.last == v.last {
-                return Some(vec![b]);
-            }
+        if let Some(d) = self.direct(a, b)
+            && d.first == v.first
+            && d.last == v.last
+        {
+            return Some(vec![b]);
         }
         let mut end: Option<u32> = None;
         let target_state = b * 8 + v.last.index() as u32;

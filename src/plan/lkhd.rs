@@ -151,10 +151,10 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             return;
         }
         self.stats.evaluations += 1;
-        if let Some((segs, e)) = self.tour.two_opt_move(self.oracle, p, q) {
-            if e.delta < best.as_ref().map_or(-EPS, |(_, b)| b.delta) {
-                *best = Some((segs, e));
-            }
+        if let Some((segs, e)) = self.tour.two_opt_move(self.oracle, p, q)
+            && e.delta < best.as_ref().map_or(-EPS, |(_, b)| b.delta)
+        {
+            *best = Some((segs, e));
         }
     }
 
@@ -256,14 +256,12 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
                                 self.stats.evaluations += 1;
                                 if let Some((segs, ev)) =
                                     self.tour.or_opt_move(self.oracle, s, e, p, rev)
-                                {
-                                    if ev.delta
+                                    && ev.delta
                                         < best
                                             .as_ref()
                                             .map_or(-EPS, |(_, b): &(Segs, Evaluation)| b.delta)
-                                    {
-                                        best = Some((segs, ev));
-                                    }
+                                {
+                                    best = Some((segs, ev));
                                 }
                                 continue;
                             }

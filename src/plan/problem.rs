@@ -147,11 +147,11 @@ fn reach(g: &Grid, mask: &[bool], from: CellId) -> Vec<bool> {
     seen[from as usize] = true;
     while let Some(c) = queue.pop_front() {
         for d in Dir::ALL {
-            if let Some(n) = g.step(mask, c, d) {
-                if !seen[n as usize] {
-                    seen[n as usize] = true;
-                    queue.push_back(n);
-                }
+            if let Some(n) = g.step(mask, c, d)
+                && !seen[n as usize]
+            {
+                seen[n as usize] = true;
+                queue.push_back(n);
             }
         }
     }

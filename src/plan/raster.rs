@@ -40,10 +40,10 @@ pub fn raster(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
                         order.extend(line.iter().map(|&(_, c)| c));
                     }
                 }
-                if let Some(t) = Tour::from_order(problem, oracle, order) {
-                    if best.as_ref().is_none_or(|b| t.total() < b.total()) {
-                        best = Some(t);
-                    }
+                if let Some(t) = Tour::from_order(problem, oracle, order)
+                    && best.as_ref().is_none_or(|b| t.total() < b.total())
+                {
+                    best = Some(t);
                 }
             }
         }

@@ -110,11 +110,11 @@ impl Tour {
     /// Returns the energy saved (≥ 0).
     pub fn polish(&mut self, problem: &Problem, oracle: &mut LinkOracle) -> f64 {
         let before = self.total;
-        if let Some(t) = Tour::from_order(problem, oracle, self.cells.clone()) {
-            if t.total < before {
-                *self = t;
-                return before - self.total;
-            }
+        if let Some(t) = Tour::from_order(problem, oracle, self.cells.clone())
+            && t.total < before
+        {
+            *self = t;
+            return before - self.total;
         }
         0.0
     }

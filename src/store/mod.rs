@@ -169,14 +169,14 @@ impl Store {
                 })?
             }
         };
-        if let Some(v) = index.schema()? {
-            if v > SCHEMA {
-                return Err(StoreError::Newer {
-                    what: format!("the index in {}", dir.display()),
-                    found: v,
-                    supported: SCHEMA,
-                });
-            }
+        if let Some(v) = index.schema()?
+            && v > SCHEMA
+        {
+            return Err(StoreError::Newer {
+                what: format!("the index in {}", dir.display()),
+                found: v,
+                supported: SCHEMA,
+            });
         }
         let mut store = Store { cfg, index, _lock: lock };
         store.reconcile(&mut report)?;
@@ -203,11 +203,12 @@ impl Store {
         on_disk.sort();
         for (id, path) in &on_disk {
             let len = std::fs::metadata(path).map_err(io(path))?.len();
-            if let Some(m) = known.get(id) {
-                if m.totals.is_some() && m.bytes == len {
-                    report.flights += 1;
-                    continue;
-                }
+            if let Some(m) = known.get(id)
+                && m.totals.is_some()
+                && m.bytes == len
+            {
+                report.flights += 1;
+                continue;
             }
             match self.repair(*id, path, report)? {
                 Some(meta) => {
@@ -493,10 +494,10 @@ impl FlightWriter {
 
     /// Adds a sample (time-ordered); writes a batch when one is due.
     pub fn push(&mut self, s: SampleRecord) -> Result<(), StoreError> {
-        if let Some(last) = self.buf.last() {
-            if s.t_us < last.t_us || s.t_us - last.t_us > u64::from(u32::MAX) {
-                self.flush()?;
-            }
+        if let Some(last) = self.buf.last()
+            && (s.t_us < last.t_us || s.t_us - last.t_us > u64::from(u32::MAX))
+        {
+            self.flush()?;
         }
         self.totals.add(&s);
         self.buf.push(s);
