@@ -269,8 +269,8 @@ fn a_full_disk_keeps_earlier_flights_and_what_fit() {
         w.close(&store).unwrap();
     }
     let before = open(&dir).read_flight(1).unwrap();
-    // Files may not grow beyond 20 kB: the second flight hits the limit.
-    let child = writer(&dir, 2.0, &["--fsize-limit", "20000"]);
+    // Files may not grow beyond 12 kB: the second flight hits the limit within a second or two.
+    let child = writer(&dir, 3.0, &["--fsize-limit", "12000"]);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("write error") && err.contains("File too large"), "{err}");

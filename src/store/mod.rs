@@ -98,6 +98,8 @@ pub struct OpenReport {
     pub index_rebuilt: bool,
     /// Files that are not flight logs (left alone).
     pub skipped: Vec<String>,
+    /// Repairs that could not be written (e.g. a full disk); the data is intact and indexed.
+    pub warnings: Vec<String>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -256,10 +258,14 @@ impl Store {
             return Ok(None);
         };
         if c.valid_end < c.file_len {
-            let f = File::options().write(true).open(path).map_err(io(path))?;
-            f.set_len(c.valid_end).map_err(io(path))?;
-            f.sync_all().map_err(io(path))?;
-            report.truncated_bytes += c.file_len - c.valid_end;
+            let cut = File::options().write(true).open(path).and_then(|f| {
+                f.set_len(c.valid_end)?;
+                f.sync_all()
+            });
+            match cut {
+                Ok(()) => report.truncated_bytes += c.file_len - c.valid_end,
+                Err(e) => report.warnings.push(format!("{}: cannot cut the torn tail: {e}", path.display())),
+            }
         }
         let close = match c.close {
             Some(close) => close,
