@@ -11,6 +11,9 @@
 //! - [`mission`] — tours as autopilot missions: QGC `.plan` and WPL 110 files.
 //! - [`picture`] — SVG briefing pictures of a fleet plan.
 //! - [`charts`] — plotted charts (power and energy of a flight).
+//! - [`sense`] — ADS1115 + four ACS712 current sensors over I²C: sampling
+//!   thread, conversion, zero calibration, a simulated ADC.
+//! - [`clock`] — the monotonic clock abstraction.
 //! - [`store`] — the energy log: append-only CRC-framed flight files, a
 //!   `sled` index rebuilt from them when needed.
 //! - [`cli`] — the `eecpp` command line.
@@ -21,8 +24,10 @@
 pub mod area;
 pub mod charts;
 pub mod cli;
+pub mod clock;
 pub mod energy;
 pub mod mission;
 pub mod picture;
 pub mod plan;
+pub mod sense;
 pub mod store;

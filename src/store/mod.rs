@@ -264,7 +264,9 @@ impl Store {
             });
             match cut {
                 Ok(()) => report.truncated_bytes += c.file_len - c.valid_end,
-                Err(e) => report.warnings.push(format!("{}: cannot cut the torn tail: {e}", path.display())),
+                Err(e) => report
+                    .warnings
+                    .push(format!("{}: cannot cut the torn tail: {e}", path.display())),
             }
         }
         let close = match c.close {

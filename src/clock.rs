@@ -1,0 +1,50 @@
+//! One notion of time for everything that samples or schedules: a
+//! monotonic clock that tests and the simulator can replace.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// A monotonic clock.
+pub trait Clock: Send + Sync {
+    /// Time since the clock's own epoch.
+    fn now(&self) -> Duration;
+}
+
+/// The real monotonic clock.
+pub struct MonotonicClock {
+    epoch: Instant,
+}
+
+impl MonotonicClock {
+    pub fn new() -> Arc<Self> {
+        Arc::new(MonotonicClock { epoch: Instant::now() })
+    }
+}
+
+impl Clock for MonotonicClock {
+    fn now(&self) -> Duration {
+        self.epoch.elapsed()
+    }
+}
+
+/// A clock that only moves when told to.
+#[derive(Default)]
+pub struct ManualClock {
+    us: AtomicU64,
+}
+
+impl ManualClock {
+    pub fn new() -> Arc<Self> {
+        Arc::new(ManualClock::default())
+    }
+    pub fn advance(&self, d: Duration) {
+        self.us.fetch_add(d.as_micros() as u64, Ordering::SeqCst);
+    }
+}
+
+impl Clock for ManualClock {
+    fn now(&self) -> Duration {
+        Duration::from_micros(self.us.load(Ordering::SeqCst))
+    }
+}
