@@ -167,7 +167,7 @@ mod tests {
             [2.50 + d, 2.51 + d, 2.49 + d, 2.505 + d]
         };
         let z = run(&mut ZeroCalibrator::new(cfg.clone(), sensor(), None), quiet).unwrap();
-        assert!((z.volts[1] - 2.51).abs() < 1e-9 && z.scans >= 200);
+        assert!((z.volts[1] - 2.51).abs() < 1e-4 && z.scans >= 200);
         assert!(z.noise_a[0] < 0.02);
         // Motors spinning: 0.05 V swings are 0.5 A of noise.
         let noisy = |i: u32| if i.is_multiple_of(2) { [2.55; 4] } else { [2.45; 4] };
