@@ -20,14 +20,22 @@ fn main() {
     let mut w = store.begin_flight(EnergyModel::PAPER, "benchmark").expect("flight opens");
     for k in 0..n {
         let x = k as f64;
-        let s = SampleRecord::new(k * 1_000_000 / 860, [9.0 + (x * 0.01).sin(), 9.5, 10.0, 8.5 + (x * 0.002).cos()], 22.2, 0);
+        let s = SampleRecord::new(
+            k * 1_000_000 / 860,
+            [9.0 + (x * 0.01).sin(), 9.5, 10.0, 8.5 + (x * 0.002).cos()],
+            22.2,
+            0,
+        );
         w.push(s).expect("sample stored");
     }
     let meta = w.close(&store).expect("flight closes");
     let secs = started.elapsed().as_secs_f64();
     let log_bytes = meta.bytes;
     let all = store.bytes_on_disk();
-    println!("ingest: {n} samples (30 min at 860/s) in {secs:.2} s = {:.0} samples/s", n as f64 / secs);
+    println!(
+        "ingest: {n} samples (30 min at 860/s) in {secs:.2} s = {:.0} samples/s",
+        n as f64 / secs
+    );
     println!(
         "on disk: flight log {log_bytes} B = {:.2} B/sample; with the sled index {all} B = {:.2} B/sample",
         log_bytes as f64 / n as f64,
@@ -37,14 +45,19 @@ fn main() {
     drop(store);
     let (store, _) = Store::open(StoreConfig::new(&dir)).expect("reopens");
     let data = store.read_flight(meta.id).expect("reads back");
-    println!("reopen + read back: {:.2} s, {} samples", t.elapsed().as_secs_f64(), data.samples.len());
+    println!(
+        "reopen + read back: {:.2} s, {} samples",
+        t.elapsed().as_secs_f64(),
+        data.samples.len()
+    );
     let _ = std::fs::remove_dir_all(&dir);
 
     // CPU per scan, the bus answering at once.
     let clock = ManualClock::new();
     let clock_dyn: Arc<dyn Clock> = clock.clone();
     let faults = Arc::new(SimFaults::default());
-    let signal: eecpp::sense::Signal = Arc::new(|ch, t| 2.5 + 0.05 * ch as f64 + 1e-7 * t.as_micros() as f64 % 0.1);
+    let signal: eecpp::sense::Signal =
+        Arc::new(|ch, t| 2.5 + 0.05 * ch as f64 + 1e-7 * t.as_micros() as f64 % 0.1);
     let bus = SimAds1115::new(0x48, signal, clock_dyn, faults.clone(), 0);
     let cfg = SenseConfig::default();
     let mut adc = CurrentAdc::new(bus, &cfg).map_err(|(e, _)| e).expect("adc");
