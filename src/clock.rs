@@ -48,3 +48,27 @@ impl Clock for ManualClock {
         Duration::from_micros(self.us.load(Ordering::SeqCst))
     }
 }
+
+/// Real time sped up (or slowed down) by a factor: the simulator's clock.
+pub struct ScaledClock {
+    epoch: Instant,
+    scale: f64,
+}
+
+impl ScaledClock {
+    pub fn new(scale: f64) -> Arc<Self> {
+        Arc::new(ScaledClock {
+            epoch: Instant::now(),
+            scale: if scale > 0.0 { scale } else { 1.0 },
+        })
+    }
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+}
+
+impl Clock for ScaledClock {
+    fn now(&self) -> Duration {
+        self.epoch.elapsed().mul_f64(self.scale)
+    }
+}

@@ -16,6 +16,10 @@
 //! - [`clock`] — the monotonic clock abstraction.
 //! - [`store`] — the energy log: append-only CRC-framed flight files, a
 //!   `sled` index rebuilt from them when needed.
+//! - [`mav`] — the MAVLink link to the autopilot: connection, heartbeat,
+//!   telemetry, mission transfer, commands.
+//! - [`sim`] — a simulated autopilot on a loopback socket, with a
+//!   ground-truth energy model driving a simulated ADC.
 //! - [`cli`] — the `eecpp` command line.
 //!
 //! The planner (`energy`, `area`, `plan`) is pure and deterministic for a
@@ -26,8 +30,10 @@ pub mod charts;
 pub mod cli;
 pub mod clock;
 pub mod energy;
+pub mod mav;
 pub mod mission;
 pub mod picture;
 pub mod plan;
 pub mod sense;
+pub mod sim;
 pub mod store;

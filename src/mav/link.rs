@@ -1,0 +1,358 @@
+//! The MAVLink link: one supervisor task keeps a connection open (reopening
+//! it with backoff when the transport fails or the autopilot falls silent),
+//! a reader task folds every message into the typed [`Telemetry`] (a `watch`
+//! channel) and re-broadcasts it to protocol state machines, and a heartbeat
+//! task announces us once a second as an onboard controller (component 191)
+//! with the autopilot's system id. Corrupt bytes and unknown messages are
+//! counted and skipped; they never stop the reader.
+
+use super::address::{Address, parse_address};
+use super::telemetry::{LinkState, Target, Telemetry};
+use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+use mavlink::error::MessageReadError;
+use mavlink::{AsyncMavConnection, MavHeader};
+use serde::Serialize;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
+use std::time::Duration;
+use tokio::sync::{Notify, RwLock, broadcast, watch};
+use tokio::time::Instant;
+
+type Conn = mavlink::AsyncConnection<MavMessage>;
+
+/// Settings of the link.
+#[derive(Clone, Debug)]
+pub struct LinkConfig {
+    /// Connection string (see `mav::parse_address`).
+    pub address: String,
+    /// Silence after which the autopilot counts as lost (3–5 s is usual).
+    pub heartbeat_timeout: Duration,
+    /// Our component id (MAV_COMP_ID_ONBOARD_COMPUTER = 191).
+    pub component_id: u8,
+    /// Our system id until the autopilot's is known.
+    pub system_id: u8,
+    /// Telemetry to ask for once the autopilot is seen: (message id, Hz).
+    pub streams: Vec<(u32, f32)>,
+    /// Longest wait between reconnection attempts.
+    pub reconnect_max: Duration,
+    /// The BATTERY_STATUS id we publish our own energy under (ignored when reading).
+    pub our_battery_id: u8,
+}
+
+impl LinkConfig {
+    pub fn new(address: impl Into<String>) -> Self {
+        LinkConfig {
+            address: address.into(),
+            heartbeat_timeout: Duration::from_secs(4),
+            component_id: 191,
+            system_id: 1,
+            streams: default_streams(),
+            reconnect_max: Duration::from_secs(2),
+            our_battery_id: 7,
+        }
+    }
+}
+
+/// What the daemon needs streamed (ArduPilot sends nothing until asked).
+pub fn default_streams() -> Vec<(u32, f32)> {
+    vec![
+        (33, 5.0),  // GLOBAL_POSITION_INT
+        (74, 4.0),  // VFR_HUD
+        (1, 1.0),   // SYS_STATUS
+        (147, 1.0), // BATTERY_STATUS
+        (42, 1.0),  // MISSION_CURRENT
+    ]
+}
+
+/// Why a message could not be sent.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    #[error("the link to the autopilot is down")]
+    Down,
+    #[error("sending failed: {0}")]
+    Send(String),
+}
+
+/// A received message with its header.
+#[derive(Clone, Debug)]
+pub struct Incoming {
+    pub header: MavHeader,
+    pub msg: MavMessage,
+}
+
+/// Link counters.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct LinkStats {
+    pub received: u64,
+    pub sent: u64,
+    pub parse_errors: u64,
+    pub connections: u64,
+}
+
+struct Inner {
+    cfg: LinkConfig,
+    address: Address,
+    conn: RwLock<Option<Arc<Conn>>>,
+    events: broadcast::Sender<Incoming>,
+    telemetry: watch::Sender<Telemetry>,
+    seq: AtomicU8,
+    system_id: AtomicU8,
+    stop: AtomicBool,
+    stopped: Notify,
+    received: AtomicU64,
+    sent: AtomicU64,
+    parse_errors: AtomicU64,
+    connections: AtomicU64,
+}
+
+/// A handle on the link; cheap to clone.
+#[derive(Clone)]
+pub struct Link {
+    inner: Arc<Inner>,
+}
+
+impl Link {
+    /// Checks the address and starts the link's tasks on the current tokio runtime.
+    pub fn start(cfg: LinkConfig) -> Result<Link, String> {
+        let address = parse_address(&cfg.address)?;
+        let (events, _) = broadcast::channel(4096);
+        let (telemetry, _) = watch::channel(Telemetry::default());
+        let inner = Arc::new(Inner {
+            system_id: AtomicU8::new(cfg.system_id),
+            cfg,
+            address,
+            conn: RwLock::new(None),
+            events,
+            telemetry,
+            seq: AtomicU8::new(0),
+            stop: AtomicBool::new(false),
+            stopped: Notify::new(),
+            received: AtomicU64::new(0),
+            sent: AtomicU64::new(0),
+            parse_errors: AtomicU64::new(0),
+            connections: AtomicU64::new(0),
+        });
+        tokio::spawn(supervise(inner.clone()));
+        tokio::spawn(heartbeat(inner.clone()));
+        Ok(Link { inner })
+    }
+
+    /// The autopilot's state, updated as messages arrive.
+    pub fn telemetry(&self) -> watch::Receiver<Telemetry> {
+        self.inner.telemetry.subscribe()
+    }
+
+    /// Every message received from now on.
+    pub fn subscribe(&self) -> broadcast::Receiver<Incoming> {
+        self.inner.events.subscribe()
+    }
+
+    /// The autopilot, once its heartbeat has been seen.
+    pub fn target(&self) -> Option<Target> {
+        self.inner.telemetry.borrow().target
+    }
+
+    pub fn state(&self) -> LinkState {
+        self.inner.telemetry.borrow().link
+    }
+
+    pub fn stats(&self) -> LinkStats {
+        LinkStats {
+            received: self.inner.received.load(Ordering::Relaxed),
+            sent: self.inner.sent.load(Ordering::Relaxed),
+            parse_errors: self.inner.parse_errors.load(Ordering::Relaxed),
+            connections: self.inner.connections.load(Ordering::Relaxed),
+        }
+    }
+
+    /// Sends one message with our header.
+    pub async fn send(&self, msg: &MavMessage) -> Result<(), LinkError> {
+        send_on(&self.inner, msg).await
+    }
+
+    /// Stops the link's tasks and closes the connection.
+    pub fn shutdown(&self) {
+        self.inner.stop.store(true, Ordering::SeqCst);
+        self.inner.stopped.notify_waiters();
+    }
+
+    /// Waits until the autopilot's heartbeat is seen, up to `limit`.
+    pub async fn wait_up(&self, limit: Duration) -> Option<Target> {
+        let mut rx = self.telemetry();
+        let t = tokio::time::timeout(
+            limit,
+            rx.wait_for(|t| t.link == LinkState::Up && t.target.is_some()),
+        )
+        .await;
+        t.ok().and_then(|r| r.ok()).and_then(|t| t.target)
+    }
+}
+
+async fn send_on(inner: &Inner, msg: &MavMessage) -> Result<(), LinkError> {
+    let conn = inner.conn.read().await.clone().ok_or(LinkError::Down)?;
+    let header = MavHeader {
+        system_id: u32::from(inner.system_id.load(Ordering::Relaxed)),
+        component_id: inner.cfg.component_id,
+        sequence: inner.seq.fetch_add(1, Ordering::Relaxed),
+    };
+    conn.send(&header, msg).await.map_err(|e| LinkError::Send(e.to_string()))?;
+    inner.sent.fetch_add(1, Ordering::Relaxed);
+    Ok(())
+}
+
+fn set_state(inner: &Inner, s: LinkState) {
+    inner.telemetry.send_if_modified(|t| {
+        let changed = t.link != s;
+        t.link = s;
+        changed
+    });
+}
+
+async fn supervise(inner: Arc<Inner>) {
+    let mut backoff = Duration::from_millis(100);
+    while !inner.stop.load(Ordering::SeqCst) {
+        set_state(&inner, LinkState::Connecting);
+        let attempt = tokio::time::timeout(
+            Duration::from_secs(5),
+            mavlink::connect_async::<MavMessage>(&inner.address.mavlink),
+        )
+        .await;
+        let conn = match attempt {
+            Ok(Ok(c)) => Arc::new(c),
+            Ok(Err(e)) => {
+                set_state(&inner, LinkState::Down);
+                inner.telemetry.send_modify(|t| {
+                    t.status_text = Some(format!("cannot connect to {}: {e}", inner.cfg.address))
+                });
+                sleep_or_stop(&inner, backoff).await;
+                backoff = (backoff * 2).min(inner.cfg.reconnect_max);
+                continue;
+            }
+            Err(_) => {
+                set_state(&inner, LinkState::Down);
+                sleep_or_stop(&inner, backoff).await;
+                backoff = (backoff * 2).min(inner.cfg.reconnect_max);
+                continue;
+            }
+        };
+        backoff = Duration::from_millis(100);
+        inner.connections.fetch_add(1, Ordering::Relaxed);
+        inner.telemetry.send_modify(|t| t.connections += 1);
+        *inner.conn.write().await = Some(conn.clone());
+        let last_heartbeat = Arc::new(std::sync::Mutex::new(Instant::now()));
+        let reader = tokio::spawn(read_loop(inner.clone(), conn.clone(), last_heartbeat.clone()));
+        // Watchdog: the reader ends on a dead transport; silence ends it here.
+        loop {
+            tokio::select! {
+                _ = tokio::time::sleep(Duration::from_millis(200)) => {}
+                _ = inner.stopped.notified() => {}
+            }
+            if inner.stop.load(Ordering::SeqCst) || reader.is_finished() {
+                break;
+            }
+            let silent = last_heartbeat.lock().map_or(Duration::ZERO, |t| t.elapsed());
+            if silent > inner.cfg.heartbeat_timeout {
+                let was = inner.telemetry.borrow().link;
+                if was != LinkState::Lost {
+                    set_state(&inner, LinkState::Lost);
+                }
+                if inner.address.reconnects() {
+                    break;
+                }
+            }
+        }
+        reader.abort();
+        *inner.conn.write().await = None;
+        if inner.telemetry.borrow().link == LinkState::Up {
+            set_state(&inner, LinkState::Lost);
+        }
+        if !inner.stop.load(Ordering::SeqCst) {
+            sleep_or_stop(&inner, backoff).await;
+        }
+    }
+    set_state(&inner, LinkState::Down);
+}
+
+async fn sleep_or_stop(inner: &Inner, d: Duration) {
+    tokio::select! {
+        _ = tokio::time::sleep(d) => {}
+        _ = inner.stopped.notified() => {}
+    }
+}
+
+async fn read_loop(
+    inner: Arc<Inner>,
+    conn: Arc<Conn>,
+    last_heartbeat: Arc<std::sync::Mutex<Instant>>,
+) {
+    let mut requested_for: Option<u8> = None;
+    loop {
+        match conn.recv().await {
+            Ok((header, msg)) => {
+                inner.received.fetch_add(1, Ordering::Relaxed);
+                let system = header.system_id as u8;
+                let component = header.component_id;
+                let mut is_hb = false;
+                inner.telemetry.send_modify(|t| {
+                    is_hb = t.apply(system, component, &msg, inner.cfg.our_battery_id)
+                });
+                if is_hb {
+                    if let Ok(mut t) = last_heartbeat.lock() {
+                        *t = Instant::now();
+                    }
+                    inner.system_id.store(system, Ordering::Relaxed);
+                    if requested_for != Some(system) {
+                        requested_for = Some(system);
+                        tokio::spawn(request_streams(inner.clone(), system, component));
+                    }
+                }
+                let _ = inner.events.send(Incoming { header, msg });
+            }
+            Err(MessageReadError::Parse(_)) => {
+                inner.parse_errors.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(MessageReadError::Io(e)) => match e.kind() {
+                std::io::ErrorKind::WouldBlock
+                | std::io::ErrorKind::TimedOut
+                | std::io::ErrorKind::Interrupted => {}
+                _ => return,
+            },
+        }
+    }
+}
+
+/// Asks the autopilot for the telemetry we need (it streams nothing by default).
+async fn request_streams(inner: Arc<Inner>, system: u8, component: u8) {
+    for &(id, hz) in &inner.cfg.streams {
+        let interval_us = if hz > 0.0 { 1e6 / hz } else { -1.0 };
+        let msg = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            target_system: system,
+            target_component: component,
+            command: apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            param1: id as f32,
+            param2: interval_us,
+            ..Default::default()
+        });
+        let _ = send_on(&inner, &msg).await;
+    }
+}
+
+async fn heartbeat(inner: Arc<Inner>) {
+    let mut tick = tokio::time::interval(Duration::from_secs(1));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    while !inner.stop.load(Ordering::SeqCst) {
+        tokio::select! {
+            _ = tick.tick() => {}
+            _ = inner.stopped.notified() => break,
+        }
+        let msg = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: apm::MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: apm::MavModeFlag::empty(),
+            system_status: apm::MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        let _ = send_on(&inner, &msg).await;
+    }
+}

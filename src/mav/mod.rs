@@ -1,0 +1,20 @@
+//! The MAVLink link to the Pixhawk (ArduPilot Copter or PX4) over the
+//! `mavlink` crate (MAVLink 2, ardupilotmega + common), async on tokio:
+//! connection strings, the supervised link with heartbeat and telemetry,
+//! the mission transfer protocol and commands.
+
+mod address;
+pub mod command;
+mod link;
+pub mod mission;
+mod telemetry;
+
+pub use address::{Address, Transport, parse_address};
+pub use link::{Incoming, Link, LinkConfig, LinkError, LinkStats, default_streams};
+pub use telemetry::{
+    Autopilot, LinkState, Position, Target, Telemetry, copter_mode_name, is_autopilot,
+    px4_mode_name,
+};
+
+/// The dialect every message goes through (ardupilotmega includes common).
+pub use mavlink::dialects::ardupilotmega as dialect;

@@ -1,0 +1,219 @@
+//! The autopilot's state as the link sees it, typed, and how each message
+//! updates it.
+
+use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+use serde::Serialize;
+
+/// Whether the autopilot is reachable.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LinkState {
+    /// Not connected (yet, or the transport failed).
+    #[default]
+    Down,
+    /// Transport open, no autopilot heartbeat yet.
+    Connecting,
+    /// Heartbeats arriving.
+    Up,
+    /// Heartbeats stopped for longer than the timeout.
+    Lost,
+}
+
+/// The flight stack on the other end.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Autopilot {
+    ArduPilot,
+    Px4,
+    Other,
+}
+
+/// Which autopilot we talk to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Target {
+    pub system: u8,
+    pub component: u8,
+    pub autopilot: Autopilot,
+}
+
+/// Position from GLOBAL_POSITION_INT.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Position {
+    pub lat: f64,
+    pub lon: f64,
+    /// Altitude above mean sea level, m.
+    pub alt_m: f64,
+    /// Altitude above home, m.
+    pub rel_alt_m: f64,
+    /// Ground velocity north, east, down, m/s.
+    pub vel_ned: [f64; 3],
+    pub time_boot_ms: u32,
+}
+
+/// Everything the daemon needs to know about the autopilot.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Telemetry {
+    pub link: LinkState,
+    pub target: Option<Target>,
+    pub armed: bool,
+    pub custom_mode: u32,
+    pub mode: String,
+    pub position: Option<Position>,
+    pub heading_deg: Option<f64>,
+    pub groundspeed_m_s: Option<f64>,
+    pub battery_v: Option<f64>,
+    pub battery_a: Option<f64>,
+    pub battery_remaining_pct: Option<i8>,
+    pub battery_consumed_mah: Option<i32>,
+    pub mission_seq: Option<u16>,
+    pub mission_total: Option<u16>,
+    pub last_item_reached: Option<u16>,
+    /// MISSION_ITEM_REACHED messages seen (a counter, so none is missed).
+    pub items_reached: u64,
+    pub status_text: Option<String>,
+    /// Heartbeats from the autopilot since the link started.
+    pub heartbeats: u64,
+    /// Transport (re)connections.
+    pub connections: u64,
+}
+
+/// ArduCopter flight mode names by custom_mode.
+pub fn copter_mode_name(mode: u32) -> &'static str {
+    match mode {
+        0 => "STABILIZE",
+        1 => "ACRO",
+        2 => "ALT_HOLD",
+        3 => "AUTO",
+        4 => "GUIDED",
+        5 => "LOITER",
+        6 => "RTL",
+        7 => "CIRCLE",
+        9 => "LAND",
+        16 => "POSHOLD",
+        17 => "BRAKE",
+        21 => "SMART_RTL",
+        _ => "OTHER",
+    }
+}
+
+/// PX4 mode names from custom_mode (main mode in byte 2, sub mode in byte 3).
+pub fn px4_mode_name(mode: u32) -> &'static str {
+    let main = (mode >> 16) & 0xff;
+    let sub = (mode >> 24) & 0xff;
+    match (main, sub) {
+        (1, _) => "MANUAL",
+        (2, _) => "ALTCTL",
+        (3, _) => "POSCTL",
+        (4, 2) => "AUTO.TAKEOFF",
+        (4, 3) => "AUTO.LOITER",
+        (4, 4) => "AUTO.MISSION",
+        (4, 5) => "AUTO.RTL",
+        (4, 6) => "AUTO.LAND",
+        (4, _) => "AUTO",
+        (6, _) => "OFFBOARD",
+        _ => "OTHER",
+    }
+}
+
+/// Whether a heartbeat comes from a flight controller (not a GCS, camera, companion…).
+pub fn is_autopilot(hb: &apm::HEARTBEAT_DATA) -> bool {
+    hb.autopilot != apm::MavAutopilot::MAV_AUTOPILOT_INVALID
+        && !matches!(
+            hb.mavtype,
+            apm::MavType::MAV_TYPE_GCS
+                | apm::MavType::MAV_TYPE_ONBOARD_CONTROLLER
+                | apm::MavType::MAV_TYPE_GIMBAL
+        )
+}
+
+impl Telemetry {
+    /// Folds one message from `system`/`component` in. Returns true for an autopilot heartbeat.
+    pub fn apply(
+        &mut self,
+        system: u8,
+        component: u8,
+        msg: &MavMessage,
+        our_battery_id: u8,
+    ) -> bool {
+        let from_target = self.target.is_none_or(|t| t.system == system);
+        match msg {
+            MavMessage::HEARTBEAT(hb) if is_autopilot(hb) && from_target => {
+                let autopilot = match hb.autopilot {
+                    apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA => Autopilot::ArduPilot,
+                    apm::MavAutopilot::MAV_AUTOPILOT_PX4 => Autopilot::Px4,
+                    _ => Autopilot::Other,
+                };
+                self.target = Some(Target { system, component, autopilot });
+                self.armed = hb.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                self.custom_mode = hb.custom_mode;
+                self.mode = match autopilot {
+                    Autopilot::Px4 => px4_mode_name(hb.custom_mode),
+                    _ => copter_mode_name(hb.custom_mode),
+                }
+                .to_string();
+                self.heartbeats += 1;
+                self.link = LinkState::Up;
+                return true;
+            }
+            _ if !from_target => {}
+            MavMessage::GLOBAL_POSITION_INT(p) => {
+                self.position = Some(Position {
+                    lat: f64::from(p.lat) / 1e7,
+                    lon: f64::from(p.lon) / 1e7,
+                    alt_m: f64::from(p.alt) / 1000.0,
+                    rel_alt_m: f64::from(p.relative_alt) / 1000.0,
+                    vel_ned: [
+                        f64::from(p.vx) / 100.0,
+                        f64::from(p.vy) / 100.0,
+                        f64::from(p.vz) / 100.0,
+                    ],
+                    time_boot_ms: p.time_boot_ms,
+                });
+                if p.hdg != u16::MAX && self.heading_deg.is_none() {
+                    self.heading_deg = Some(f64::from(p.hdg) / 100.0);
+                }
+            }
+            MavMessage::VFR_HUD(v) => {
+                self.heading_deg = Some(f64::from(v.heading));
+                self.groundspeed_m_s = Some(f64::from(v.groundspeed));
+            }
+            MavMessage::ATTITUDE(a) => {
+                self.heading_deg = Some(f64::from(a.yaw).to_degrees().rem_euclid(360.0));
+            }
+            MavMessage::SYS_STATUS(s) => {
+                if s.voltage_battery != u16::MAX {
+                    self.battery_v = Some(f64::from(s.voltage_battery) / 1000.0);
+                }
+                if s.current_battery >= 0 {
+                    self.battery_a = Some(f64::from(s.current_battery) / 100.0);
+                }
+                if s.battery_remaining >= 0 {
+                    self.battery_remaining_pct = Some(s.battery_remaining);
+                }
+            }
+            MavMessage::BATTERY_STATUS(b) if b.id != our_battery_id => {
+                if b.current_consumed >= 0 {
+                    self.battery_consumed_mah = Some(b.current_consumed);
+                }
+                if b.battery_remaining >= 0 {
+                    self.battery_remaining_pct = Some(b.battery_remaining);
+                }
+            }
+            MavMessage::MISSION_CURRENT(m) => {
+                self.mission_seq = Some(m.seq);
+                self.mission_total = Some(m.total);
+            }
+            MavMessage::MISSION_ITEM_REACHED(r) => {
+                self.last_item_reached = Some(r.seq);
+                self.items_reached += 1;
+            }
+            MavMessage::STATUSTEXT(t) => {
+                if let Ok(s) = t.text.to_str() {
+                    self.status_text = Some(s.trim_end_matches('\0').to_string());
+                }
+            }
+            _ => {}
+        }
+        false
+    }
+}

@@ -1,0 +1,371 @@
+//! The simulated copter's flight: the ArduCopter-like state machine (arming
+//! needs a position estimate; AUTO alone does not take off, MISSION_START
+//! does; it disarms on touchdown and after 10 s armed on the ground), a
+//! point-mass flying the mission legs at the cruise speed with bounded
+//! acceleration and slowing into turns (the sharper the turn, the slower —
+//! the paper's Fig. 3c), and the electrical power the energy ground truth
+//! implies: P = λ·v plus, for a second after each waypoint, γ·θ of turn
+//! energy, each leg scaled by its own noise factor.
+
+use crate::area::{LatLon, LocalFrame};
+use crate::mission::{MissionItem, cmd};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The energy the simulated drone really spends (what calibration must find).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TruthModel {
+    pub lambda_kj_per_m: f64,
+    pub gamma_kj_per_deg: f64,
+    /// Relative standard deviation of each leg's energy (the paper's error bars).
+    pub leg_noise: f64,
+    /// Power drawn while on the ground armed or hovering without moving, W.
+    pub idle_w: f64,
+}
+
+impl Default for TruthModel {
+    fn default() -> Self {
+        TruthModel { lambda_kj_per_m: 0.10, gamma_kj_per_deg: 0.02, leg_noise: 0.03, idle_w: 0.0 }
+    }
+}
+
+/// Flight phases.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Landed,
+    /// Armed on the ground, waiting for MISSION_START.
+    ArmedOnGround,
+    TakingOff,
+    Cruising,
+    Returning,
+    Landing,
+}
+
+/// Kinematic limits.
+#[derive(Clone, Copy, Debug)]
+pub struct Kinematics {
+    pub cruise_m_s: f64,
+    pub accel_m_s2: f64,
+    pub climb_m_s: f64,
+    /// Speed kept through a turn of 180° as a share of cruise (0° keeps full speed).
+    pub u_turn_share: f64,
+    /// Waypoint acceptance radius, m.
+    pub accept_m: f64,
+}
+
+impl Default for Kinematics {
+    fn default() -> Self {
+        Kinematics {
+            cruise_m_s: 5.0,
+            accel_m_s2: 2.5,
+            climb_m_s: 2.5,
+            u_turn_share: 0.1,
+            accept_m: 0.5,
+        }
+    }
+}
+
+/// Events for the protocol side to report.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Event {
+    ItemReached(u16),
+    Current(u16),
+    Disarmed,
+    Text(&'static str),
+}
+
+/// The vehicle's physical and mission state.
+pub struct Vehicle {
+    pub frame: LocalFrame,
+    pub home: LatLon,
+    pub home_alt_amsl: f64,
+    pub kin: Kinematics,
+    pub truth: TruthModel,
+    pub phase: Phase,
+    pub armed: bool,
+    pub auto_mode: bool,
+    pub custom_mode: u32,
+    /// Local ENU position (m) and altitude above home (m).
+    pub pos: (f64, f64),
+    pub alt: f64,
+    pub speed: f64,
+    pub heading_deg: f64,
+    /// The mission as uploaded (seq 0 = home for ArduPilot).
+    pub items: Vec<MissionItem>,
+    pub current: u16,
+    pub target_alt: f64,
+    /// Energy used so far, J, and the present power, W.
+    pub energy_j: f64,
+    pub power_w: f64,
+    pub battery_v: f64,
+    armed_on_ground_s: f64,
+    turn_left_s: f64,
+    turn_power_w: f64,
+    leg_factor: f64,
+    rng: ChaCha8Rng,
+    pub t: f64,
+}
+
+const TURN_WINDOW_S: f64 = 1.0;
+const NOMINAL_V: f64 = 22.2;
+
+impl Vehicle {
+    pub fn new(
+        home: LatLon,
+        home_alt_amsl: f64,
+        kin: Kinematics,
+        truth: TruthModel,
+        seed: u64,
+    ) -> Self {
+        Vehicle {
+            frame: LocalFrame::new(home),
+            home,
+            home_alt_amsl,
+            kin,
+            truth,
+            phase: Phase::Landed,
+            armed: false,
+            auto_mode: false,
+            custom_mode: 0,
+            pos: (0.0, 0.0),
+            alt: 0.0,
+            speed: 0.0,
+            heading_deg: 0.0,
+            items: Vec::new(),
+            current: 0,
+            target_alt: 10.0,
+            energy_j: 0.0,
+            power_w: 0.0,
+            battery_v: NOMINAL_V,
+            armed_on_ground_s: 0.0,
+            turn_left_s: 0.0,
+            turn_power_w: 0.0,
+            leg_factor: 1.0,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            t: 0.0,
+        }
+    }
+
+    pub fn position(&self) -> LatLon {
+        self.frame.to_geo(self.pos.0, self.pos.1)
+    }
+
+    fn new_leg(&mut self) {
+        let z: f64 = {
+            // Box–Muller from the seeded generator.
+            let u1: f64 = self.rng.random_range(f64::EPSILON..1.0);
+            let u2: f64 = self.rng.random_range(0.0..1.0);
+            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        };
+        self.leg_factor = (1.0 + self.truth.leg_noise * z).max(0.2);
+    }
+
+    /// Index of the first navigable item at or after `from` (skipping home and DO commands).
+    fn next_nav(&self, from: u16) -> Option<u16> {
+        (from..self.items.len() as u16).find(|&i| {
+            matches!(
+                self.items[i as usize].command,
+                cmd::NAV_WAYPOINT | cmd::NAV_TAKEOFF | cmd::NAV_LAND | cmd::NAV_RETURN_TO_LAUNCH
+            ) && i > 0
+        })
+    }
+
+    /// Starts the mission at the current item (MISSION_START).
+    pub fn start_mission(&mut self, events: &mut Vec<Event>) -> bool {
+        if !self.armed || self.items.len() < 2 {
+            return false;
+        }
+        self.current = self.current.max(1);
+        self.phase = Phase::TakingOff;
+        if let Some(to) = self.items.iter().find(|i| i.command == cmd::NAV_TAKEOFF) {
+            self.target_alt = to.alt.max(1.0);
+        }
+        self.new_leg();
+        events.push(Event::Current(self.current));
+        true
+    }
+
+    fn apply_do_commands(&mut self) {
+        while let Some(it) = self.items.get(self.current as usize) {
+            if it.command == cmd::DO_CHANGE_SPEED {
+                if it.params[1] > 0.0 {
+                    self.kin.cruise_m_s = it.params[1];
+                }
+                self.current += 1;
+            } else {
+                break;
+            }
+        }
+    }
+
+    fn waypoint_local(&self, seq: u16) -> (f64, f64) {
+        let it = &self.items[seq as usize];
+        self.frame.to_local(LatLon { lat: it.lat, lon: it.lon })
+    }
+
+    /// Exterior angle at waypoint `seq` between the leg into it and out of it, degrees.
+    fn turn_at(&self, seq: u16, from: (f64, f64)) -> f64 {
+        let here = self.waypoint_local(seq);
+        let Some(next) =
+            self.next_nav(seq + 1).filter(|&n| self.items[n as usize].command == cmd::NAV_WAYPOINT)
+        else {
+            return 180.0;
+        };
+        let there = self.waypoint_local(next);
+        crate::energy::exterior_angle_deg(from, here, there)
+    }
+
+    /// Advances the simulation by `dt` seconds.
+    pub fn step(&mut self, dt: f64, events: &mut Vec<Event>) {
+        self.t += dt;
+        let mut p_motion = 0.0;
+        match self.phase {
+            Phase::Landed => {}
+            Phase::ArmedOnGround => {
+                self.armed_on_ground_s += dt;
+                if self.armed_on_ground_s > 10.0 {
+                    self.armed = false;
+                    self.phase = Phase::Landed;
+                    events.push(Event::Text("Disarming: no takeoff"));
+                    events.push(Event::Disarmed);
+                }
+            }
+            Phase::TakingOff => {
+                let climb = self.kin.climb_m_s.min((self.target_alt - self.alt) / dt.max(1e-9));
+                self.alt += climb * dt;
+                p_motion = 1000.0 * self.truth.lambda_kj_per_m * climb * self.leg_factor;
+                if self.alt >= self.target_alt - 0.05 {
+                    self.alt = self.target_alt;
+                    // The takeoff item is reached; move on.
+                    if let Some(to) = self.items.iter().position(|i| i.command == cmd::NAV_TAKEOFF)
+                    {
+                        events.push(Event::ItemReached(to as u16));
+                        self.current = to as u16 + 1;
+                    }
+                    self.apply_do_commands();
+                    events.push(Event::Current(self.current));
+                    self.phase = Phase::Cruising;
+                    self.new_leg();
+                }
+            }
+            Phase::Cruising => {
+                self.apply_do_commands();
+                let Some(seq) = self.next_nav(self.current) else {
+                    self.phase = Phase::Returning;
+                    return;
+                };
+                let it = self.items[seq as usize];
+                match it.command {
+                    cmd::NAV_RETURN_TO_LAUNCH => {
+                        self.phase = Phase::Returning;
+                    }
+                    cmd::NAV_LAND => {
+                        let target = self.waypoint_local(seq);
+                        if self.fly_towards(target, 0.0, dt, &mut p_motion) {
+                            self.phase = Phase::Landing;
+                        }
+                    }
+                    _ => {
+                        let target = self.waypoint_local(seq);
+                        let turn = self.turn_at(seq, self.pos);
+                        let corner = self.kin.cruise_m_s
+                            * (1.0 - (1.0 - self.kin.u_turn_share) * turn / 180.0);
+                        if self.fly_towards(target, corner, dt, &mut p_motion) {
+                            events.push(Event::ItemReached(seq));
+                            self.current = seq + 1;
+                            self.apply_do_commands();
+                            events.push(Event::Current(self.current));
+                            // The turn costs energy as the drone pulls out of it.
+                            self.new_leg();
+                            self.turn_left_s = TURN_WINDOW_S;
+                            self.turn_power_w =
+                                1000.0 * self.truth.gamma_kj_per_deg * turn * self.leg_factor
+                                    / TURN_WINDOW_S;
+                        }
+                    }
+                }
+            }
+            Phase::Returning => {
+                if self.fly_towards((0.0, 0.0), 0.0, dt, &mut p_motion) {
+                    self.phase = Phase::Landing;
+                }
+            }
+            Phase::Landing => {
+                let d = self.kin.climb_m_s.min(self.alt / dt.max(1e-9));
+                self.alt -= d * dt;
+                p_motion = 1000.0 * self.truth.lambda_kj_per_m * d * self.leg_factor;
+                if self.alt <= 0.02 {
+                    self.alt = 0.0;
+                    self.speed = 0.0;
+                    self.armed = false;
+                    self.phase = Phase::Landed;
+                    // ArduCopter resets the current item to 1 after landing.
+                    self.current = 1;
+                    events.push(Event::Current(1));
+                    events.push(Event::Disarmed);
+                }
+            }
+        }
+        let mut p = p_motion;
+        if self.turn_left_s > 0.0 {
+            let share = dt.min(self.turn_left_s);
+            p += self.turn_power_w * share / dt.max(1e-9);
+            self.turn_left_s -= share;
+        }
+        if self.armed {
+            p += self.truth.idle_w;
+        }
+        self.power_w = p;
+        self.energy_j += p * dt;
+        // A simple battery: 6S sagging a little with load.
+        self.battery_v = NOMINAL_V - p / 2000.0;
+    }
+
+    /// Moves towards `target` at up to cruise speed, arriving at `arrive_speed`;
+    /// true when within the acceptance radius.
+    fn fly_towards(&mut self, target: (f64, f64), arrive_speed: f64, dt: f64, p: &mut f64) -> bool {
+        let (dx, dy) = (target.0 - self.pos.0, target.1 - self.pos.1);
+        let dist = dx.hypot(dy);
+        if dist <= self.kin.accept_m {
+            return true;
+        }
+        // Braking so as to reach the corner speed at the waypoint.
+        let brake = (arrive_speed * arrive_speed
+            + 2.0 * self.kin.accel_m_s2 * (dist - self.kin.accept_m).max(0.0))
+        .sqrt();
+        let want = self.kin.cruise_m_s.min(brake);
+        let dv =
+            (want - self.speed).clamp(-self.kin.accel_m_s2 * dt * 2.0, self.kin.accel_m_s2 * dt);
+        self.speed = (self.speed + dv).max(0.3);
+        let step = (self.speed * dt).min(dist);
+        self.pos.0 += dx / dist * step;
+        self.pos.1 += dy / dist * step;
+        self.heading_deg = dx.atan2(dy).to_degrees().rem_euclid(360.0);
+        *p += 1000.0 * self.truth.lambda_kj_per_m * step / dt.max(1e-9) * self.leg_factor;
+        dist - step <= self.kin.accept_m
+    }
+
+    /// Arms if the position estimate is ready.
+    pub fn arm(&mut self, ekf_ready: bool) -> Result<(), &'static str> {
+        if !ekf_ready {
+            return Err("PreArm: Need Position Estimate");
+        }
+        if self.phase == Phase::Landed {
+            self.armed = true;
+            self.phase = Phase::ArmedOnGround;
+            self.armed_on_ground_s = 0.0;
+            self.pos = (0.0, 0.0);
+            self.alt = 0.0;
+        }
+        Ok(())
+    }
+
+    pub fn disarm(&mut self) -> Result<(), &'static str> {
+        if self.alt > 0.5 {
+            return Err("Disarm refused: flying");
+        }
+        self.armed = false;
+        self.phase = Phase::Landed;
+        Ok(())
+    }
+}

@@ -1,0 +1,572 @@
+//! The simulated autopilot's side of the link: accepts one TCP client at a
+//! time (later ones wait, as on a real autopilot's port), parses its
+//! messages with the `mavlink` crate, answers commands and the mission
+//! protocol, and streams what was asked for at the requested rates.
+
+use super::Shared;
+use super::physics::{Event, Phase};
+use crate::clock::Clock;
+use crate::mav::Autopilot;
+use crate::mission::{MissionItem, cmd, frame};
+use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+use mavlink::{AsyncMavlinkReader, MavHeader, MavlinkVersion};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+use tokio::net::TcpStream;
+use tokio::sync::mpsc;
+use tokio::time::Instant;
+
+pub(crate) async fn serve(shared: Arc<Shared>, listener: tokio::net::TcpListener) {
+    while !shared.stop.load(Ordering::SeqCst) {
+        let Ok(Ok((stream, _))) =
+            tokio::time::timeout(Duration::from_millis(200), listener.accept()).await
+        else {
+            continue;
+        };
+        shared.stats.clients.fetch_add(1, Ordering::Relaxed);
+        let _ = stream.set_nodelay(true);
+        client(shared.clone(), stream).await;
+    }
+}
+
+/// Where an upload from the client stands.
+struct Receiving {
+    count: u16,
+    next: u16,
+    items: Vec<MissionItem>,
+    asked_at: Instant,
+    asks: u32,
+}
+
+struct Session {
+    shared: Arc<Shared>,
+    out: mpsc::UnboundedSender<MavMessage>,
+    streams: HashMap<u32, (Duration, Duration)>,
+    receiving: Option<Receiving>,
+    rng: ChaCha8Rng,
+    client: (u8, u8),
+}
+
+#[allow(deprecated)]
+async fn client(shared: Arc<Shared>, stream: TcpStream) {
+    let (read, mut write) = stream.into_split();
+    let (tx, mut rx) = mpsc::unbounded_channel::<MavMessage>();
+    let wshared = shared.clone();
+    let writer = tokio::spawn(async move {
+        let mut rng = ChaCha8Rng::seed_from_u64(wshared.cfg.seed ^ 0x5eed);
+        let mut seq: u8 = 0;
+        let mut held: Option<MavMessage> = None;
+        loop {
+            // A held-back packet goes out behind the next one, or after 20 ms.
+            let msg = if held.is_some() {
+                match tokio::time::timeout(Duration::from_millis(20), rx.recv()).await {
+                    Ok(Some(m)) => Some(m),
+                    Ok(None) => return,
+                    Err(_) => None,
+                }
+            } else {
+                match rx.recv().await {
+                    Some(m) => Some(m),
+                    None => return,
+                }
+            };
+            let mut batch = Vec::with_capacity(2);
+            if let Some(msg) = msg {
+                if wshared.paused.load(Ordering::SeqCst) {
+                    continue;
+                }
+                if rng.random_range(0.0..1.0) < wshared.cfg.loss {
+                    wshared.stats.dropped_out.fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
+                if held.is_none() && rng.random_range(0.0..1.0) < wshared.cfg.reorder {
+                    held = Some(msg);
+                    wshared.stats.reordered.fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
+                batch.push(msg);
+            }
+            if let Some(h) = held.take() {
+                batch.push(h);
+            }
+            for m in batch {
+                let header = MavHeader {
+                    system_id: u32::from(wshared.cfg.system_id),
+                    component_id: 1,
+                    sequence: seq,
+                };
+                seq = seq.wrapping_add(1);
+                if mavlink::write_versioned_msg_async(&mut write, MavlinkVersion::V2, header, &m)
+                    .await
+                    .is_err()
+                {
+                    return;
+                }
+            }
+        }
+    });
+    let mut s = Session {
+        shared: shared.clone(),
+        out: tx,
+        streams: HashMap::new(),
+        receiving: None,
+        rng: ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0xc11e),
+        client: (255, 190),
+    };
+    let mut events = shared.events.subscribe();
+    let mut reader = AsyncMavlinkReader::new(read);
+    let mut tick = tokio::time::interval(Duration::from_millis(10));
+    let mut last_hb = Duration::ZERO;
+    loop {
+        tokio::select! {
+            r = reader.read_any_message::<MavMessage>() => match r {
+                Ok((h, msg)) => {
+                    if shared.paused.load(Ordering::SeqCst) {
+                        continue;
+                    }
+                    if s.rng.random_range(0.0..1.0) < shared.cfg.loss {
+                        shared.stats.dropped_in.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
+                    s.client = (h.system_id as u8, h.component_id);
+                    s.handle(&msg);
+                }
+                Err(mavlink::error::MessageReadError::Parse(_)) => {}
+                Err(_) => break,
+            },
+            e = events.recv() => {
+                if let Ok(e) = e {
+                    s.event(e);
+                }
+            }
+            _ = tick.tick() => {
+                if shared.stop.load(Ordering::SeqCst) {
+                    break;
+                }
+                let now = shared.clock.now();
+                if now.saturating_sub(last_hb) >= Duration::from_secs(1) {
+                    last_hb = now;
+                    s.send(s.heartbeat());
+                }
+                s.streams_due(now);
+                s.upload_timeouts();
+            }
+        }
+    }
+    drop(s);
+    writer.abort();
+}
+
+#[allow(deprecated)]
+impl Session {
+    fn send(&self, m: MavMessage) {
+        let _ = self.out.send(m);
+    }
+
+    fn mission_type() -> apm::MavMissionType {
+        apm::MavMissionType::MAV_MISSION_TYPE_MISSION
+    }
+
+    fn heartbeat(&self) -> MavMessage {
+        let (armed, custom) =
+            self.shared.vehicle.lock().map(|v| (v.armed, v.custom_mode)).unwrap_or((false, 0));
+        let mut base = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        if armed {
+            base |= apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+        }
+        MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            custom_mode: custom,
+            mavtype: apm::MavType::MAV_TYPE_QUADROTOR,
+            autopilot: match self.shared.cfg.flavour {
+                Autopilot::Px4 => apm::MavAutopilot::MAV_AUTOPILOT_PX4,
+                _ => apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            },
+            base_mode: base,
+            system_status: if armed {
+                apm::MavState::MAV_STATE_ACTIVE
+            } else {
+                apm::MavState::MAV_STATE_STANDBY
+            },
+            mavlink_version: 3,
+        })
+    }
+
+    fn ack(&self, command: apm::MavCmd, result: apm::MavResult) {
+        self.send(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+            command,
+            result,
+            progress: 0,
+            result_param2: 0,
+            target_system: self.client.0,
+            target_component: self.client.1,
+        }));
+    }
+
+    fn text(&self, t: &str) {
+        self.send(MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
+            severity: apm::MavSeverity::MAV_SEVERITY_WARNING,
+            text: t.into(),
+            id: 0,
+            chunk_seq: 0,
+        }));
+    }
+
+    fn mission_ack(&self, r: apm::MavMissionResult) {
+        self.send(MavMessage::MISSION_ACK(apm::MISSION_ACK_DATA {
+            target_system: self.client.0,
+            target_component: self.client.1,
+            mavtype: r,
+            mission_type: Self::mission_type(),
+            opaque_id: 0,
+        }));
+    }
+
+    fn request(&self, seq: u16) {
+        // ArduCopter asks with the legacy MISSION_REQUEST; PX4 with MISSION_REQUEST_INT.
+        let m = if self.shared.cfg.flavour == Autopilot::Px4 {
+            MavMessage::MISSION_REQUEST_INT(apm::MISSION_REQUEST_INT_DATA {
+                seq,
+                target_system: self.client.0,
+                target_component: self.client.1,
+                mission_type: Self::mission_type(),
+            })
+        } else {
+            MavMessage::MISSION_REQUEST(apm::MISSION_REQUEST_DATA {
+                seq,
+                target_system: self.client.0,
+                target_component: self.client.1,
+                mission_type: Self::mission_type(),
+            })
+        };
+        self.send(m);
+    }
+
+    fn item(&self, seq: u16) -> Option<MavMessage> {
+        let v = self.shared.vehicle.lock().ok()?;
+        let it = *v.items.get(seq as usize)?;
+        let target = crate::mav::Target {
+            system: self.client.0,
+            component: self.client.1,
+            autopilot: self.shared.cfg.flavour,
+        };
+        let mut m = crate::mav::mission::to_item_int(&it, seq, &target);
+        m.current = u8::from(seq == v.current);
+        Some(MavMessage::MISSION_ITEM_INT(m))
+    }
+
+    fn handle(&mut self, msg: &MavMessage) {
+        match msg {
+            MavMessage::COMMAND_LONG(c) => self.command(c),
+            MavMessage::MISSION_COUNT(c) if c.mission_type == Self::mission_type() => {
+                if c.count == 0 {
+                    if let Ok(mut v) = self.shared.vehicle.lock() {
+                        v.items.clear();
+                    }
+                    self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
+                    return;
+                }
+                self.receiving = Some(Receiving {
+                    count: c.count,
+                    next: 0,
+                    items: Vec::new(),
+                    asked_at: Instant::now(),
+                    asks: 1,
+                });
+                self.request(0);
+            }
+            MavMessage::MISSION_ITEM_INT(m) if m.mission_type == Self::mission_type() => {
+                let Some(r) = self.receiving.as_mut() else { return };
+                if m.seq != r.next {
+                    // Out of order or a duplicate: ask again for the one we need.
+                    let next = r.next;
+                    self.request(next);
+                    return;
+                }
+                r.items.push(crate::mav::mission::from_item_int(m));
+                r.next += 1;
+                r.asks = 1;
+                r.asked_at = Instant::now();
+                if r.next < r.count {
+                    let next = r.next;
+                    self.request(next);
+                    return;
+                }
+                let mut items = std::mem::take(&mut r.items);
+                self.receiving = None;
+                if let Ok(mut v) = self.shared.vehicle.lock() {
+                    if self.shared.cfg.flavour == Autopilot::ArduPilot {
+                        // Item 0 is home: the vehicle keeps its own.
+                        items[0] = MissionItem {
+                            command: cmd::NAV_WAYPOINT,
+                            frame: frame::GLOBAL,
+                            params: [0.0; 4],
+                            lat: v.home.lat,
+                            lon: v.home.lon,
+                            alt: v.home_alt_amsl,
+                            autocontinue: true,
+                        };
+                    }
+                    v.items = items;
+                }
+                self.shared.stats.uploads_accepted.fetch_add(1, Ordering::Relaxed);
+                self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
+            }
+            MavMessage::MISSION_REQUEST_LIST(r) if r.mission_type == Self::mission_type() => {
+                let n = self.shared.vehicle.lock().map(|v| v.items.len()).unwrap_or(0) as u16;
+                self.send(MavMessage::MISSION_COUNT(apm::MISSION_COUNT_DATA {
+                    count: n,
+                    target_system: self.client.0,
+                    target_component: self.client.1,
+                    mission_type: Self::mission_type(),
+                    opaque_id: 0,
+                }));
+            }
+            MavMessage::MISSION_REQUEST_INT(r) if r.mission_type == Self::mission_type() => {
+                if let Some(m) = self.item(r.seq) {
+                    self.send(m);
+                }
+            }
+            MavMessage::MISSION_REQUEST(r) if r.mission_type == Self::mission_type() => {
+                if let Some(m) = self.item(r.seq) {
+                    self.send(m);
+                }
+            }
+            MavMessage::MISSION_CLEAR_ALL(c) if c.mission_type == Self::mission_type() => {
+                let flying =
+                    self.shared.vehicle.lock().map(|v| v.armed && v.auto_mode).unwrap_or(false);
+                if flying {
+                    self.mission_ack(apm::MavMissionResult::MAV_MISSION_ERROR);
+                } else {
+                    if let Ok(mut v) = self.shared.vehicle.lock() {
+                        v.items.clear();
+                        v.current = 0;
+                    }
+                    self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
+                }
+            }
+            MavMessage::MISSION_SET_CURRENT(m) => {
+                if let Ok(mut v) = self.shared.vehicle.lock()
+                    && (m.seq as usize) < v.items.len()
+                {
+                    v.current = m.seq;
+                }
+                self.current();
+            }
+            _ => {}
+        }
+    }
+
+    fn upload_timeouts(&mut self) {
+        let Some(r) = self.receiving.as_mut() else { return };
+        if r.asked_at.elapsed() < self.shared.cfg.item_timeout {
+            return;
+        }
+        if r.asks >= 20 {
+            self.receiving = None;
+            self.mission_ack(apm::MavMissionResult::MAV_MISSION_OPERATION_CANCELLED);
+            return;
+        }
+        r.asks += 1;
+        r.asked_at = Instant::now();
+        let next = r.next;
+        self.shared.stats.re_requests.fetch_add(1, Ordering::Relaxed);
+        self.request(next);
+    }
+
+    fn command(&mut self, c: &apm::COMMAND_LONG_DATA) {
+        use apm::MavCmd as C;
+        use apm::MavResult as R;
+        let ekf_ready = self.shared.clock.now() >= self.shared.cfg.ekf_ready_after;
+        match c.command {
+            C::MAV_CMD_COMPONENT_ARM_DISARM => {
+                let r = self
+                    .shared
+                    .vehicle
+                    .lock()
+                    .map(|mut v| if c.param1 > 0.5 { v.arm(ekf_ready) } else { v.disarm() });
+                match r {
+                    Ok(Ok(())) => self.ack(c.command, R::MAV_RESULT_ACCEPTED),
+                    Ok(Err(why)) => {
+                        self.text(why);
+                        self.ack(c.command, R::MAV_RESULT_FAILED);
+                    }
+                    Err(_) => self.ack(c.command, R::MAV_RESULT_FAILED),
+                }
+            }
+            C::MAV_CMD_DO_SET_MODE => {
+                let px4 = self.shared.cfg.flavour == Autopilot::Px4;
+                let (custom, auto, rtl) = if px4 {
+                    let main = c.param2 as u32;
+                    let sub = c.param3 as u32;
+                    ((main << 16) | (sub << 24), main == 4 && sub == 4, main == 4 && sub == 5)
+                } else {
+                    let m = c.param2 as u32;
+                    (m, m == 3, m == 6)
+                };
+                if let Ok(mut v) = self.shared.vehicle.lock() {
+                    v.custom_mode = custom;
+                    v.auto_mode = auto;
+                    if rtl && v.alt > 0.5 {
+                        v.phase = Phase::Returning;
+                    }
+                }
+                self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+            }
+            C::MAV_CMD_MISSION_START => {
+                let mut events = Vec::new();
+                let ok = self
+                    .shared
+                    .vehicle
+                    .lock()
+                    .map(|mut v| v.auto_mode && v.start_mission(&mut events))
+                    .unwrap_or(false);
+                for e in events {
+                    self.event(e);
+                }
+                self.ack(c.command, if ok { R::MAV_RESULT_ACCEPTED } else { R::MAV_RESULT_FAILED });
+            }
+            C::MAV_CMD_DO_SET_MISSION_CURRENT => {
+                let ok = self
+                    .shared
+                    .vehicle
+                    .lock()
+                    .map(|mut v| {
+                        let seq = c.param1 as usize;
+                        if seq < v.items.len() {
+                            v.current = seq as u16;
+                            true
+                        } else {
+                            false
+                        }
+                    })
+                    .unwrap_or(false);
+                self.ack(c.command, if ok { R::MAV_RESULT_ACCEPTED } else { R::MAV_RESULT_DENIED });
+                self.current();
+            }
+            C::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
+                if let Ok(mut v) = self.shared.vehicle.lock() {
+                    if v.alt > 0.5 {
+                        v.phase = Phase::Returning;
+                    }
+                    v.custom_mode = 6;
+                }
+                self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+            }
+            C::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                let id = c.param1 as u32;
+                if c.param2 < 0.0 {
+                    self.streams.remove(&id);
+                } else {
+                    let us = if c.param2 == 0.0 { 1_000_000.0 } else { f64::from(c.param2) };
+                    self.streams.insert(id, (Duration::from_secs_f64(us / 1e6), Duration::ZERO));
+                }
+                self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+            }
+            other => self.ack(other, R::MAV_RESULT_UNSUPPORTED),
+        }
+    }
+
+    fn current(&self) {
+        let (seq, total) =
+            self.shared.vehicle.lock().map(|v| (v.current, v.items.len() as u16)).unwrap_or((0, 0));
+        self.send(MavMessage::MISSION_CURRENT(apm::MISSION_CURRENT_DATA {
+            seq,
+            total,
+            ..Default::default()
+        }));
+    }
+
+    fn event(&self, e: Event) {
+        match e {
+            Event::ItemReached(seq) => {
+                self.send(MavMessage::MISSION_ITEM_REACHED(apm::MISSION_ITEM_REACHED_DATA { seq }))
+            }
+            Event::Current(_) => self.current(),
+            Event::Disarmed => self.send(self.heartbeat()),
+            Event::Text(t) => self.text(t),
+        }
+    }
+
+    fn streams_due(&mut self, now: Duration) {
+        let due: Vec<u32> = self
+            .streams
+            .iter_mut()
+            .filter_map(|(&id, (every, next))| {
+                if now >= *next {
+                    *next = now + *every;
+                    Some(id)
+                } else {
+                    None
+                }
+            })
+            .collect();
+        for id in due {
+            if let Some(m) = self.telemetry(id, now) {
+                self.send(m);
+            }
+        }
+    }
+
+    fn telemetry(&self, id: u32, now: Duration) -> Option<MavMessage> {
+        let v = self.shared.vehicle.lock().ok()?;
+        let boot_ms = now.as_millis() as u32;
+        let p = v.position();
+        let amps = v.power_w / v.battery_v.max(1.0);
+        let (vn, ve) = {
+            let h = v.heading_deg.to_radians();
+            (v.speed * h.cos(), v.speed * h.sin())
+        };
+        Some(match id {
+            33 => MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: boot_ms,
+                lat: (p.lat * 1e7).round() as i32,
+                lon: (p.lon * 1e7).round() as i32,
+                alt: ((v.home_alt_amsl + v.alt) * 1000.0) as i32,
+                relative_alt: (v.alt * 1000.0) as i32,
+                vx: (vn * 100.0) as i16,
+                vy: (ve * 100.0) as i16,
+                vz: 0,
+                hdg: (v.heading_deg * 100.0) as u16,
+            }),
+            74 => MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
+                airspeed: v.speed as f32,
+                groundspeed: v.speed as f32,
+                alt: (v.home_alt_amsl + v.alt) as f32,
+                climb: 0.0,
+                heading: v.heading_deg.round() as i16,
+                throttle: if v.armed { 50 } else { 0 },
+            }),
+            30 => MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+                time_boot_ms: boot_ms,
+                yaw: v.heading_deg.to_radians() as f32,
+                ..Default::default()
+            }),
+            1 => MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
+                voltage_battery: (v.battery_v * 1000.0) as u16,
+                current_battery: (amps * 100.0) as i16,
+                battery_remaining: (100.0 - v.energy_j / (10.0 * 22.2 * 3600.0) * 100.0)
+                    .clamp(0.0, 100.0) as i8,
+                ..Default::default()
+            }),
+            147 => MavMessage::BATTERY_STATUS(apm::BATTERY_STATUS_DATA {
+                current_consumed: (v.energy_j / v.battery_v.max(1.0) / 3.6) as i32,
+                energy_consumed: (v.energy_j / 100.0) as i32,
+                current_battery: (amps * 100.0) as i16,
+                id: 0,
+                battery_remaining: (100.0 - v.energy_j / (10.0 * 22.2 * 3600.0) * 100.0)
+                    .clamp(0.0, 100.0) as i8,
+                ..Default::default()
+            }),
+            42 => MavMessage::MISSION_CURRENT(apm::MISSION_CURRENT_DATA {
+                seq: v.current,
+                total: v.items.len() as u16,
+                ..Default::default()
+            }),
+            _ => return None,
+        })
+    }
+}

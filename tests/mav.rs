@@ -1,0 +1,254 @@
+//! The MAVLink link against the simulated autopilot over loopback TCP:
+//! mission round trips (clean and with 20 % loss each way), a flown mission
+//! reporting every item in order, commands and refusals, link loss and
+//! recovery, PX4 differences, and garbage on the wire.
+
+use eecpp::area::LatLon;
+use eecpp::mav::command::{self, CommandConfig, CommandError};
+use eecpp::mav::mission::{TransferConfig, download, items_for, upload, upload_mission};
+use eecpp::mav::{Autopilot, Link, LinkConfig, LinkState};
+use eecpp::mission::{Mission, MissionSettings, cmd};
+use eecpp::sim::{SimAutopilot, SimConfig};
+use mavlink::dialects::ardupilotmega::MavMessage;
+use std::time::Duration;
+use tokio::time::Instant;
+
+const HOME: LatLon = LatLon { lat: 43.0008, lon: -78.7890 };
+
+fn waypoints(n: usize) -> Vec<LatLon> {
+    (0..n)
+        .map(|k| LatLon {
+            lat: HOME.lat + 0.0001 * (k % 10) as f64,
+            lon: HOME.lon + 0.0002 * (k / 10) as f64,
+        })
+        .collect()
+}
+
+async fn connect(cfg: SimConfig) -> (SimAutopilot, Link) {
+    let sim = SimAutopilot::start(cfg).await.expect("sim starts");
+    let link = Link::start(LinkConfig::new(sim.address())).expect("link starts");
+    link.wait_up(Duration::from_secs(10)).await.expect("autopilot heartbeat");
+    (sim, link)
+}
+
+fn same_items(a: &[eecpp::mission::MissionItem], b: &[eecpp::mission::MissionItem]) {
+    assert_eq!(a.len(), b.len());
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        assert_eq!((x.command, x.frame), (y.command, y.frame), "item {k}");
+        assert!((x.lat - y.lat).abs() < 1e-7 && (x.lon - y.lon).abs() < 1e-7, "item {k} position");
+        assert!((x.alt - y.alt).abs() < 1e-4, "item {k} altitude");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_hundred_items_round_trip() {
+    let (_sim, link) = connect(SimConfig::default()).await;
+    // Home + takeoff + speed + 196 waypoints + RTL = 200 items on ArduPilot.
+    let m = Mission::survey(HOME, &waypoints(196), &MissionSettings::default());
+    let items = items_for(&m, Autopilot::ArduPilot);
+    assert_eq!(items.len(), 200);
+    let cfg = TransferConfig::default();
+    let up = upload_mission(&link, &m, &cfg).await.expect("upload");
+    assert_eq!((up.items, up.retries), (200, 0));
+    let (back, down) = download(&link, &cfg).await.expect("download");
+    assert_eq!(down.retries, 0);
+    // Item 0 is home, kept by the vehicle; the rest come back as sent.
+    same_items(&back[1..], &items[1..]);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn twenty_percent_loss_still_completes() {
+    // On loopback a lost packet can be given up on sooner than on a radio:
+    // 60 ms instead of 250 ms between items keeps the test quick.
+    let item_timeout = Duration::from_millis(60);
+    let cfg = SimConfig { loss: 0.2, reorder: 0.05, seed: 7, item_timeout, ..SimConfig::default() };
+    let (sim, link) = connect(cfg).await;
+    let m = Mission::survey(HOME, &waypoints(196), &MissionSettings::default());
+    let items = items_for(&m, Autopilot::ArduPilot);
+    let t = TransferConfig {
+        item_timeout,
+        timeout: Duration::from_millis(400),
+        ..TransferConfig::default()
+    };
+    let t0 = Instant::now();
+    let up = upload(&link, &items, &t).await.expect("upload completes under loss");
+    let t1 = Instant::now();
+    let (back, down) = download(&link, &t).await.expect("download completes under loss");
+    println!("upload {:?}, download {:?}", t1 - t0, t1.elapsed());
+    same_items(&back[1..], &items[1..]);
+    let s = sim.stats();
+    let dropped = s.dropped_in.load(std::sync::atomic::Ordering::Relaxed)
+        + s.dropped_out.load(std::sync::atomic::Ordering::Relaxed);
+    let vehicle_retries = s.re_requests.load(std::sync::atomic::Ordering::Relaxed);
+    println!(
+        "20 % loss: {dropped} packets dropped; upload: {} our retries, {} duplicate requests, {vehicle_retries} vehicle re-requests; download: {} retries",
+        up.retries, up.duplicate_requests, down.retries
+    );
+    assert!(dropped > 50, "the loss was not exercised");
+    assert!(up.duplicate_requests + up.retries + down.retries + vehicle_retries as u32 > 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_flown_mission_reports_every_item_in_order() {
+    let cfg = SimConfig {
+        time_scale: 20.0,
+        ekf_ready_after: Duration::from_secs(2),
+        ..SimConfig::default()
+    };
+    let (sim, link) = connect(cfg).await;
+    let frame = eecpp::area::LocalFrame::new(HOME);
+    let square: Vec<LatLon> =
+        [(0.0, 30.0), (30.0, 30.0), (30.0, 0.0), (60.0, 0.0), (60.0, 30.0), (0.0, 0.0)]
+            .iter()
+            .map(|&(e, n)| frame.to_geo(e, n))
+            .collect();
+    let m = Mission::survey(HOME, &square, &MissionSettings { alt_m: 10.0, ..Default::default() });
+    upload_mission(&link, &m, &TransferConfig::default()).await.expect("upload");
+    let mut events = link.subscribe();
+    let c = CommandConfig::default();
+    let attempts = command::arm_when_ready(&link, Duration::from_secs(20), &c)
+        .await
+        .expect("arms once the EKF is ready");
+    command::set_mode_auto(&link, &c).await.expect("AUTO");
+    command::mission_start(&link, &c).await.expect("start");
+    let mut reached = Vec::new();
+    let mut was_armed = false;
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let left =
+            deadline.checked_duration_since(Instant::now()).expect("the flight ends in time");
+        let Ok(Ok(inc)) = tokio::time::timeout(left, events.recv()).await else { continue };
+        match inc.msg {
+            MavMessage::MISSION_ITEM_REACHED(r) => reached.push(r.seq),
+            MavMessage::HEARTBEAT(h)
+                if h.mavtype
+                    != mavlink::dialects::ardupilotmega::MavType::MAV_TYPE_ONBOARD_CONTROLLER =>
+            {
+                let armed = h.base_mode.contains(
+                    mavlink::dialects::ardupilotmega::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+                );
+                if was_armed && !armed {
+                    break;
+                }
+                was_armed |= armed;
+            }
+            _ => {}
+        }
+    }
+    // seq 0 home, 1 takeoff, 2 speed, 3..=8 the waypoints, 9 RTL (not reported).
+    assert_eq!(reached, vec![1, 3, 4, 5, 6, 7, 8], "arming took {attempts} attempts");
+    let e = sim.energy_kj();
+    assert!(e > 10.0, "the flight used {e} kJ");
+    let t = link.telemetry().borrow().clone();
+    assert_eq!(t.items_reached, 7);
+    assert!(!t.armed);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn commands_and_refusals() {
+    let cfg = SimConfig { ekf_ready_after: Duration::from_secs(3600), ..SimConfig::default() };
+    let (_sim, link) = connect(cfg).await;
+    let c = CommandConfig { timeout: Duration::from_millis(500), retries: 1 };
+    match command::arm(&link, &c).await {
+        Err(CommandError::Refused { result, reason, .. }) => {
+            assert_eq!(result, "FAILED");
+            assert_eq!(reason.as_deref(), Some("PreArm: Need Position Estimate"));
+        }
+        other => panic!("arming before the position estimate: {other:?}"),
+    }
+    let e = command::mission_start(&link, &c).await.unwrap_err();
+    assert!(e.to_string().contains("MISSION_START refused"), "{e}");
+    command::set_mode_auto(&link, &c).await.unwrap();
+    let mut t = link.telemetry();
+    t.wait_for(|t| t.mode == "AUTO").await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_has_no_home_item_and_its_own_modes() {
+    let cfg = SimConfig { flavour: Autopilot::Px4, ..SimConfig::default() };
+    let (_sim, link) = connect(cfg).await;
+    assert_eq!(link.target().unwrap().autopilot, Autopilot::Px4);
+    let m = Mission::survey(HOME, &waypoints(10), &MissionSettings::default());
+    let items = items_for(&m, Autopilot::Px4);
+    assert_eq!(items[0].command, cmd::NAV_TAKEOFF);
+    upload_mission(&link, &m, &TransferConfig::default()).await.unwrap();
+    let (back, _) = download(&link, &TransferConfig::default()).await.unwrap();
+    same_items(&back, &items);
+    command::set_mode_auto(&link, &CommandConfig::default()).await.unwrap();
+    let mut t = link.telemetry();
+    t.wait_for(|t| t.mode == "AUTO.MISSION").await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn link_loss_is_reported_and_recovered_without_restarting() {
+    let (sim, link) = connect(SimConfig::default()).await;
+    let before = link.telemetry().borrow().connections;
+    sim.pause(true);
+    let paused_at = Instant::now();
+    let mut t = link.telemetry();
+    tokio::time::timeout(Duration::from_secs(6), t.wait_for(|t| t.link != LinkState::Up))
+        .await
+        .expect("loss noticed")
+        .unwrap();
+    let noticed = paused_at.elapsed();
+    assert!(noticed <= Duration::from_secs(5), "loss reported after {noticed:?}");
+    tokio::time::sleep_until(paused_at + Duration::from_secs(10)).await;
+    sim.pause(false);
+    tokio::time::timeout(Duration::from_secs(8), t.wait_for(|t| t.link == LinkState::Up))
+        .await
+        .expect("link recovers")
+        .unwrap();
+    let after = link.telemetry().borrow().connections;
+    assert!(after > before, "the transport was reopened ({before} → {after} connections)");
+    // The recovered link works.
+    let m = Mission::survey(HOME, &waypoints(5), &MissionSettings::default());
+    upload_mission(&link, &m, &TransferConfig::default()).await.expect("upload after recovery");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn garbage_on_the_wire_never_stops_the_reader() {
+    use mavlink::dialects::ardupilotmega as apm;
+    use rand::{RngExt, SeedableRng};
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let port = listener.local_addr().unwrap().port();
+    tokio::spawn(async move {
+        let (mut s, _) = listener.accept().await.unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
+        let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            mavtype: apm::MavType::MAV_TYPE_QUADROTOR,
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            mavlink_version: 3,
+            ..Default::default()
+        });
+        let mut frame = Vec::new();
+        let h = mavlink::MavHeader { system_id: 1, component_id: 1, sequence: 0 };
+        mavlink::write_versioned_msg(&mut frame, mavlink::MavlinkVersion::V2, h, &hb).unwrap();
+        for round in 0..200u32 {
+            use tokio::io::AsyncWriteExt;
+            // Random bytes, start markers included, then a corrupted and a good frame.
+            let mut junk: Vec<u8> =
+                (0..rng.random_range(1..200)).map(|_| rng.random_range(0..=255u8)).collect();
+            if round % 3 == 0 {
+                junk.extend_from_slice(&[0xFD, 0x09, 0, 0, 7, 1, 1, 0x60, 0xEA, 0x00]);
+            }
+            let mut bad = frame.clone();
+            let i = rng.random_range(0..bad.len());
+            bad[i] ^= 0x5a;
+            for chunk in [junk.as_slice(), bad.as_slice(), frame.as_slice()] {
+                if s.write_all(chunk).await.is_err() {
+                    return;
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        tokio::time::sleep(Duration::from_secs(5)).await;
+    });
+    let link = Link::start(LinkConfig::new(format!("tcpout:127.0.0.1:{port}"))).unwrap();
+    link.wait_up(Duration::from_secs(5)).await.expect("heartbeats found among the garbage");
+    let mut t = link.telemetry();
+    tokio::time::timeout(Duration::from_secs(10), t.wait_for(|t| t.heartbeats >= 150))
+        .await
+        .expect("reader keeps going")
+        .unwrap();
+    assert_eq!(link.state(), LinkState::Up);
+}
