@@ -252,3 +252,44 @@ async fn garbage_on_the_wire_never_stops_the_reader() {
         .unwrap();
     assert_eq!(link.state(), LinkState::Up);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn udp_listening_link_answers_the_autopilot() {
+    use mavlink::dialects::ardupilotmega as apm;
+    // Pick a free port for the link to listen on.
+    let probe = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = probe.local_addr().unwrap().port();
+    drop(probe);
+    let link = Link::start(LinkConfig::new(format!("udpin:127.0.0.1:{port}"))).unwrap();
+    let autopilot = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+        mavtype: apm::MavType::MAV_TYPE_QUADROTOR,
+        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        mavlink_version: 3,
+        ..Default::default()
+    });
+    let mut frame = Vec::new();
+    mavlink::write_versioned_msg(
+        &mut frame,
+        mavlink::MavlinkVersion::V2,
+        mavlink::MavHeader { system_id: 42, component_id: 1, sequence: 0 },
+        &hb,
+    )
+    .unwrap();
+    let mut buf = [0u8; 512];
+    let mut answered = false;
+    for _ in 0..40 {
+        autopilot.send_to(&frame, ("127.0.0.1", port)).await.unwrap();
+        if let Ok(Ok((n, _))) =
+            tokio::time::timeout(Duration::from_millis(250), autopilot.recv_from(&mut buf)).await
+        {
+            // Our heartbeat comes back as system 42 (the autopilot's id), component 191.
+            if n > 10 && buf[0] == 0xFD && buf[5] == 42 && buf[6] == 191 {
+                answered = true;
+                break;
+            }
+        }
+    }
+    assert!(answered, "no heartbeat from the companion with the autopilot's system id");
+    assert_eq!(link.target().unwrap().system, 42);
+}

@@ -4,6 +4,7 @@
 mod draw;
 mod gen_map;
 mod logs_cmd;
+mod mav_cmd;
 mod plan_cmd;
 
 use clap::{Parser, Subcommand};
@@ -30,6 +31,10 @@ pub enum Command {
     GenMap(gen_map::GenMapArgs),
     /// List, export and plot flights in the energy log.
     Logs(logs_cmd::LogsArgs),
+    /// Run the simulated autopilot on a loopback TCP port.
+    Sim(mav_cmd::SimArgs),
+    /// Talk to an autopilot: status, mission upload/download, fly a mission.
+    Mav(mav_cmd::MavArgs),
 }
 
 /// Runs the command line; errors are printed to stderr with exit code 2.
@@ -39,6 +44,8 @@ pub fn run() -> ExitCode {
         Command::Plan(args) => plan_cmd::run(&args),
         Command::GenMap(args) => gen_map::run(&args),
         Command::Logs(args) => logs_cmd::run(&args),
+        Command::Sim(args) => mav_cmd::run_sim(&args),
+        Command::Mav(args) => mav_cmd::run_mav(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

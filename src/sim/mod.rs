@@ -46,6 +46,8 @@ pub struct SimConfig {
     /// How long the vehicle waits for an uploaded item before asking again
     /// (ArduPilot-like 250 ms; shorter makes lossy tests quicker on loopback).
     pub item_timeout: Duration,
+    /// Loopback TCP port to listen on (0: any free port).
+    pub port: u16,
 }
 
 impl Default for SimConfig {
@@ -64,6 +66,7 @@ impl Default for SimConfig {
             seed: 1,
             adc_noise_v: 0.002,
             item_timeout: Duration::from_millis(250),
+            port: 0,
         }
     }
 }
@@ -111,7 +114,7 @@ impl SimAutopilot {
             stats: SimStats::default(),
             events,
         });
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
+        let listener = tokio::net::TcpListener::bind(("127.0.0.1", shared.cfg.port)).await?;
         let port = listener.local_addr()?.port();
         tokio::spawn(physics_loop(shared.clone()));
         tokio::spawn(server::serve(shared.clone(), listener));
