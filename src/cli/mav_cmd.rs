@@ -185,11 +185,10 @@ pub fn run_mav(args: &MavArgs) -> Result<()> {
                 loop {
                     tokio::select! {
                         e = events.recv() => {
-                            if let Ok(inc) = e {
-                                if let MavMessage::MISSION_ITEM_REACHED(r) = inc.msg {
+                            if let Ok(inc) = e
+                                && let MavMessage::MISSION_ITEM_REACHED(r) = inc.msg {
                                     println!("reached item {}", r.seq);
                                 }
-                            }
                         }
                         c = telemetry.changed() => {
                             if c.is_err() {
