@@ -69,6 +69,15 @@ impl Dir {
         (f64::from(dc) / len, f64::from(-dr) / len)
     }
 
+    /// The heading closest to a direction given as (east, north); `None` for a zero vector.
+    pub fn nearest(east: f64, north: f64) -> Option<Dir> {
+        if !(east.is_finite() && north.is_finite()) || (east == 0.0 && north == 0.0) {
+            return None;
+        }
+        let steps = (north.atan2(east).to_degrees() / 45.0).round() as i64;
+        Some(Dir::from_index(steps.rem_euclid(8) as usize))
+    }
+
     /// Compass bearing in degrees (0 = north, clockwise), for autopilots.
     pub fn bearing_deg(self) -> f64 {
         (90.0 - 45.0 * f64::from(self.0)).rem_euclid(360.0)
@@ -105,5 +114,11 @@ mod tests {
         assert_eq!(Dir::N.bearing_deg(), 0.0);
         assert_eq!(Dir::E.bearing_deg(), 90.0);
         assert_eq!(Dir::from_index(7).bearing_deg(), 135.0);
+        for d in Dir::ALL {
+            let (e, n) = d.unit_en();
+            assert_eq!(Dir::nearest(e, n), Some(d));
+            assert_eq!(Dir::nearest(e * 3.0 + 0.2 * n, n * 3.0 - 0.2 * e), Some(d));
+        }
+        assert_eq!(Dir::nearest(0.0, 0.0), None);
     }
 }

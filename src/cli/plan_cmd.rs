@@ -11,7 +11,8 @@ use crate::mission::{
 };
 use crate::picture::{DroneLayer, plan_svg};
 use crate::plan::{
-    Algo, DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split, plan_fleet, solve,
+    Algo, Assignment, DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split,
+    plan_fleet, solve,
 };
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
@@ -68,7 +69,7 @@ pub struct PlanArgs {
     /// Look-ahead depth of the DLS baseline.
     #[arg(long, default_value_t = 6)]
     pub dls_depth: usize,
-    /// Write drone-<k>.plan, drone-<k>.waypoints, plan.svg and summary.json here.
+    /// Write drone-<k>.plan, drone-<k>.waypoints, drone-<k>.assignment.json (for the onboard daemon), plan.svg and summary.json here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Mission altitude above home, metres.
@@ -331,6 +332,15 @@ fn write_outputs(
                     &dir.join(format!("drone-{}.waypoints", k + 1)),
                     &write_wpl(&m),
                 )?);
+                if let Some(a) =
+                    Assignment::for_drone(g, &area.source, k + 1, d.home, &d.region, s, *model)
+                {
+                    let text = serde_json::to_string_pretty(&a)? + "\n";
+                    written.push(write_file(
+                        &dir.join(format!("drone-{}.assignment.json", k + 1)),
+                        &text,
+                    )?);
+                }
             }
         }
         None => eprintln!(

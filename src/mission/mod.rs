@@ -154,6 +154,31 @@ impl Mission {
         Mission { home, home_alt_m: 0.0, items, speed_m_s: s.speed_m_s }
     }
 
+    /// A survey continued in flight: [`Mission::survey`]'s layout with `pad`
+    /// more DO_CHANGE_SPEED items after the speed item, so that the first
+    /// waypoint sits at the sequence number the vehicle is already flying
+    /// to. An autopilot that keeps its current item across an upload then
+    /// flies on towards the same point, even before it is told which item
+    /// is current; the filler items only ever set the same speed.
+    pub fn continuation(
+        home: LatLon,
+        waypoints: &[LatLon],
+        s: &MissionSettings,
+        pad: usize,
+    ) -> Mission {
+        let mut m = Mission::survey(home, waypoints, s);
+        let filler = m.items[1];
+        for _ in 0..pad {
+            m.items.insert(2, filler);
+        }
+        m
+    }
+
+    /// Index in `items` of the first NAV_WAYPOINT.
+    pub fn first_waypoint_index(&self) -> Option<usize> {
+        self.items.iter().position(|i| i.command == cmd::NAV_WAYPOINT)
+    }
+
     /// The NAV_WAYPOINT positions, in order.
     pub fn waypoints(&self) -> Vec<LatLon> {
         self.items
@@ -256,6 +281,11 @@ mod tests {
         );
         assert_eq!(land.items.last().unwrap().command, cmd::NAV_LAND);
         assert!(MissionSettings { alt_m: -5.0, ..Default::default() }.check().is_err());
+        let c = Mission::continuation(home, &wps, &MissionSettings::default(), 3);
+        let cmds: Vec<u16> = c.items.iter().map(|i| i.command).collect();
+        assert_eq!(cmds, vec![22, 178, 178, 178, 178, 16, 16, 20]);
+        assert_eq!(c.first_waypoint_index(), Some(5));
+        assert_eq!(c.waypoints(), wps.to_vec());
         assert!(MissionSettings { speed_m_s: 0.0, ..Default::default() }.check().is_err());
     }
 }

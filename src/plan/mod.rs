@@ -3,6 +3,7 @@
 //! exact solver and the validator every result passes. Pure and
 //! deterministic: no I/O, no clocks except for reporting run time.
 
+pub mod assignment;
 mod balance;
 mod candidates;
 mod dls;
@@ -12,10 +13,12 @@ mod lkhd;
 mod problem;
 mod raster;
 mod reconnect;
+pub mod replan;
 mod solve;
 mod tour;
 mod validate;
 
+pub use assignment::{Assignment, AssignmentError, AssignmentFile};
 pub use balance::{DronePlan, FleetOptions, FleetPlan, Progress, Split, plan_fleet, spread_homes};
 pub use candidates::Candidates;
 pub use exact::MAX_EXACT_CELLS;
