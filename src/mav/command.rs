@@ -151,6 +151,17 @@ pub async fn set_mode_auto(link: &Link, cfg: &CommandConfig) -> Result<(), Comma
     command(link, apm::MavCmd::MAV_CMD_DO_SET_MODE, params, cfg).await
 }
 
+/// Holds position: ArduCopter LOITER (custom mode 5), PX4 AUTO.LOITER.
+pub async fn set_mode_hold(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError> {
+    let t = link.target().ok_or(CommandError::NoAutopilot)?;
+    let custom = 1.0;
+    let params = match t.autopilot {
+        Autopilot::Px4 => [custom, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0],
+        _ => [custom, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    };
+    command(link, apm::MavCmd::MAV_CMD_DO_SET_MODE, params, cfg).await
+}
+
 /// Starts the mission (needed after AUTO: AUTO alone does not take off).
 pub async fn mission_start(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError> {
     command(link, apm::MavCmd::MAV_CMD_MISSION_START, [0.0; 7], cfg).await

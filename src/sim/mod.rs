@@ -18,7 +18,7 @@ pub use physics::{Event, Kinematics, Phase, TruthModel, Vehicle};
 use crate::area::LatLon;
 use crate::clock::{Clock, ScaledClock};
 use crate::mav::Autopilot;
-use crate::sense::Signal;
+use crate::sense::{Acs712, Signal};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -90,6 +90,12 @@ pub(crate) struct Shared {
     pub stop: AtomicBool,
     pub stats: SimStats,
     pub events: tokio::sync::broadcast::Sender<Event>,
+    /// Client messages forwarded between ports: (session, (system, component), message).
+    pub routes: tokio::sync::broadcast::Sender<(
+        u64,
+        (u8, u8),
+        mavlink::dialects::ardupilotmega::MavMessage,
+    )>,
 }
 
 /// A running simulated autopilot.
@@ -105,6 +111,7 @@ impl SimAutopilot {
         let vehicle =
             Vehicle::new(cfg.home, cfg.home_alt_amsl_m, cfg.kinematics, cfg.truth, cfg.seed);
         let (events, _) = tokio::sync::broadcast::channel(1024);
+        let (routes, _) = tokio::sync::broadcast::channel(256);
         let shared = Arc::new(Shared {
             cfg,
             clock,
@@ -113,6 +120,7 @@ impl SimAutopilot {
             stop: AtomicBool::new(false),
             stats: SimStats::default(),
             events,
+            routes,
         });
         let listener = tokio::net::TcpListener::bind(("127.0.0.1", shared.cfg.port)).await?;
         let port = listener.local_addr()?.port();
@@ -124,6 +132,16 @@ impl SimAutopilot {
     /// The address the daemon connects to.
     pub fn address(&self) -> String {
         format!("tcpout:127.0.0.1:{}", self.port)
+    }
+
+    /// Opens another loopback port onto the same vehicle — the second
+    /// telemetry port a companion computer uses while the ground station
+    /// holds the first — and returns its address.
+    pub async fn add_port(&self) -> std::io::Result<String> {
+        let listener = tokio::net::TcpListener::bind(("127.0.0.1", 0)).await?;
+        let port = listener.local_addr()?.port();
+        tokio::spawn(server::serve(self.shared.clone(), listener));
+        Ok(format!("tcpout:127.0.0.1:{port}"))
     }
 
     /// Freezes (true) or thaws the autopilot: while frozen it neither sends
@@ -151,10 +169,12 @@ impl SimAutopilot {
         self.with_vehicle(|v| v.energy_j / 1000.0).unwrap_or(0.0)
     }
 
-    /// Sensor output volts of ACS712-20A sensors (5 V supply) on each motor
-    /// lead for the present power draw, with a little noise and imbalance —
-    /// the signal to build a `SimAds1115` on.
-    pub fn adc_signal(&self) -> Signal {
+    /// The volts an ADS1115 sees from ACS712 sensors (`sensor`, behind a
+    /// divider of `divider` ADC volts per sensor volt) on each motor lead
+    /// for the present power draw, with a little noise and imbalance, the
+    /// output clipped at the sensor's rails — the signal to build a
+    /// `SimAds1115` on.
+    pub fn adc_signal(&self, sensor: Acs712, divider: f64) -> Signal {
         let shared = self.shared.clone();
         Arc::new(move |ch, t| {
             let (p, v) =
@@ -165,7 +185,9 @@ impl SimAutopilot {
             let h = (t.as_nanos() as u64 ^ (ch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15))
                 .wrapping_mul(0xbf58_476d_1ce4_e5b9);
             let n = ((h >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0;
-            2.5 + amps * 0.1 + n * shared.cfg.adc_noise_v
+            let per_amp = sensor.sensitivity_5v * sensor.supply_v / 5.0;
+            let out = sensor.nominal_zero_v() + amps * per_amp + n * shared.cfg.adc_noise_v;
+            out.clamp(0.0, sensor.supply_v) * divider
         })
     }
 

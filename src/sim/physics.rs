@@ -106,7 +106,9 @@ pub struct Vehicle {
     pub t: f64,
 }
 
-const TURN_WINDOW_S: f64 = 1.0;
+/// Extra power while pulling out of a turn, W: a turn's energy is drawn at
+/// this rate (so sharper turns take longer), within 0.3..2.5 s.
+const TURN_POWER_W: f64 = 1500.0;
 const NOMINAL_V: f64 = 22.2;
 
 impl Vehicle {
@@ -206,12 +208,15 @@ impl Vehicle {
     /// Exterior angle at waypoint `seq` between the leg into it and out of it, degrees.
     fn turn_at(&self, seq: u16, from: (f64, f64)) -> f64 {
         let here = self.waypoint_local(seq);
-        let Some(next) =
-            self.next_nav(seq + 1).filter(|&n| self.items[n as usize].command == cmd::NAV_WAYPOINT)
-        else {
+        let Some(next) = self.next_nav(seq + 1) else {
+            // The mission ends here: the drone stops.
             return 180.0;
         };
-        let there = self.waypoint_local(next);
+        let there = match self.items[next as usize].command {
+            cmd::NAV_WAYPOINT | cmd::NAV_LAND => self.waypoint_local(next),
+            cmd::NAV_RETURN_TO_LAUNCH => (0.0, 0.0),
+            _ => return 180.0,
+        };
         crate::energy::exterior_angle_deg(from, here, there)
     }
 
@@ -248,6 +253,14 @@ impl Vehicle {
                     self.new_leg();
                 }
             }
+            Phase::Cruising if !self.auto_mode => {
+                // LOITER/HOLD: brake to a stop and hover where it is.
+                self.speed = (self.speed - 2.0 * self.kin.accel_m_s2 * dt).max(0.0);
+                let h = self.heading_deg.to_radians();
+                self.pos.0 += self.speed * dt * h.sin();
+                self.pos.1 += self.speed * dt * h.cos();
+                p_motion = 1000.0 * self.truth.lambda_kj_per_m * self.speed * self.leg_factor;
+            }
             Phase::Cruising => {
                 self.apply_do_commands();
                 let Some(seq) = self.next_nav(self.current) else {
@@ -277,10 +290,10 @@ impl Vehicle {
                             events.push(Event::Current(self.current));
                             // The turn costs energy as the drone pulls out of it.
                             self.new_leg();
-                            self.turn_left_s = TURN_WINDOW_S;
-                            self.turn_power_w =
-                                1000.0 * self.truth.gamma_kj_per_deg * turn * self.leg_factor
-                                    / TURN_WINDOW_S;
+                            let turn_j =
+                                1000.0 * self.truth.gamma_kj_per_deg * turn * self.leg_factor;
+                            self.turn_left_s = (turn_j / TURN_POWER_W).clamp(0.3, 2.5);
+                            self.turn_power_w = turn_j / self.turn_left_s;
                         }
                     }
                 }

@@ -42,9 +42,26 @@ struct Receiving {
     asks: u32,
 }
 
+/// A message to write: from the vehicle itself (`None`) or routed from
+/// another port's client (its system and component ids).
+type Outgoing = (Option<(u8, u8)>, MavMessage);
+
+/// Messages from one port's client that the vehicle forwards to its other
+/// ports, as ArduPilot routes a companion computer's telemetry to the GCS.
+fn routed(msg: &MavMessage) -> bool {
+    matches!(
+        msg,
+        MavMessage::HEARTBEAT(_)
+            | MavMessage::NAMED_VALUE_FLOAT(_)
+            | MavMessage::BATTERY_STATUS(_)
+            | MavMessage::STATUSTEXT(_)
+    )
+}
+
 struct Session {
+    id: u64,
     shared: Arc<Shared>,
-    out: mpsc::UnboundedSender<MavMessage>,
+    out: mpsc::UnboundedSender<Outgoing>,
     streams: HashMap<u32, (Duration, Duration)>,
     receiving: Option<Receiving>,
     rng: ChaCha8Rng,
@@ -54,12 +71,12 @@ struct Session {
 #[allow(deprecated)]
 async fn client(shared: Arc<Shared>, stream: TcpStream) {
     let (read, mut write) = stream.into_split();
-    let (tx, mut rx) = mpsc::unbounded_channel::<MavMessage>();
+    let (tx, mut rx) = mpsc::unbounded_channel::<Outgoing>();
     let wshared = shared.clone();
     let writer = tokio::spawn(async move {
         let mut rng = ChaCha8Rng::seed_from_u64(wshared.cfg.seed ^ 0x5eed);
         let mut seq: u8 = 0;
-        let mut held: Option<MavMessage> = None;
+        let mut held: Option<Outgoing> = None;
         loop {
             // A held-back packet goes out behind the next one, or after 20 ms.
             let msg = if held.is_some() {
@@ -93,10 +110,11 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
             if let Some(h) = held.take() {
                 batch.push(h);
             }
-            for m in batch {
+            for (from, m) in batch {
+                let (system, component) = from.unwrap_or((wshared.cfg.system_id, 1));
                 let header = MavHeader {
-                    system_id: u32::from(wshared.cfg.system_id),
-                    component_id: 1,
+                    system_id: u32::from(system),
+                    component_id: component,
                     sequence: seq,
                 };
                 seq = seq.wrapping_add(1);
@@ -110,6 +128,7 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
         }
     });
     let mut s = Session {
+        id: shared.stats.clients.load(Ordering::Relaxed),
         shared: shared.clone(),
         out: tx,
         streams: HashMap::new(),
@@ -118,6 +137,7 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
         client: (255, 190),
     };
     let mut events = shared.events.subscribe();
+    let mut routes = shared.routes.subscribe();
     let mut reader = AsyncMavlinkReader::new(read);
     let mut tick = tokio::time::interval(Duration::from_millis(10));
     let mut last_hb = Duration::ZERO;
@@ -133,11 +153,21 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
                         continue;
                     }
                     s.client = (h.system_id as u8, h.component_id);
+                    if routed(&msg) {
+                        let _ = shared.routes.send((s.id, s.client, msg.clone()));
+                    }
                     s.handle(&msg);
                 }
                 Err(mavlink::error::MessageReadError::Parse(_)) => {}
                 Err(_) => break,
             },
+            r = routes.recv() => {
+                if let Ok((from, ids, msg)) = r
+                    && from != s.id
+                {
+                    let _ = s.out.send((Some(ids), msg));
+                }
+            }
             e = events.recv() => {
                 if let Ok(e) = e {
                     s.event(e);
@@ -164,7 +194,7 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
 #[allow(deprecated)]
 impl Session {
     fn send(&self, m: MavMessage) {
-        let _ = self.out.send(m);
+        let _ = self.out.send((None, m));
     }
 
     fn mission_type() -> apm::MavMissionType {
