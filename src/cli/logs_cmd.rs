@@ -1,5 +1,6 @@
 //! `eecpp logs`: list, export and plot flights in the energy log. The store
-//! is opened directly; while the daemon holds it these commands say so.
+//! is opened directly; while the daemon holds it, `list` and CSV `export`
+//! go through the daemon's API (`EECPP_API`, `EECPP_TOKEN`).
 
 use crate::charts::power_chart;
 use crate::energy::EnergyModel;
@@ -88,7 +89,76 @@ fn open(dir: &std::path::Path) -> Result<Store> {
     Ok(store)
 }
 
+/// While the daemon runs it holds the store: ask its API instead.
+fn via_api(args: &LogsArgs) -> Result<()> {
+    let api = super::daemon_cmd::fallback_client();
+    eprintln!("note: the daemon holds {}; asking its API at {}", args.store.display(), api.base);
+    match &args.command {
+        LogsCommand::List { json } => {
+            let body = api.get("/flights")?;
+            if *json {
+                println!("{body}");
+                return Ok(());
+            }
+            let flights: Vec<crate::store::FlightMeta> = serde_json::from_str(&body)?;
+            print_list(&flights);
+            Ok(())
+        }
+        LogsCommand::Export { flight, format: Format::Csv, what, out } => {
+            let which = match what {
+                What::Samples => "samples",
+                What::Segments => "segments",
+            };
+            let body = api.get(&format!("/flights/{flight}/{which}.csv"))?;
+            match out {
+                Some(p) => std::fs::write(p, body)
+                    .map_err(|e| anyhow!("cannot write {}: {e}", p.display()))?,
+                None => print!("{body}"),
+            }
+            Ok(())
+        }
+        _ => bail!(
+            "the daemon holds the store {} and its API serves only `list` and CSV `export`; stop the daemon (systemctl stop eecpp) for the rest",
+            args.store.display()
+        ),
+    }
+}
+
+fn print_list(flights: &[crate::store::FlightMeta]) {
+    println!(
+        "{:>6}  {:>20}  {:>9}  {:>9}  {:>10}  {:>9}  note",
+        "flight", "started (UTC)", "duration", "samples", "energy kJ", "bytes"
+    );
+    for m in flights {
+        let t = m.totals.unwrap_or_default();
+        println!(
+            "{:>6}  {:>20}  {:>9}  {:>9}  {:>10.2}  {:>9}  {}{}",
+            m.id,
+            utc(m.started_unix_ms),
+            format!("{}:{:04.1}", (t.duration_s / 60.0).floor(), t.duration_s % 60.0),
+            t.samples,
+            t.energy_kj,
+            m.bytes,
+            if m.recovered { "(recovered) " } else { "" },
+            m.note
+        );
+    }
+}
+
 pub fn run(args: &LogsArgs) -> Result<()> {
+    match run_direct(args) {
+        Err(e)
+            if !matches!(args.command, LogsCommand::Writer { .. })
+                && e.downcast_ref::<crate::store::StoreError>()
+                    .is_some_and(|s| matches!(s, crate::store::StoreError::Busy { .. })) =>
+        {
+            via_api(args)
+        }
+        other => other,
+    }
+}
+
+fn run_direct(args: &LogsArgs) -> Result<()> {
     match &args.command {
         LogsCommand::List { json } => {
             let store = open(&args.store)?;
@@ -97,24 +167,7 @@ pub fn run(args: &LogsArgs) -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&flights)?);
                 return Ok(());
             }
-            println!(
-                "{:>6}  {:>20}  {:>9}  {:>9}  {:>10}  {:>9}  note",
-                "flight", "started (UTC)", "duration", "samples", "energy kJ", "bytes"
-            );
-            for m in flights {
-                let t = m.totals.unwrap_or_default();
-                println!(
-                    "{:>6}  {:>20}  {:>9}  {:>9}  {:>10.2}  {:>9}  {}{}",
-                    m.id,
-                    utc(m.started_unix_ms),
-                    format!("{}:{:04.1}", (t.duration_s / 60.0).floor(), t.duration_s % 60.0),
-                    t.samples,
-                    t.energy_kj,
-                    m.bytes,
-                    if m.recovered { "(recovered) " } else { "" },
-                    m.note
-                );
-            }
+            print_list(&flights);
             Ok(())
         }
         LogsCommand::Export { flight, format, what, out } => {

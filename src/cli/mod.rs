@@ -1,6 +1,8 @@
 //! The `eecpp` command line: argument parsing and output formatting only;
 //! the work happens in the library modules.
 
+mod api_client;
+mod daemon_cmd;
 mod draw;
 mod gen_map;
 mod logs_cmd;
@@ -35,17 +37,47 @@ pub enum Command {
     Sim(mav_cmd::SimArgs),
     /// Talk to an autopilot: status, mission upload/download, fly a mission.
     Mav(mav_cmd::MavArgs),
+    /// The onboard daemon (run by systemd on the drone's companion computer).
+    Daemon(daemon_cmd::DaemonArgs),
+    /// Fly the bundled example with the daemon against the simulated drone, in accelerated time.
+    Simulate(daemon_cmd::SimulateArgs),
+    /// Ask a running daemon how it is doing.
+    Status(daemon_cmd::StatusArgs),
+    /// Ask a running daemon to replan the remaining cells now.
+    Replan(daemon_cmd::StatusArgs),
+}
+
+/// Logs to stderr (`EECPP_LOG` filters, e.g. `debug` or `eecpp=trace`);
+/// under systemd without colours or timestamps (the journal adds its own).
+fn init_logging(default: &str) {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_env("EECPP_LOG").unwrap_or_else(|_| EnvFilter::new(default));
+    let journal = std::env::var_os("JOURNAL_STREAM").is_some();
+    let b = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    let _ = if journal {
+        b.with_ansi(false).without_time().with_target(false).try_init()
+    } else {
+        b.with_target(false).try_init()
+    };
 }
 
 /// Runs the command line; errors are printed to stderr with exit code 2.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
+    init_logging(match cli.command {
+        Command::Daemon(_) => "info",
+        _ => "warn",
+    });
     let result = match cli.command {
         Command::Plan(args) => plan_cmd::run(&args),
         Command::GenMap(args) => gen_map::run(&args),
         Command::Logs(args) => logs_cmd::run(&args),
         Command::Sim(args) => mav_cmd::run_sim(&args),
         Command::Mav(args) => mav_cmd::run_mav(&args),
+        Command::Daemon(args) => daemon_cmd::run_daemon(&args),
+        Command::Simulate(args) => daemon_cmd::run_simulate(&args),
+        Command::Status(args) => daemon_cmd::run_status(&args),
+        Command::Replan(args) => daemon_cmd::run_replan(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

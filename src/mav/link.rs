@@ -103,6 +103,8 @@ struct Inner {
     sent: AtomicU64,
     parse_errors: AtomicU64,
     connections: AtomicU64,
+    /// Turns of the supervisor and heartbeat loops (proof of life for a watchdog).
+    pulse: AtomicU64,
 }
 
 /// A handle on the link; cheap to clone.
@@ -131,6 +133,7 @@ impl Link {
             sent: AtomicU64::new(0),
             parse_errors: AtomicU64::new(0),
             connections: AtomicU64::new(0),
+            pulse: AtomicU64::new(0),
         });
         tokio::spawn(supervise(inner.clone()));
         tokio::spawn(heartbeat(inner.clone()));
@@ -163,6 +166,11 @@ impl Link {
             parse_errors: self.inner.parse_errors.load(Ordering::Relaxed),
             connections: self.inner.connections.load(Ordering::Relaxed),
         }
+    }
+
+    /// Grows while the link's tasks run, connected or not; stalls if they are wedged.
+    pub fn pulse(&self) -> u64 {
+        self.inner.pulse.load(Ordering::Relaxed)
     }
 
     /// Sends one message with our header.
@@ -211,6 +219,7 @@ fn set_state(inner: &Inner, s: LinkState) {
 async fn supervise(inner: Arc<Inner>) {
     let mut backoff = Duration::from_millis(100);
     while !inner.stop.load(Ordering::SeqCst) {
+        inner.pulse.fetch_add(1, Ordering::Relaxed);
         set_state(&inner, LinkState::Connecting);
         let attempt = tokio::time::timeout(
             Duration::from_secs(5),
@@ -247,6 +256,7 @@ async fn supervise(inner: Arc<Inner>) {
                 _ = tokio::time::sleep(Duration::from_millis(200)) => {}
                 _ = inner.stopped.notified() => {}
             }
+            inner.pulse.fetch_add(1, Ordering::Relaxed);
             if inner.stop.load(Ordering::SeqCst) || reader.is_finished() {
                 break;
             }
@@ -345,6 +355,7 @@ async fn heartbeat(inner: Arc<Inner>) {
             _ = tick.tick() => {}
             _ = inner.stopped.notified() => break,
         }
+        inner.pulse.fetch_add(1, Ordering::Relaxed);
         let msg = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
             custom_mode: 0,
             mavtype: apm::MavType::MAV_TYPE_ONBOARD_CONTROLLER,

@@ -103,6 +103,12 @@ impl Sampler {
         Ok(Sampler { rx, stats, stop, handle: Some(handle) })
     }
 
+    /// Hands the batch receiver to its consumer (a thread of its own);
+    /// this handle keeps control of the sampling thread.
+    pub fn take_receiver(&mut self) -> Receiver<Vec<RawScan>> {
+        std::mem::replace(&mut self.rx, sync_channel(1).1)
+    }
+
     /// Stops the thread and waits for it.
     pub fn stop(mut self) -> SamplerReport {
         self.stop.store(true, Ordering::Relaxed);

@@ -1,0 +1,412 @@
+//! `eecpp daemon` (the onboard service), `eecpp simulate` (the whole system
+//! against the simulated drone) and `eecpp status` / `eecpp replan` (ask a
+//! running daemon through its API).
+
+use super::api_client::ApiClient;
+use crate::daemon::{Daemon, DaemonConfig, watchdog};
+use crate::energy::EnergyModel;
+use crate::mission::{MissionEnd, MissionSettings};
+use crate::sim::TruthModel;
+use crate::simulate::{SimulationOptions, SimulationReport, run as simulate};
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use serde_json::Value;
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Args, Debug)]
+pub struct DaemonArgs {
+    /// The configuration file (see config/eecpp.toml).
+    #[arg(long, default_value = "/etc/eecpp/eecpp.toml")]
+    pub config: PathBuf,
+    /// Check the configuration and exit.
+    #[arg(long)]
+    pub check: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Daemon configuration (default: built-in defaults with a temporary store).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The area to survey.
+    #[arg(long, default_value = "config/examples/area4.txt")]
+    pub map: PathBuf,
+    #[arg(long, default_value_t = 10.0)]
+    pub cell_m: f64,
+    /// Launch cell ROW,COL (default: the map's S).
+    #[arg(long)]
+    pub start: Option<String>,
+    /// Simulated seconds per real second.
+    #[arg(long, default_value_t = 25.0)]
+    pub time_scale: f64,
+    /// The simulated drone's true λ (kJ/m) and γ (kJ/deg), which the daemon must find.
+    #[arg(long, default_value_t = 0.10)]
+    pub truth_lambda: f64,
+    #[arg(long, default_value_t = 0.02)]
+    pub truth_gamma: f64,
+    /// Relative noise of each leg's energy.
+    #[arg(long, default_value_t = 0.03)]
+    pub leg_noise: f64,
+    /// Energy store directory (default: a fresh temporary one).
+    #[arg(long)]
+    pub store: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Stop the daemon this many simulated seconds after take-off.
+    #[arg(long)]
+    pub stop_after: Option<f64>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct StatusArgs {
+    /// The daemon's API.
+    #[arg(long, env = "EECPP_API", default_value = "http://127.0.0.1:8787")]
+    pub api: String,
+    /// Bearer token (when the daemon has one).
+    #[arg(long, env = "EECPP_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Print the raw JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the async runtime")
+}
+
+/// Resolves on SIGTERM or SIGINT.
+async fn terminated() -> &'static str {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        match (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) {
+            (Ok(mut term), Ok(mut int)) => tokio::select! {
+                _ = term.recv() => "SIGTERM",
+                _ = int.recv() => "SIGINT",
+            },
+            _ => {
+                let _ = tokio::signal::ctrl_c().await;
+                "interrupt"
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+        "interrupt"
+    }
+}
+
+#[cfg(feature = "rpi")]
+fn bus_opener(path: String) -> impl FnMut() -> Result<rppal::i2c::I2c, String> + Send + 'static {
+    move || crate::sense::open_bus(&path)
+}
+
+#[cfg(not(feature = "rpi"))]
+fn bus_opener(
+    path: String,
+) -> impl FnMut() -> Result<crate::sense::SimAds1115, String> + Send + 'static {
+    move || {
+        Err(format!(
+            "this build has no I²C backend for {path}: build with `--features rpi` on the Raspberry Pi"
+        ))
+    }
+}
+
+pub fn run_daemon(args: &DaemonArgs) -> Result<()> {
+    let cfg = DaemonConfig::load(&args.config).map_err(|m| anyhow!(m))?;
+    if args.check {
+        println!("{}: ok", args.config.display());
+        return Ok(());
+    }
+    runtime()?.block_on(async {
+        let clock = crate::clock::MonotonicClock::new();
+        let daemon = Daemon::start(
+            cfg.clone(),
+            bus_opener(cfg.sense.bus.clone()),
+            clock,
+            Duration::from_micros(200),
+        )
+        .await
+        .map_err(|m| anyhow!(m))?;
+        let api = daemon.api_addr.map(|a| format!(", API on http://{a}")).unwrap_or_default();
+        tracing::info!(
+            "eecpp {} running: link {}{api}",
+            env!("CARGO_PKG_VERSION"),
+            cfg.link.address
+        );
+        watchdog::ready(&format!("logging energy; link {}{api}", cfg.link.address));
+        let why = terminated().await;
+        tracing::info!("{why}: stopping");
+        watchdog::stopping();
+        if let Some(m) = daemon.shutdown().await {
+            tracing::info!(
+                "flight {} closed at shutdown: {:.2} kJ",
+                m.id,
+                m.totals.map_or(0.0, |t| t.energy_kj)
+            );
+        }
+        Ok(())
+    })
+}
+
+pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
+    if !(args.time_scale > 0.0 && args.time_scale <= 200.0) {
+        bail!("--time-scale {} is not valid: use 0 < scale ≤ 200", args.time_scale);
+    }
+    let truth = EnergyModel::new(args.truth_lambda, args.truth_gamma)
+        .context("--truth-lambda/--truth-gamma")?;
+    if !(0.0..0.5).contains(&args.leg_noise) {
+        bail!("--leg-noise {} is not valid: use 0 ≤ noise < 0.5", args.leg_noise);
+    }
+    let mut cfg = match &args.config {
+        Some(p) => DaemonConfig::load(p).map_err(|m| anyhow!(m))?,
+        None => {
+            let mut c = DaemonConfig::default();
+            c.sense.sensor = "acs712-30a".into();
+            c
+        }
+    };
+    let temp = std::env::temp_dir().join(format!("eecpp-simulate-{}", std::process::id()));
+    let keep = args.store.is_some();
+    let store = args.store.clone().unwrap_or_else(|| temp.join("store"));
+    cfg.store.dir = store.clone();
+    let opts = SimulationOptions {
+        map: args.map.clone(),
+        cell_m: args.cell_m,
+        start: args.start.clone(),
+        settings: MissionSettings { alt_m: 30.0, speed_m_s: 5.0, end: MissionEnd::Rtl },
+        truth: TruthModel {
+            lambda_kj_per_m: truth.lambda_kj_per_m,
+            gamma_kj_per_deg: truth.gamma_kj_per_deg,
+            leg_noise: args.leg_noise,
+            idle_w: 0.0,
+        },
+        time_scale: args.time_scale,
+        config: cfg,
+        work_dir: store.parent().map(|p| p.to_path_buf()).unwrap_or_else(|| temp.clone()),
+        seed: args.seed,
+        timeout: Duration::from_secs(600),
+        stop_after_s: args.stop_after,
+        cancel: None,
+    };
+    let report = runtime()?.block_on(async move {
+        let (tx, rx) = tokio::sync::watch::channel(false);
+        let opts = SimulationOptions { cancel: Some(rx), ..opts };
+        let run = simulate(opts);
+        tokio::pin!(run);
+        tokio::select! {
+            r = &mut run => r,
+            why = terminated() => {
+                tracing::warn!("{why}: stopping the daemon mid-flight");
+                tx.send_replace(true);
+                run.await
+            }
+        }
+    });
+    let report = report.map_err(|m| anyhow!(m))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_report(&report, &store, keep);
+    }
+    if !keep {
+        let _ = std::fs::remove_dir_all(&temp);
+    }
+    Ok(())
+}
+
+fn print_report(r: &SimulationReport, store: &std::path::Path, keep: bool) {
+    let p = &r.policy;
+    println!(
+        "simulated flight over {} ({} cells) at {}× time: {:.0} s simulated in {:.1} s",
+        r.area,
+        r.cells,
+        (r.sim_seconds / r.real_seconds.max(1e-9)).round(),
+        r.sim_seconds,
+        r.real_seconds
+    );
+    println!(
+        "  start model   λ = {:.4} kJ/m, γ = {:.5} kJ/deg (ground plan {:.1} kJ)",
+        r.start_model.lambda_kj_per_m, r.start_model.gamma_kj_per_deg, r.ground_plan_kj
+    );
+    println!("  truth         λ = {:.4} kJ/m, γ = {:.5} kJ/deg", r.truth.0, r.truth.1);
+    match &p.last_fit {
+        Some(f) => println!(
+            "  fitted        λ = {:.4} ± {:.4} kJ/m ({:+.1} %), γ = {:.5} ± {:.5} kJ/deg ({:+.1} %) from {} legs ({} outliers)",
+            f.fit.lambda_kj_per_m,
+            f.fit.lambda_ci95,
+            (f.fit.lambda_kj_per_m / r.truth.0 - 1.0) * 100.0,
+            f.fit.gamma_kj_per_deg,
+            f.fit.gamma_ci95,
+            (f.fit.gamma_kj_per_deg / r.truth.1 - 1.0) * 100.0,
+            f.fit.used,
+            f.fit.outliers.len()
+        ),
+        None => println!("  fitted        (no fit)"),
+    }
+    println!(
+        "  model in use  λ = {:.4}, γ = {:.5} ({}; {} fits, {} adopted)",
+        p.model.lambda_kj_per_m, p.model.gamma_kj_per_deg, p.model_source, p.fits, p.adopted_fits
+    );
+    for (k, rp) in p.replans.iter().enumerate() {
+        println!(
+            "  replan {}      {} at item {}: {} cells left, planned in {:.1} ms, {} items uploaded in {:.0} ms, predicted {:.1} kJ to finish",
+            k + 1,
+            rp.trigger,
+            rp.anchor_seq,
+            rp.cells,
+            rp.plan_ms,
+            rp.items,
+            rp.upload_ms,
+            rp.predicted_kj
+        );
+    }
+    if let Some(e) = &p.last_replan_error {
+        println!("  last replan   not made: {e}");
+    }
+    if let Some(f) = &p.last_flight {
+        if let (Some(pr), Some(lg), Some(err)) =
+            (f.predicted_remainder_kj, f.logged_remainder_kj, f.prediction_error)
+        {
+            println!(
+                "  prediction    {pr:.1} kJ predicted for the rest of the flight, {lg:.1} kJ logged ({:+.1} %)",
+                err * 100.0
+            );
+        }
+        println!(
+            "  coverage      {} of {} cells covered{}",
+            f.covered_cells,
+            r.cells,
+            if f.dropped_cells.is_empty() {
+                String::new()
+            } else {
+                format!(", {} dropped for the energy reserve", f.dropped_cells.len())
+            }
+        );
+    }
+    println!(
+        "  energy        {:.1} kJ logged from {} samples ({:.0} per simulated s); truth {:.1} kJ ({:+.1} %)",
+        r.logged_kj,
+        r.samples,
+        r.scans_per_sim_s,
+        r.truth_kj,
+        (r.logged_kj / r.truth_kj.max(1e-9) - 1.0) * 100.0
+    );
+    if let Some(res) = &p.reserve {
+        println!(
+            "  reserve       {:.1} kJ left, {:.1} kJ needed + {:.1} kJ margin: {}",
+            res.check.left_kj,
+            res.check.predicted_kj,
+            res.check.reserve_kj,
+            if res.check.ok { "ok" } else { "short" }
+        );
+    }
+    println!(
+        "  ground station saw {} NAMED_VALUE_FLOAT and {} BATTERY_STATUS (id {}) from us",
+        r.gcs_named_values, r.gcs_battery_status, 7
+    );
+    if let Some(c) = &r.final_mission_check {
+        println!("  final mission {} items, re-checked: {c}", r.final_mission_items);
+    }
+    if keep {
+        println!(
+            "  store         {} (eecpp logs --store {} list)",
+            store.display(),
+            store.display()
+        );
+    }
+}
+
+fn client(args: &StatusArgs) -> ApiClient {
+    ApiClient { base: args.api.trim_end_matches('/').to_string(), token: args.token.clone() }
+}
+
+pub fn run_status(args: &StatusArgs) -> Result<()> {
+    let body = client(args).get("/status")?;
+    if args.json {
+        println!("{body}");
+        return Ok(());
+    }
+    let v: Value = serde_json::from_str(&body).context("the daemon's /status is not JSON")?;
+    let l = &v["link"];
+    let e = &v["energy"];
+    let p = &v["policy"];
+    println!(
+        "eecpp {} up {:.0} s",
+        v["version"].as_str().unwrap_or("?"),
+        v["uptime_s"].as_f64().unwrap_or(0.0)
+    );
+    println!(
+        "  link      {} · {} · {}",
+        l["link"].as_str().unwrap_or("?"),
+        if l["armed"].as_bool() == Some(true) { "armed" } else { "disarmed" },
+        l["mode"].as_str().unwrap_or("")
+    );
+    match e["flight"].as_u64() {
+        Some(f) => println!(
+            "  flight    {f}: {:.2} kJ, {:.0} W, {} samples",
+            e["flight_kj"].as_f64().unwrap_or(0.0),
+            e["power_w"].as_f64().unwrap_or(0.0),
+            e["samples"].as_u64().unwrap_or(0)
+        ),
+        None => println!("  flight    none open"),
+    }
+    println!(
+        "  model     λ = {} kJ/m, γ = {} kJ/deg ({})",
+        p["model"]["lambda_kj_per_m"],
+        p["model"]["gamma_kj_per_deg"],
+        p["model_source"].as_str().unwrap_or("")
+    );
+    if let Some(a) = p["assignment"].as_str() {
+        println!("  cells     {} of {} covered ({a})", p["covered_cells"], p["assignment_cells"]);
+    }
+    println!("  replans   {}", p["replans"].as_array().map_or(0, |r| r.len()));
+    if let Some(err) = p["last_replan_error"].as_str() {
+        println!("  last replan not made: {err}");
+    }
+    let s = &v["sampler"];
+    println!(
+        "  sampler   {} scans, {} faults{}",
+        s["scans"],
+        s["faults"],
+        s["last_fault"].as_str().map(|f| format!(" (last: {f})")).unwrap_or_default()
+    );
+    if let Some(z) = e["zero_error"].as_str() {
+        println!("  zero      {z}");
+    }
+    Ok(())
+}
+
+pub fn run_replan(args: &StatusArgs) -> Result<()> {
+    let body = client(args).post("/replan")?;
+    if args.json {
+        println!("{body}");
+        return Ok(());
+    }
+    let v: Value = serde_json::from_str(&body)?;
+    println!(
+        "replanned: {} cells from item {} in {:.1} ms; {:.1} kJ to finish",
+        v["cells"],
+        v["anchor_seq"],
+        v["plan_ms"].as_f64().unwrap_or(0.0),
+        v["predicted_kj"].as_f64().unwrap_or(0.0)
+    );
+    Ok(())
+}
+
+/// The API client `eecpp logs` falls back on when the daemon holds the store.
+pub fn fallback_client() -> ApiClient {
+    ApiClient {
+        base: std::env::var("EECPP_API").unwrap_or_else(|_| "http://127.0.0.1:8787".into()),
+        token: std::env::var("EECPP_TOKEN").ok(),
+    }
+}

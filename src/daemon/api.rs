@@ -1,0 +1,212 @@
+//! The local control API (HTTP/JSON, axum): `GET /status`, `GET /flights`,
+//! `GET /flights/{id}/samples.csv`, `GET /flights/{id}/segments.csv`,
+//! `GET /fit`, `POST /replan`. It binds to loopback unless configured
+//! otherwise; beyond loopback the config must name a bearer token, and when
+//! a token is set every request must carry it (`Authorization: Bearer …`),
+//! or gets 401.
+
+use super::Shutdown;
+use super::ingest::EnergyStatus;
+use super::policy::{PolicyStatus, Request};
+use crate::mav::Link;
+use crate::sense::SamplerStats;
+use crate::store::{Store, StoreError, export};
+use axum::Router;
+use axum::body::Body;
+use axum::extract::{Path, State};
+use axum::http::{HeaderMap, Request as HttpRequest, StatusCode, header};
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use serde_json::json;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, oneshot, watch};
+
+#[derive(Clone)]
+pub struct ApiState {
+    pub store: Arc<Store>,
+    pub energy: watch::Receiver<EnergyStatus>,
+    pub policy: watch::Receiver<PolicyStatus>,
+    pub link: Link,
+    pub sampler: Arc<SamplerStats>,
+    pub requests: mpsc::Sender<Request>,
+    pub token: Option<Arc<str>>,
+    pub started: Instant,
+}
+
+/// The router with every route and the token check.
+pub fn router(state: ApiState) -> Router {
+    Router::new()
+        .route("/status", get(status))
+        .route("/flights", get(flights))
+        .route("/flights/{id}/samples.csv", get(samples_csv))
+        .route("/flights/{id}/segments.csv", get(segments_csv))
+        .route("/fit", get(fit))
+        .route("/replan", post(replan))
+        .fallback(not_found)
+        .layer(middleware::from_fn_with_state(state.clone(), authorise))
+        .with_state(state)
+}
+
+/// Serves until shutdown.
+pub async fn serve(listener: tokio::net::TcpListener, state: ApiState, mut shutdown: Shutdown) {
+    let app = router(state);
+    let r = axum::serve(listener, app)
+        .with_graceful_shutdown(async move { shutdown.wait().await })
+        .await;
+    if let Err(e) = r {
+        tracing::error!("the control API stopped: {e}");
+    }
+}
+
+fn same(a: &[u8], b: &[u8]) -> bool {
+    // Length leaks, content does not.
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+async fn authorise(
+    State(s): State<ApiState>,
+    headers: HeaderMap,
+    req: HttpRequest<Body>,
+    next: Next,
+) -> Response {
+    if let Some(token) = &s.token {
+        let given = headers
+            .get(header::AUTHORIZATION)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.strip_prefix("Bearer "))
+            .unwrap_or("");
+        if !same(given.trim().as_bytes(), token.as_bytes()) {
+            return (
+                StatusCode::UNAUTHORIZED,
+                [(header::WWW_AUTHENTICATE, "Bearer")],
+                axum::Json(
+                    json!({"error": "a valid bearer token is required (Authorization: Bearer …)"}),
+                ),
+            )
+                .into_response();
+        }
+    }
+    next.run(req).await
+}
+
+fn error(code: StatusCode, msg: impl Into<String>) -> Response {
+    (code, axum::Json(json!({"error": msg.into()}))).into_response()
+}
+
+async fn not_found() -> Response {
+    error(
+        StatusCode::NOT_FOUND,
+        "no such endpoint: GET /status, /flights, /flights/{id}/samples.csv, /flights/{id}/segments.csv, /fit; POST /replan",
+    )
+}
+
+async fn status(State(s): State<ApiState>) -> Response {
+    let telemetry = s.link.telemetry().borrow().clone();
+    let energy = s.energy.borrow().clone();
+    let policy = s.policy.borrow().clone();
+    let store = s.store.clone();
+    let (flights, bytes) = tokio::task::spawn_blocking(move || {
+        (store.flights().map(|f| f.len()).unwrap_or(0), store.bytes_on_disk())
+    })
+    .await
+    .unwrap_or((0, 0));
+    axum::Json(json!({
+        "version": env!("CARGO_PKG_VERSION"),
+        "uptime_s": s.started.elapsed().as_secs_f64(),
+        "link": telemetry,
+        "link_stats": s.link.stats(),
+        "energy": energy,
+        "policy": policy,
+        "sampler": s.sampler.report(),
+        "store": {"flights": flights, "bytes": bytes},
+    }))
+    .into_response()
+}
+
+fn store_error(e: StoreError) -> Response {
+    match e {
+        StoreError::NoSuchFlight(id) => {
+            error(StatusCode::NOT_FOUND, format!("no flight {id} in the store"))
+        }
+        other => error(StatusCode::INTERNAL_SERVER_ERROR, other.to_string()),
+    }
+}
+
+async fn flights(State(s): State<ApiState>) -> Response {
+    let store = s.store.clone();
+    match tokio::task::spawn_blocking(move || store.flights()).await {
+        Ok(Ok(f)) => axum::Json(f).into_response(),
+        Ok(Err(e)) => store_error(e),
+        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+    }
+}
+
+fn parse_id(id: &str) -> Result<u64, Response> {
+    id.parse().map_err(|_| error(StatusCode::BAD_REQUEST, format!("'{id}' is not a flight number")))
+}
+
+async fn flight_csv(s: ApiState, id: String, segments: bool) -> Response {
+    let id = match parse_id(&id) {
+        Ok(i) => i,
+        Err(r) => return r,
+    };
+    let store = s.store.clone();
+    let out = tokio::task::spawn_blocking(move || -> Result<Vec<u8>, Response> {
+        let data = store.read_flight(id).map_err(store_error)?;
+        let mut buf = Vec::new();
+        let r = if segments {
+            export::segments_csv(&data.segments, &mut buf)
+        } else {
+            export::samples_csv(&data.samples, &mut buf)
+        };
+        r.map_err(|e| error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+        Ok(buf)
+    })
+    .await;
+    match out {
+        Ok(Ok(buf)) => ([(header::CONTENT_TYPE, "text/csv")], buf).into_response(),
+        Ok(Err(r)) => r,
+        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+    }
+}
+
+async fn samples_csv(State(s): State<ApiState>, Path(id): Path<String>) -> Response {
+    flight_csv(s, id, false).await
+}
+
+async fn segments_csv(State(s): State<ApiState>, Path(id): Path<String>) -> Response {
+    flight_csv(s, id, true).await
+}
+
+async fn fit(State(s): State<ApiState>) -> Response {
+    let policy = s.policy.borrow().clone();
+    let store = s.store.clone();
+    let history = tokio::task::spawn_blocking(move || store.fits()).await;
+    let history = match history {
+        Ok(Ok(h)) => h,
+        Ok(Err(e)) => return store_error(e),
+        Err(e) => return error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+    };
+    axum::Json(json!({
+        "model": policy.model,
+        "model_source": policy.model_source,
+        "last_fit": policy.last_fit,
+        "window_segments": policy.window_segments,
+        "history": history,
+    }))
+    .into_response()
+}
+
+async fn replan(State(s): State<ApiState>) -> Response {
+    let (tx, rx) = oneshot::channel();
+    if s.requests.try_send(Request::Replan { reply: tx }).is_err() {
+        return error(StatusCode::SERVICE_UNAVAILABLE, "the planner is busy; try again");
+    }
+    match tokio::time::timeout(Duration::from_secs(30), rx).await {
+        Ok(Ok(Ok(report))) => axum::Json(report).into_response(),
+        Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
+        _ => error(StatusCode::GATEWAY_TIMEOUT, "the planner did not answer within 30 s"),
+    }
+}

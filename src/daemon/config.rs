@@ -1,0 +1,392 @@
+//! The daemon's configuration file (TOML): every section and field with its
+//! default, and the checks that refuse a value with a message naming the
+//! field and what would be valid. `config/eecpp.toml` documents each field.
+
+use crate::energy::EnergyModel;
+use crate::energy::fit::FitOptions;
+use crate::sense::SenseConfig;
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DaemonConfig {
+    pub link: LinkSection,
+    pub sense: SenseConfig,
+    pub store: StoreSection,
+    pub model: ModelSection,
+    pub fit: FitSection,
+    pub replan: ReplanSection,
+    pub reserve: ReserveSection,
+    pub gcs: GcsSection,
+    pub api: ApiSection,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LinkSection {
+    /// serial:/dev/serial0:921600, udpin:0.0.0.0:14550, tcpout:127.0.0.1:5760, …
+    pub address: String,
+    /// Seconds of autopilot silence before the link counts as lost.
+    pub heartbeat_timeout_s: f64,
+    /// Our MAVLink component id (191 = onboard computer).
+    pub component_id: u8,
+}
+
+impl Default for LinkSection {
+    fn default() -> Self {
+        LinkSection {
+            address: "tcpout:127.0.0.1:5760".into(),
+            heartbeat_timeout_s: 4.0,
+            component_id: 191,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StoreSection {
+    pub dir: PathBuf,
+    /// Keep at most this many flights (0 = no limit).
+    pub max_flights: usize,
+    /// Keep at most this many MiB of flight logs (0 = no limit).
+    pub max_mib: u64,
+    /// Samples reach the disk at least this often, milliseconds.
+    pub flush_interval_ms: u64,
+}
+
+impl Default for StoreSection {
+    fn default() -> Self {
+        StoreSection {
+            dir: "/var/lib/eecpp/store".into(),
+            max_flights: 1000,
+            max_mib: 2048,
+            flush_interval_ms: 500,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModelSection {
+    pub lambda_kj_per_m: f64,
+    pub gamma_kj_per_deg: f64,
+    /// Start from the last adopted fit in the store instead of the numbers above.
+    pub resume: bool,
+}
+
+impl Default for ModelSection {
+    fn default() -> Self {
+        ModelSection {
+            lambda_kj_per_m: EnergyModel::PAPER_LAMBDA,
+            gamma_kj_per_deg: EnergyModel::PAPER_GAMMA,
+            resume: true,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FitSection {
+    /// Segments of this many most recent flights (this one included) enter a fit.
+    pub window_flights: usize,
+    /// At most this many most recent segments enter a fit.
+    pub window_segments: usize,
+    pub min_segments: usize,
+    pub outlier_k: f64,
+    pub min_change: f64,
+}
+
+impl Default for FitSection {
+    fn default() -> Self {
+        let o = FitOptions::default();
+        FitSection {
+            window_flights: 5,
+            window_segments: 400,
+            min_segments: o.min_segments,
+            outlier_k: o.outlier_k,
+            min_change: o.min_change,
+        }
+    }
+}
+
+impl FitSection {
+    pub fn options(&self) -> FitOptions {
+        FitOptions {
+            min_segments: self.min_segments,
+            outlier_k: self.outlier_k,
+            min_change: self.min_change,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReplanSection {
+    /// Replan the remaining cells in flight.
+    pub enabled: bool,
+    /// The drone's assignment (`drone-<k>.assignment.json` from `eecpp plan --out`).
+    pub assignment: Option<PathBuf>,
+    /// Replan when an adopted model changes γ/λ (the only ratio a plan depends on) by this share.
+    pub ratio_change: f64,
+    /// LKH-D time budget onboard, milliseconds.
+    pub time_ms: u64,
+    /// LKH-D kicks per remaining cell (the time budget stops it earlier on a slow computer).
+    pub kicks_per_cell: f64,
+    pub seed: u64,
+    /// Positions below this height above home do not cover cells, metres.
+    pub coverage_min_alt_m: f64,
+}
+
+impl Default for ReplanSection {
+    fn default() -> Self {
+        ReplanSection {
+            enabled: true,
+            assignment: None,
+            ratio_change: 0.10,
+            time_ms: 15,
+            kicks_per_cell: 1.0,
+            seed: 1,
+            coverage_min_alt_m: 2.0,
+        }
+    }
+}
+
+/// What to do when the battery will not last.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReserveAction {
+    /// Drop the cells farthest from home from this flight (reported uncovered), then RTL if still short.
+    DropCells,
+    /// Command return to launch.
+    Rtl,
+    /// Only log and report.
+    Warn,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReserveSection {
+    pub enabled: bool,
+    /// Usable battery energy at take-off, watt-hours.
+    pub capacity_wh: f64,
+    /// Share of the capacity that must be left at landing.
+    pub margin: f64,
+    pub action: ReserveAction,
+    /// Also believe the autopilot's remaining % when it is lower than ours.
+    pub use_autopilot_remaining: bool,
+}
+
+impl Default for ReserveSection {
+    fn default() -> Self {
+        ReserveSection {
+            enabled: true,
+            capacity_wh: 222.0,
+            margin: 0.20,
+            action: ReserveAction::DropCells,
+            use_autopilot_remaining: false,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GcsSection {
+    pub enabled: bool,
+    /// BATTERY_STATUS id our energy is published under (autopilots use 0..).
+    pub battery_id: u8,
+    pub rate_hz: f64,
+}
+
+impl Default for GcsSection {
+    fn default() -> Self {
+        GcsSection { enabled: true, battery_id: 7, rate_hz: 1.0 }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ApiSection {
+    pub enabled: bool,
+    pub bind: String,
+    /// Bearer token; required when `bind` is not a loopback address.
+    pub token: Option<String>,
+    /// Or read the token from this file (first line).
+    pub token_file: Option<PathBuf>,
+}
+
+impl Default for ApiSection {
+    fn default() -> Self {
+        ApiSection { enabled: true, bind: "127.0.0.1:8787".into(), token: None, token_file: None }
+    }
+}
+
+/// A setting that cannot be used, named as in the file.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("{field} = {value}: {expected}")]
+pub struct FieldError {
+    pub field: String,
+    pub value: String,
+    pub expected: String,
+}
+
+fn bad(field: &str, value: impl std::fmt::Display, expected: &str) -> FieldError {
+    FieldError { field: field.into(), value: value.to_string(), expected: expected.into() }
+}
+
+fn within(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), FieldError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(bad(field, v, &format!("must be between {lo} and {hi}")))
+    }
+}
+
+impl DaemonConfig {
+    /// Reads and checks a config file.
+    pub fn load(path: &Path) -> Result<DaemonConfig, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read the config: {e}", path.display()))?;
+        Self::parse(&text).map_err(|m| format!("{}: {m}", path.display()))
+    }
+
+    /// Parses and checks config text.
+    pub fn parse(text: &str) -> Result<DaemonConfig, String> {
+        let cfg: DaemonConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+        cfg.validate().map_err(|e| e.to_string())?;
+        Ok(cfg)
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        crate::mav::parse_address(&self.link.address)
+            .map_err(|m| bad("link.address", &self.link.address, &m))?;
+        within("link.heartbeat_timeout_s", self.link.heartbeat_timeout_s, 0.5, 60.0)?;
+        if self.link.component_id == 0 {
+            return Err(bad("link.component_id", 0, "must be 1..=255 (191 = onboard computer)"));
+        }
+        self.sense.validate().map_err(|e| FieldError {
+            field: format!("sense.{}", e.field),
+            value: e.value,
+            expected: e.expected,
+        })?;
+        if self.store.dir.as_os_str().is_empty() {
+            return Err(bad("store.dir", "\"\"", "must name a directory"));
+        }
+        if !(10..=60_000).contains(&self.store.flush_interval_ms) {
+            return Err(bad(
+                "store.flush_interval_ms",
+                self.store.flush_interval_ms,
+                "must be between 10 and 60000",
+            ));
+        }
+        EnergyModel::new(self.model.lambda_kj_per_m, self.model.gamma_kj_per_deg)
+            .map_err(|e| bad("model", "", &e.to_string()))?;
+        if self.fit.window_flights == 0 {
+            return Err(bad("fit.window_flights", 0, "must be at least 1"));
+        }
+        if self.fit.window_segments < 3 {
+            return Err(bad("fit.window_segments", self.fit.window_segments, "must be at least 3"));
+        }
+        if self.fit.min_segments < 3 {
+            return Err(bad("fit.min_segments", self.fit.min_segments, "must be at least 3"));
+        }
+        within("fit.outlier_k", self.fit.outlier_k, 1.0, 1e9)?;
+        within("fit.min_change", self.fit.min_change, 0.0, 1.0)?;
+        within("replan.ratio_change", self.replan.ratio_change, 0.0, 10.0)?;
+        if !(1..=10_000).contains(&self.replan.time_ms) {
+            return Err(bad("replan.time_ms", self.replan.time_ms, "must be between 1 and 10000"));
+        }
+        within("replan.kicks_per_cell", self.replan.kicks_per_cell, 0.0, 100.0)?;
+        within("replan.coverage_min_alt_m", self.replan.coverage_min_alt_m, 0.0, 500.0)?;
+        within("reserve.capacity_wh", self.reserve.capacity_wh, 1.0, 100_000.0)?;
+        within("reserve.margin", self.reserve.margin, 0.0, 0.9)?;
+        if self.gcs.battery_id == 0 {
+            return Err(bad(
+                "gcs.battery_id",
+                0,
+                "0 is the autopilot's own battery: use 1..=255 (e.g. 7)",
+            ));
+        }
+        within("gcs.rate_hz", self.gcs.rate_hz, 0.1, 50.0)?;
+        if self.api.enabled {
+            let addr: SocketAddr = self.api.bind.parse().map_err(|_| {
+                bad("api.bind", &self.api.bind, "must be IP:PORT, e.g. 127.0.0.1:8787")
+            })?;
+            if !addr.ip().is_loopback() && self.api.token.is_none() && self.api.token_file.is_none()
+            {
+                return Err(bad(
+                    "api.bind",
+                    &self.api.bind,
+                    "binding beyond loopback needs api.token or api.token_file (a bearer token clients must send)",
+                ));
+            }
+            if let Some(t) = &self.api.token
+                && t.trim().len() < 16
+            {
+                return Err(bad("api.token", "(hidden)", "must be at least 16 characters"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The bearer token, read from `api.token` or `api.token_file`.
+    pub fn api_token(&self) -> Result<Option<String>, String> {
+        if let Some(t) = &self.api.token {
+            return Ok(Some(t.trim().to_string()));
+        }
+        let Some(p) = &self.api.token_file else { return Ok(None) };
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| format!("api.token_file {}: cannot read: {e}", p.display()))?;
+        let t = text.lines().next().unwrap_or("").trim().to_string();
+        if t.len() < 16 {
+            return Err(format!(
+                "api.token_file {}: the token must be at least 16 characters",
+                p.display()
+            ));
+        }
+        Ok(Some(t))
+    }
+
+    /// The starting model from the file.
+    pub fn model(&self) -> EnergyModel {
+        EnergyModel {
+            lambda_kj_per_m: self.model.lambda_kj_per_m,
+            gamma_kj_per_deg: self.model.gamma_kj_per_deg,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_round_trip() {
+        let c = DaemonConfig::default();
+        c.validate().unwrap();
+        let text = toml::to_string(&c).unwrap();
+        assert_eq!(DaemonConfig::parse(&text).unwrap(), c);
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let e = DaemonConfig::parse("[fit]\nmin_segments = 1\n").unwrap_err();
+        assert!(e.contains("fit.min_segments = 1"), "{e}");
+        let e = DaemonConfig::parse("[api]\nbind = \"0.0.0.0:8787\"\n").unwrap_err();
+        assert!(e.contains("api.bind") && e.contains("token"), "{e}");
+        let e = DaemonConfig::parse("[sense]\ndata_rate_sps = 900\n").unwrap_err();
+        assert!(e.contains("sense.data_rate_sps = 900"), "{e}");
+        let e = DaemonConfig::parse("[replan]\nratio = 0.1\n").unwrap_err();
+        assert!(e.contains("unknown field") && e.contains("ratio"), "{e}");
+        let e = DaemonConfig::parse("[link]\naddress = \"carrier-pigeon\"\n").unwrap_err();
+        assert!(e.contains("link.address"), "{e}");
+        let e = DaemonConfig::parse("[reserve]\naction = \"panic\"\n").unwrap_err();
+        assert!(e.contains("drop-cells"), "{e}");
+        let ok = DaemonConfig::parse(
+            "[api]\nbind = \"0.0.0.0:8787\"\ntoken = \"0123456789abcdef0123\"\n",
+        );
+        assert!(ok.is_ok());
+    }
+}

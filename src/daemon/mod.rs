@@ -1,0 +1,310 @@
+//! The onboard daemon: the sampler thread (I²C) → the ingest thread (the
+//! energy log's only writer, the segmenter) → the policy task (refit,
+//! replan, energy reserve, every mission transfer), beside the flight
+//! monitor (the autopilot's messages in order), the GCS publisher, the
+//! control API and the systemd watchdog. Tasks talk through channels;
+//! one [`Shutdown`] signal stops them all, and stopping closes the open
+//! flight cleanly.
+//!
+//! ```text
+//! ADS1115 ─I²C─▶ sampler ─scans─▶ ingest ──samples, legs──▶ store
+//!                                   ▲  │ legs
+//! Pixhawk ─MAVLink─▶ link ─▶ monitor ┘  ▼
+//!                      ▲            policy ── refit λ,γ → replan (LKH-D) → reserve
+//!                      └──── mission upload, RTL ◀┘
+//! ```
+
+pub mod api;
+pub mod config;
+pub mod continuation;
+pub mod coverage;
+mod gcs;
+pub mod ingest;
+mod monitor;
+pub mod policy;
+pub mod reserve;
+pub mod segmenter;
+pub mod watchdog;
+
+pub use config::{DaemonConfig, ReserveAction};
+pub use ingest::EnergyStatus;
+pub use policy::PolicyStatus;
+
+use crate::clock::Clock;
+use crate::energy::EnergyModel;
+use crate::mav::{Link, LinkConfig};
+use crate::sense::{Sampler, SamplerStats};
+use crate::store::{FlightMeta, SegmentRecord, Store, StoreConfig};
+use embedded_hal::i2c::I2c;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, watch};
+use tokio::task::JoinHandle;
+
+/// The one stop signal every task watches (after mini-redis's `Shutdown`).
+#[derive(Clone)]
+pub struct Shutdown(watch::Receiver<bool>);
+
+impl Shutdown {
+    /// Resolves once shutdown has been asked for.
+    pub async fn wait(&mut self) {
+        let _ = self.0.wait_for(|s| *s).await;
+    }
+
+    pub fn is_set(&self) -> bool {
+        *self.0.borrow()
+    }
+}
+
+/// A running daemon.
+pub struct Daemon {
+    stop: watch::Sender<bool>,
+    /// Where the control API listens (when enabled).
+    pub api_addr: Option<SocketAddr>,
+    pub energy: watch::Receiver<EnergyStatus>,
+    pub policy: watch::Receiver<PolicyStatus>,
+    pub link: Link,
+    pub sampler_stats: Arc<SamplerStats>,
+    pub store: Arc<Store>,
+    tasks: Vec<JoinHandle<()>>,
+    ingest: Option<std::thread::JoinHandle<()>>,
+    to_ingest: std::sync::mpsc::Sender<ingest::ToIngest>,
+    sampler: Option<Sampler>,
+}
+
+/// Segments of the most recent `flights` flights, oldest first.
+fn recent_segments(store: &Store, flights: usize) -> Vec<(u64, SegmentRecord)> {
+    let all = store.flights().unwrap_or_default();
+    let mut out = Vec::new();
+    for m in all.iter().skip(all.len().saturating_sub(flights.saturating_sub(1))) {
+        match store.read_flight(m.id) {
+            Ok(d) => out.extend(d.segments.into_iter().map(|s| (m.id, s))),
+            Err(e) => tracing::warn!("flight {}: segments not read: {e}", m.id),
+        }
+    }
+    out
+}
+
+/// The model to start with: the last adopted fit, or the config's.
+fn starting_model(cfg: &DaemonConfig, store: &Store) -> (EnergyModel, String) {
+    if cfg.model.resume
+        && let Ok(fits) = store.fits()
+        && let Some(f) = fits.iter().rev().find(|f| f.adopted)
+        && let Ok(m) = EnergyModel::new(f.lambda_kj_per_m, f.gamma_kj_per_deg)
+    {
+        return (m, format!("last adopted fit ({} legs)", f.segments));
+    }
+    (cfg.model(), "config".to_string())
+}
+
+impl Daemon {
+    /// Opens the store, starts the link, the sampler (with `open_bus`, polled
+    /// every `poll`), the ingest thread and every task, and binds the API.
+    /// `clock` stamps samples and events (the simulator's clock in tests).
+    pub async fn start<I2C, F>(
+        cfg: DaemonConfig,
+        open_bus: F,
+        clock: Arc<dyn Clock>,
+        poll: Duration,
+    ) -> Result<Daemon, String>
+    where
+        I2C: I2c + Send + 'static,
+        F: FnMut() -> Result<I2C, String> + Send + 'static,
+    {
+        cfg.validate().map_err(|e| e.to_string())?;
+        let token = cfg.api_token()?;
+        let mut sc = StoreConfig::new(&cfg.store.dir);
+        sc.max_flights = (cfg.store.max_flights > 0).then_some(cfg.store.max_flights);
+        sc.max_bytes = (cfg.store.max_mib > 0).then_some(cfg.store.max_mib << 20);
+        sc.flush_interval = Duration::from_millis(cfg.store.flush_interval_ms);
+        let (store, report) = Store::open(sc)
+            .map_err(|e| format!("the energy store {}: {e}", cfg.store.dir.display()))?;
+        if !report.recovered.is_empty() {
+            tracing::warn!(
+                "closed interrupted flight(s) {:?} from their samples",
+                report.recovered
+            );
+        }
+        if report.index_rebuilt {
+            tracing::warn!("the store index would not open; rebuilt it from the flight logs");
+        }
+        for w in &report.warnings {
+            tracing::warn!("store: {w}");
+        }
+        let store = Arc::new(store);
+        let (model, model_source) = starting_model(&cfg, &store);
+        let history = recent_segments(&store, cfg.fit.window_flights);
+        tracing::info!(
+            "model λ = {} kJ/m, γ = {} kJ/deg ({model_source}); {} legs of earlier flights in the fit window",
+            model.lambda_kj_per_m,
+            model.gamma_kj_per_deg,
+            history.len()
+        );
+
+        let mut lc = LinkConfig::new(&cfg.link.address);
+        lc.heartbeat_timeout = Duration::from_secs_f64(cfg.link.heartbeat_timeout_s);
+        lc.component_id = cfg.link.component_id;
+        lc.our_battery_id = cfg.gcs.battery_id;
+        let link = Link::start(lc).map_err(|m| format!("link.address: {m}"))?;
+
+        let api_listener = if cfg.api.enabled {
+            let l = tokio::net::TcpListener::bind(&cfg.api.bind)
+                .await
+                .map_err(|e| format!("api.bind {}: {e}", cfg.api.bind))?;
+            Some(l)
+        } else {
+            None
+        };
+        let api_addr = api_listener.as_ref().and_then(|l| l.local_addr().ok());
+
+        let mut sampler = Sampler::spawn(open_bus, cfg.sense.clone(), clock.clone(), poll)
+            .map_err(|e| format!("cannot start the sampler thread: {e}"))?;
+        let scans = sampler.take_receiver();
+        let sampler_stats = sampler.stats.clone();
+
+        let (stop, stop_rx) = watch::channel(false);
+        let shutdown = Shutdown(stop_rx);
+        let (to_ingest, control) = std::sync::mpsc::channel();
+        let (from_tx, from_rx) = mpsc::unbounded_channel();
+        let (energy_tx, energy) = watch::channel(EnergyStatus::default());
+        let (policy_tx, policy) = watch::channel(PolicyStatus::default());
+        let (mission_tx, mission_rx) = watch::channel(Arc::new(policy::KnownMission::default()));
+        let (assign_tx, assign_rx) = watch::channel(None);
+        let (coverage_tx, coverage_rx) = watch::channel(monitor::CoverageView::default());
+        let (req_tx, req_rx) = mpsc::channel(8);
+        let ingest_pulse = Arc::new(AtomicU64::new(0));
+
+        let parts = ingest::IngestParts {
+            store: store.clone(),
+            sense: cfg.sense.clone(),
+            zero_path: cfg.store.dir.join("zero.json"),
+            scans,
+            control,
+            out: from_tx,
+            status: energy_tx,
+            telemetry: link.telemetry(),
+            pulse: ingest_pulse.clone(),
+        };
+        let ingest = std::thread::Builder::new()
+            .name("eecpp-ingest".into())
+            .spawn(move || ingest::run(parts))
+            .map_err(|e| format!("cannot start the ingest thread: {e}"))?;
+
+        let mut tasks = Vec::new();
+        tasks.push(tokio::spawn(policy::run(policy::PolicyParts {
+            link: link.clone(),
+            store: store.clone(),
+            cfg: cfg.clone(),
+            clock: clock.clone(),
+            to_ingest: to_ingest.clone(),
+            from_ingest: from_rx,
+            requests: req_rx,
+            energy: energy.clone(),
+            coverage: coverage_rx,
+            mission: mission_tx,
+            assignment: assign_tx,
+            status: policy_tx,
+            shutdown: shutdown.clone(),
+            history,
+            model,
+            model_source,
+        })));
+        tasks.push(tokio::spawn(monitor::run(monitor::MonitorParts {
+            link: link.clone(),
+            clock: clock.clone(),
+            to_ingest: to_ingest.clone(),
+            mission: mission_rx,
+            assignment: assign_rx,
+            policy: policy.clone(),
+            coverage: coverage_tx,
+            min_alt_m: cfg.replan.coverage_min_alt_m,
+            shutdown: shutdown.clone(),
+        })));
+        if cfg.gcs.enabled {
+            tasks.push(tokio::spawn(gcs::run(
+                link.clone(),
+                cfg.gcs.clone(),
+                cfg.reserve.clone(),
+                energy.clone(),
+                policy.clone(),
+                shutdown.clone(),
+            )));
+        }
+        if let Some(l) = api_listener {
+            let state = api::ApiState {
+                store: store.clone(),
+                energy: energy.clone(),
+                policy: policy.clone(),
+                link: link.clone(),
+                sampler: sampler_stats.clone(),
+                requests: req_tx,
+                token: token.map(Arc::from),
+                started: Instant::now(),
+            };
+            tasks.push(tokio::spawn(api::serve(l, state, shutdown.clone())));
+        }
+        tasks.push(tokio::spawn(watchdog::run(
+            watchdog::Pulses {
+                sampler: sampler_stats.clone(),
+                ingest: ingest_pulse,
+                link: link.clone(),
+            },
+            shutdown.clone(),
+        )));
+        Ok(Daemon {
+            stop,
+            api_addr,
+            energy,
+            policy,
+            link,
+            sampler_stats,
+            store,
+            tasks,
+            ingest: Some(ingest),
+            to_ingest,
+            sampler: Some(sampler),
+        })
+    }
+
+    /// Asks every task to stop.
+    pub fn stop(&self) {
+        self.stop.send_replace(true);
+    }
+
+    /// Stops (if not yet asked), closes the open flight, flushes the store and
+    /// waits for every task; returns the flight it closed, if one was open.
+    pub async fn shutdown(mut self) -> Option<FlightMeta> {
+        self.stop();
+        for t in self.tasks.drain(..) {
+            if tokio::time::timeout(Duration::from_secs(5), t).await.is_err() {
+                tracing::warn!("a task did not stop within 5 s");
+            }
+        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        let closed = if self.to_ingest.send(ingest::ToIngest::Shutdown { reply: tx }).is_ok() {
+            tokio::task::spawn_blocking(move || {
+                rx.recv_timeout(Duration::from_secs(10)).ok().flatten()
+            })
+            .await
+            .ok()
+            .flatten()
+        } else {
+            None
+        };
+        if let Some(h) = self.ingest.take() {
+            let _ = tokio::task::spawn_blocking(move || h.join()).await;
+        }
+        if let Some(s) = self.sampler.take() {
+            let _ = tokio::task::spawn_blocking(move || s.stop()).await;
+        }
+        self.link.shutdown();
+        closed
+    }
+
+    /// The daemon's own link (tests and the demo read telemetry through it).
+    pub fn link(&self) -> &Link {
+        &self.link
+    }
+}

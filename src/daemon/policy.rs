@@ -1,0 +1,822 @@
+//! The policy task: what the daemon decides. It keeps the window of legs and
+//! refits λ, γ after each new one (adopting a fit only by the rule in
+//! `energy::fit`), knows the vehicle's mission (downloaded at arming, or the
+//! one it uploaded), replans the remaining cells with LKH-D when a refit
+//! changes γ/λ enough, when asked through the API or when the assignment
+//! file changes, and checks after every leg that the battery will last —
+//! dropping the farthest cells or returning home when it will not. Every
+//! mission transfer goes through this one task, so two never overlap.
+
+use super::continuation::{self, Anchor};
+use super::ingest::{EnergyStatus, FromIngest, ToIngest};
+use super::monitor::CoverageView;
+use super::reserve::{self, ReserveCheck};
+use super::segmenter::usable_for_fit;
+use super::{DaemonConfig, ReserveAction, Shutdown};
+use crate::area::{Cell, CellId, LatLon};
+use crate::clock::Clock;
+use crate::energy::EnergyModel;
+use crate::energy::fit::{Fit, Observation, Verdict, fit, judge};
+use crate::mav::command::{self, CommandConfig};
+use crate::mav::mission::{TransferConfig, download, items_for, upload};
+use crate::mav::{Autopilot, Link, Telemetry};
+use crate::mission::{MissionItem, cmd};
+use crate::plan::replan::{plan_remaining, remaining_cells};
+use crate::plan::{Algo, Assignment, LkhdOptions, SolveOptions};
+use crate::store::{FitRecord, FlightMeta, SegmentRecord, Store};
+use serde::Serialize;
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime};
+use tokio::sync::{mpsc, oneshot, watch};
+
+/// The vehicle's mission as this daemon knows it (seq 0 first).
+#[derive(Clone, Debug, Default)]
+pub struct KnownMission {
+    pub items: Vec<MissionItem>,
+    pub autopilot: Option<Autopilot>,
+    /// Bumped on every change.
+    pub version: u64,
+}
+
+/// A request from the control API.
+pub enum Request {
+    Replan { reply: oneshot::Sender<Result<ReplanReport, String>> },
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct FitReport {
+    pub fit: Fit,
+    pub verdict: Verdict,
+    pub unix_ms: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ReplanReport {
+    pub trigger: String,
+    /// Daemon clock, seconds.
+    pub at_s: f64,
+    pub anchor_seq: u16,
+    pub anchor_cell: Cell,
+    pub cells: usize,
+    pub waypoints: usize,
+    pub items: usize,
+    pub model: EnergyModel,
+    /// Model energy of the remaining flight (drone → anchor → path → home → down), kJ.
+    pub predicted_kj: f64,
+    /// Logged energy of the flight when the plan was made, kJ.
+    pub flight_kj_at: f64,
+    pub plan_ms: f64,
+    pub upload_ms: f64,
+    pub dropped_cells: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ReserveReport {
+    pub check: ReserveCheck,
+    pub action: Option<String>,
+    pub at_s: f64,
+}
+
+/// How the last flight went against the last plan's prediction.
+#[derive(Clone, Debug, Serialize)]
+pub struct FlightReport {
+    pub id: u64,
+    pub energy_kj: f64,
+    pub segments: usize,
+    pub replans: usize,
+    pub predicted_remainder_kj: Option<f64>,
+    pub logged_remainder_kj: Option<f64>,
+    /// (logged − predicted) / logged.
+    pub prediction_error: Option<f64>,
+    pub dropped_cells: Vec<Cell>,
+    pub covered_cells: usize,
+}
+
+/// What the policy publishes.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PolicyStatus {
+    pub model: EnergyModel,
+    pub model_source: String,
+    /// The model the present mission was planned with (γ/λ decides the route).
+    pub plan_model: Option<EnergyModel>,
+    pub last_fit: Option<FitReport>,
+    pub fits: u64,
+    pub adopted_fits: u64,
+    pub window_segments: usize,
+    pub assignment: Option<String>,
+    pub assignment_cells: usize,
+    pub covered_cells: usize,
+    pub replans: Vec<ReplanReport>,
+    pub last_replan_error: Option<String>,
+    pub reserve: Option<ReserveReport>,
+    pub dropped_cells: Vec<Cell>,
+    pub mission_items: usize,
+    pub flight: Option<u64>,
+    pub last_flight: Option<FlightReport>,
+}
+
+pub struct PolicyParts {
+    pub link: Link,
+    pub store: Arc<Store>,
+    pub cfg: DaemonConfig,
+    pub clock: Arc<dyn Clock>,
+    pub to_ingest: std::sync::mpsc::Sender<ToIngest>,
+    pub from_ingest: mpsc::UnboundedReceiver<FromIngest>,
+    pub requests: mpsc::Receiver<Request>,
+    pub energy: watch::Receiver<EnergyStatus>,
+    pub coverage: watch::Receiver<CoverageView>,
+    pub mission: watch::Sender<Arc<KnownMission>>,
+    pub assignment: watch::Sender<Option<(u64, Arc<Assignment>)>>,
+    pub status: watch::Sender<PolicyStatus>,
+    pub shutdown: Shutdown,
+    /// Segments of earlier flights, oldest first, for the fit window.
+    pub history: Vec<(u64, SegmentRecord)>,
+    pub model: EnergyModel,
+    pub model_source: String,
+}
+
+struct Policy {
+    p: PolicyParts,
+    window: VecDeque<(u64, SegmentRecord)>,
+    st: PolicyStatus,
+    assignment: Option<(u64, Arc<Assignment>, Option<SystemTime>)>,
+    dropped: Vec<CellId>,
+    was_armed: bool,
+    home: Option<LatLon>,
+    segments_this_flight: usize,
+    tcfg: TransferConfig,
+    ccfg: CommandConfig,
+    reserve_acted: bool,
+    uploaded_at: Option<Instant>,
+}
+
+fn unix_ms() -> u64 {
+    SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
+}
+
+pub async fn run(p: PolicyParts) {
+    let mut window: VecDeque<(u64, SegmentRecord)> = p.history.iter().cloned().collect();
+    while window.len() > p.cfg.fit.window_segments {
+        window.pop_front();
+    }
+    let st = PolicyStatus {
+        model: p.model,
+        model_source: p.model_source.clone(),
+        window_segments: window.len(),
+        ..Default::default()
+    };
+    let mut pol = Policy {
+        p,
+        window,
+        st,
+        assignment: None,
+        dropped: Vec::new(),
+        was_armed: false,
+        home: None,
+        segments_this_flight: 0,
+        tcfg: TransferConfig::default(),
+        ccfg: CommandConfig::default(),
+        reserve_acted: false,
+        uploaded_at: None,
+    };
+    pol.reload_assignment();
+    pol.publish();
+    let mut telemetry = pol.p.link.telemetry();
+    let mut tick = tokio::time::interval(Duration::from_secs(1));
+    let mut shutdown = pol.p.shutdown.clone();
+    loop {
+        tokio::select! {
+            _ = shutdown.wait() => break,
+            m = pol.p.from_ingest.recv() => match m {
+                Some(FromIngest::Segment { flight, segment }) => pol.on_segment(flight, segment).await,
+                Some(FromIngest::FlightOpened { id }) => pol.on_flight_opened(id),
+                Some(FromIngest::FlightClosed { meta }) => pol.on_flight_closed(&meta),
+                None => break,
+            },
+            r = pol.p.requests.recv() => {
+                if let Some(Request::Replan { reply }) = r {
+                    let result = pol.replan("api").await;
+                    let _ = reply.send(result);
+                }
+            }
+            c = telemetry.changed() => {
+                if c.is_err() {
+                    break;
+                }
+                let t = telemetry.borrow_and_update().clone();
+                pol.on_telemetry(&t).await;
+            }
+            _ = tick.tick() => {
+                if pol.assignment_file_changed() {
+                    pol.reload_assignment();
+                    if pol.flying() {
+                        let r = pol.replan("assignment changed").await;
+                        if let Err(e) = r {
+                            tracing::warn!("replan after the assignment changed: {e}");
+                        }
+                    }
+                }
+                pol.check_mission_total().await;
+                pol.publish();
+            }
+        }
+    }
+}
+
+impl Policy {
+    fn publish(&mut self) {
+        self.st.covered_cells = self.p.coverage.borrow().count;
+        self.st.dropped_cells = match &self.assignment {
+            Some((_, a, _)) => self.dropped.iter().map(|&c| a.grid.cell(c)).collect(),
+            None => Vec::new(),
+        };
+        self.p.status.send_replace(self.st.clone());
+    }
+
+    fn now_s(&self) -> f64 {
+        self.p.clock.now().as_secs_f64()
+    }
+
+    fn telemetry(&self) -> Telemetry {
+        self.p.link.telemetry().borrow().clone()
+    }
+
+    fn flying(&self) -> bool {
+        let t = self.telemetry();
+        t.armed && t.position.is_some_and(|p| p.rel_alt_m >= self.p.cfg.replan.coverage_min_alt_m)
+    }
+
+    // ----- assignment -----
+
+    fn assignment_path(&self) -> Option<PathBuf> {
+        self.p.cfg.replan.assignment.clone()
+    }
+
+    fn assignment_file_changed(&self) -> bool {
+        let Some(path) = self.assignment_path() else { return false };
+        let mtime = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
+        match &self.assignment {
+            Some((_, _, seen)) => mtime.is_some() && mtime != *seen,
+            None => mtime.is_some(),
+        }
+    }
+
+    fn reload_assignment(&mut self) {
+        let Some(path) = self.assignment_path() else { return };
+        let mtime = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
+        match Assignment::load(&path) {
+            Ok(a) => {
+                let version = self.assignment.as_ref().map_or(1, |(v, _, _)| v + 1);
+                tracing::info!(
+                    "assignment {}: drone {}, {} cells from {}",
+                    path.display(),
+                    a.file.drone,
+                    a.region.len(),
+                    a.file.source
+                );
+                self.st.assignment = Some(path.display().to_string());
+                self.st.assignment_cells = a.region.len();
+                let a = Arc::new(a);
+                self.p.assignment.send_replace(Some((version, a.clone())));
+                self.assignment = Some((version, a, mtime));
+                self.dropped.clear();
+            }
+            Err(e) => {
+                tracing::error!("{e}; replanning is off until the file is fixed");
+                self.st.last_replan_error = Some(e.to_string());
+                // Remember the bad file's time so it is not re-read every second.
+                if let Some((v, a, _)) = self.assignment.take() {
+                    self.assignment = Some((v, a, mtime));
+                }
+            }
+        }
+    }
+
+    // ----- mission knowledge -----
+
+    fn set_mission(&mut self, items: Vec<MissionItem>, autopilot: Autopilot) {
+        let version = self.p.mission.borrow().version + 1;
+        self.st.mission_items = items.len();
+        self.p.mission.send_replace(Arc::new(KnownMission {
+            items,
+            autopilot: Some(autopilot),
+            version,
+        }));
+    }
+
+    async fn fetch_mission(&mut self) {
+        let Some(target) = self.p.link.target() else { return };
+        match download(&self.p.link, &self.tcfg).await {
+            Ok((items, _)) => {
+                if target.autopilot == Autopilot::ArduPilot
+                    && let Some(h) = items.first()
+                {
+                    self.home = Some(LatLon { lat: h.lat, lon: h.lon });
+                }
+                tracing::info!("mission downloaded: {} items", items.len());
+                self.set_mission(items, target.autopilot);
+            }
+            Err(e) => tracing::warn!("cannot download the mission: {e}"),
+        }
+    }
+
+    /// The GCS may upload a new mission in flight: notice it by the item count.
+    async fn check_mission_total(&mut self) {
+        let t = self.telemetry();
+        let Some(total) = t.mission_total else { return };
+        // MISSION_CURRENT may still carry the old count just after our own upload.
+        if self.uploaded_at.is_some_and(|u| u.elapsed() < Duration::from_secs(3)) {
+            return;
+        }
+        if t.armed && usize::from(total) != self.p.mission.borrow().items.len() {
+            tracing::info!("the vehicle's mission changed ({total} items): downloading it");
+            self.fetch_mission().await;
+            let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
+        }
+    }
+
+    async fn on_telemetry(&mut self, t: &Telemetry) {
+        if t.armed && !self.was_armed {
+            self.was_armed = true;
+            self.home = t.position.map(|p| LatLon { lat: p.lat, lon: p.lon });
+            self.dropped.clear();
+            self.reserve_acted = false;
+            self.st.replans.clear();
+            self.st.reserve = None;
+            self.st.plan_model = Some(self.st.model);
+            self.fetch_mission().await;
+            self.publish();
+        } else if !t.armed && self.was_armed {
+            self.was_armed = false;
+        }
+    }
+
+    fn on_flight_opened(&mut self, id: u64) {
+        self.st.flight = Some(id);
+        self.segments_this_flight = 0;
+        self.publish();
+    }
+
+    fn on_flight_closed(&mut self, meta: &FlightMeta) {
+        let energy = meta.totals.map_or(0.0, |t| t.energy_kj);
+        let last = self.st.replans.last();
+        let predicted = last.map(|r| r.predicted_kj);
+        let logged = last.map(|r| energy - r.flight_kj_at);
+        let error = match (predicted, logged) {
+            (Some(p), Some(l)) if l > 0.0 => Some((l - p) / l),
+            _ => None,
+        };
+        let report = FlightReport {
+            id: meta.id,
+            energy_kj: energy,
+            segments: self.segments_this_flight,
+            replans: self.st.replans.len(),
+            predicted_remainder_kj: predicted,
+            logged_remainder_kj: logged,
+            prediction_error: error,
+            dropped_cells: self.st.dropped_cells.clone(),
+            covered_cells: self.p.coverage.borrow().count,
+        };
+        if let Some(e) = error {
+            tracing::info!(
+                "flight {}: the last plan predicted {:.2} kJ for the rest of the flight, {:.2} kJ were logged ({:+.1} %)",
+                meta.id,
+                predicted.unwrap_or(0.0),
+                logged.unwrap_or(0.0),
+                e * 100.0
+            );
+        }
+        self.st.last_flight = Some(report);
+        self.st.flight = None;
+        self.publish();
+    }
+
+    // ----- refit -----
+
+    async fn on_segment(&mut self, flight: u64, seg: SegmentRecord) {
+        self.segments_this_flight += 1;
+        self.window.push_back((flight, seg));
+        // Keep the configured number of flights and segments.
+        let mut flights: Vec<u64> = self.window.iter().map(|(f, _)| *f).collect();
+        flights.dedup();
+        if flights.len() > self.p.cfg.fit.window_flights {
+            let keep_from = flights[flights.len() - self.p.cfg.fit.window_flights];
+            self.window.retain(|(f, _)| *f >= keep_from);
+        }
+        while self.window.len() > self.p.cfg.fit.window_segments {
+            self.window.pop_front();
+        }
+        self.st.window_segments = self.window.len();
+        let adopted = self.refit();
+        if adopted && self.p.cfg.replan.enabled && self.ratio_changed() && self.assignment.is_some()
+        {
+            if let Err(e) = self.replan("refit").await {
+                tracing::warn!("replan after the refit: {e}");
+            }
+        } else {
+            self.check_reserve().await;
+        }
+        self.publish();
+    }
+
+    /// Fits the window; returns whether the fit was adopted.
+    fn refit(&mut self) -> bool {
+        let obs: Vec<Observation> = self
+            .window
+            .iter()
+            .filter(|(_, s)| usable_for_fit(s))
+            .map(|(_, s)| Observation {
+                energy_kj: s.energy_kj,
+                distance_m: s.distance_m,
+                turn_deg: s.turn_deg,
+            })
+            .collect();
+        let opts = self.p.cfg.fit.options();
+        let Ok(f) = fit(&obs, &opts) else { return false };
+        let verdict = judge(&obs, &f, &self.st.model, &opts);
+        let record = FitRecord {
+            unix_ms: unix_ms(),
+            lambda_kj_per_m: f.lambda_kj_per_m,
+            gamma_kj_per_deg: f.gamma_kj_per_deg,
+            lambda_se: f.lambda_se,
+            gamma_se: f.gamma_se,
+            segments: f.used as u32,
+            adopted: verdict.adopt,
+            note: verdict.reason.clone(),
+        };
+        if let Err(e) = self.p.store.record_fit(&record) {
+            tracing::error!("cannot record the fit: {e}");
+        }
+        self.st.fits += 1;
+        let adopt = verdict.adopt;
+        if adopt {
+            let new = EnergyModel {
+                lambda_kj_per_m: f.lambda_kj_per_m,
+                gamma_kj_per_deg: f.gamma_kj_per_deg,
+            };
+            tracing::info!(
+                "adopted λ = {:.4} ± {:.4} kJ/m, γ = {:.5} ± {:.5} kJ/deg from {} legs ({})",
+                new.lambda_kj_per_m,
+                f.lambda_ci95,
+                new.gamma_kj_per_deg,
+                f.gamma_ci95,
+                f.used,
+                verdict.reason
+            );
+            self.st.model = new;
+            self.st.model_source = format!("fit of {} legs", f.used);
+            self.st.adopted_fits += 1;
+        }
+        self.st.last_fit = Some(FitReport { fit: f, verdict, unix_ms: record.unix_ms });
+        adopt
+    }
+
+    fn ratio_changed(&self) -> bool {
+        let Some(plan) = self.st.plan_model else { return true };
+        let r0 = plan.gamma_kj_per_deg / plan.lambda_kj_per_m;
+        let r1 = self.st.model.gamma_kj_per_deg / self.st.model.lambda_kj_per_m;
+        ((r1 - r0) / r0).abs() > self.p.cfg.replan.ratio_change
+    }
+
+    // ----- replan -----
+
+    fn solve_options(&self, cells: usize) -> SolveOptions {
+        let r = &self.p.cfg.replan;
+        SolveOptions {
+            algo: Algo::Lkhd,
+            lkhd: LkhdOptions {
+                seed: r.seed,
+                kicks: Some(((cells as f64 * r.kicks_per_cell).ceil() as usize).max(1)),
+                time_limit: Some(Duration::from_millis(r.time_ms)),
+                ..LkhdOptions::default()
+            },
+            dls_depth: 2,
+        }
+    }
+
+    /// Where the vehicle is and what it is flying to, checked for a replan.
+    fn situation(&self, a: &Assignment) -> Result<(Anchor, (f64, f64), Autopilot), String> {
+        let t = self.telemetry();
+        if !t.armed {
+            return Err("the vehicle is not armed".into());
+        }
+        if !(t.mode == "AUTO" || t.mode == "AUTO.MISSION") {
+            return Err(format!("the vehicle is in {}, not flying its mission", t.mode));
+        }
+        let p = t.position.ok_or("no position from the autopilot yet")?;
+        if p.rel_alt_m < self.p.cfg.replan.coverage_min_alt_m {
+            return Err("the vehicle is not at survey height yet".into());
+        }
+        let vehicle = a.local(LatLon { lat: p.lat, lon: p.lon });
+        let km = self.p.mission.borrow().clone();
+        let autopilot = km.autopilot.ok_or("the vehicle's mission is not known yet")?;
+        let cur = t.mission_seq.ok_or("the vehicle has not reported its current item")?;
+        let anchor = continuation::anchor(a, &km.items, cur, vehicle)?;
+        Ok((anchor, vehicle, autopilot))
+    }
+
+    /// Plans the rest of the flight over `targets` from the anchor; returns the checked mission.
+    async fn plan(
+        &self,
+        a: &Arc<Assignment>,
+        anchor: &Anchor,
+        vehicle: (f64, f64),
+        targets: Vec<CellId>,
+        autopilot: Autopilot,
+    ) -> Result<(crate::mission::Mission, f64, f64), String> {
+        let opts = self.solve_options(targets.len());
+        let model = self.st.model;
+        let (a2, an) = (a.clone(), *anchor);
+        let t0 = Instant::now();
+        let tg = targets.clone();
+        let sol = tokio::task::spawn_blocking(move || {
+            plan_remaining(&a2, &tg, an.cell, an.heading, model, &opts)
+        })
+        .await
+        .map_err(|e| format!("the planner stopped: {e}"))?
+        .map_err(|e| format!("no plan: {e}"))?;
+        let plan_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let home = self.home.unwrap_or_else(|| {
+            let (e, n) = a.grid.centre_m(a.home);
+            a.frame.to_geo(e, n)
+        });
+        let m = continuation::mission_for(a, &sol.path, home, anchor.seq, autopilot);
+        continuation::check(a, &m, anchor.cell, &targets)
+            .map_err(|e| format!("the new mission failed its check and was not uploaded: {e}"))?;
+        let wps: Vec<(f64, f64)> = m.waypoints().iter().map(|&p| a.local(p)).collect();
+        let home_local = a.local(home);
+        let alt = self.telemetry().position.map_or(a.file.alt_m, |p| p.rel_alt_m);
+        let predicted =
+            reserve::predict_kj(&model, Some(anchor.from), vehicle, &wps, home_local, alt);
+        Ok((m, predicted, plan_ms))
+    }
+
+    fn targets(&self, a: &Assignment, anchor: &Anchor, vehicle: (f64, f64)) -> Vec<CellId> {
+        let view = self.p.coverage.borrow().clone();
+        let mut cov = super::coverage::Coverage::new(&a.grid, &a.region);
+        let mut covered: Vec<bool> = if view.mask.len() == a.grid.len() {
+            view.mask.to_vec()
+        } else {
+            vec![false; a.grid.len()]
+        };
+        // The rest of the present leg will be flown anyway.
+        cov.sweep(&a.grid, vehicle, anchor.pos);
+        for (c, m) in covered.iter_mut().zip(cov.mask()) {
+            *c |= *m;
+        }
+        remaining_cells(a, &covered)
+            .into_iter()
+            .filter(|c| *c != anchor.cell && !self.dropped.contains(c))
+            .collect()
+    }
+
+    async fn replan(&mut self, trigger: &str) -> Result<ReplanReport, String> {
+        let result = self.replan_inner(trigger).await;
+        match &result {
+            Ok(r) => {
+                tracing::info!(
+                    "replanned ({trigger}): {} cells from item {} in {:.1} ms, uploaded {} items in {:.0} ms; {:.1} kJ to finish",
+                    r.cells,
+                    r.anchor_seq,
+                    r.plan_ms,
+                    r.items,
+                    r.upload_ms,
+                    r.predicted_kj
+                );
+                self.st.last_replan_error = None;
+            }
+            Err(e) => {
+                tracing::warn!("no replan ({trigger}): {e}");
+                self.st.last_replan_error = Some(e.clone());
+            }
+        }
+        self.publish();
+        result
+    }
+
+    async fn replan_inner(&mut self, trigger: &str) -> Result<ReplanReport, String> {
+        let a = self.assignment.as_ref().map(|(_, a, _)| a.clone()).ok_or(
+            "no assignment: set replan.assignment to the drone's assignment file (eecpp plan --out)",
+        )?;
+        let mut attempt = 0;
+        loop {
+            attempt += 1;
+            let (anchor, vehicle, autopilot) = self.situation(&a)?;
+            let targets = self.targets(&a, &anchor, vehicle);
+            let reached_before = self.telemetry().items_reached;
+            let (m, predicted, plan_ms) =
+                self.plan(&a, &anchor, vehicle, targets.clone(), autopilot).await?;
+            if self.telemetry().items_reached != reached_before && attempt < 3 {
+                // The vehicle reached its waypoint while we planned: plan again from the next one.
+                continue;
+            }
+            let report = self
+                .upload(
+                    &a,
+                    &anchor,
+                    m,
+                    predicted,
+                    plan_ms,
+                    trigger,
+                    targets.len(),
+                    autopilot,
+                    reached_before,
+                )
+                .await?;
+            self.check_reserve().await;
+            return Ok(report);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    async fn upload(
+        &mut self,
+        a: &Assignment,
+        anchor: &Anchor,
+        m: crate::mission::Mission,
+        predicted: f64,
+        plan_ms: f64,
+        trigger: &str,
+        cells: usize,
+        autopilot: Autopilot,
+        reached_before: u64,
+    ) -> Result<ReplanReport, String> {
+        let items = items_for(&m, autopilot);
+        let t0 = Instant::now();
+        let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
+        upload(&self.p.link, &items, &self.tcfg)
+            .await
+            .map_err(|e| format!("upload failed: {e}"))?;
+        self.uploaded_at = Some(Instant::now());
+        let passed = self.telemetry().items_reached.saturating_sub(reached_before);
+        if passed >= 2 {
+            // The vehicle is past the anchor and the next old waypoint: no straight
+            // leg back is known to be clear. Hold and let the pilot decide.
+            let _ = command::set_mode_hold(&self.p.link, &self.ccfg).await;
+            self.set_mission(items, autopilot);
+            return Err(format!(
+                "the vehicle flew {passed} waypoints during the upload; holding position (resume from the ground station)"
+            ));
+        }
+        // Past the anchor by one leg at most: going back to it retraces that leg.
+        command::set_current(&self.p.link, anchor.seq, &self.ccfg)
+            .await
+            .map_err(|e| format!("uploaded, but setting the current item failed: {e}"))?;
+        let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let waypoints = m.waypoints().len();
+        let n_items = items.len();
+        self.set_mission(items, autopilot);
+        self.st.plan_model = Some(self.st.model);
+        let report = ReplanReport {
+            trigger: trigger.into(),
+            at_s: self.now_s(),
+            anchor_seq: anchor.seq,
+            anchor_cell: a.grid.cell(anchor.cell),
+            cells,
+            waypoints,
+            items: n_items,
+            model: self.st.model,
+            predicted_kj: predicted,
+            flight_kj_at: self.p.energy.borrow().flight_kj,
+            plan_ms,
+            upload_ms,
+            dropped_cells: self.dropped.len(),
+        };
+        self.st.replans.push(report.clone());
+        Ok(report)
+    }
+
+    // ----- reserve -----
+
+    /// Model energy to finish the mission as it stands, from the vehicle's position.
+    fn predict_current(&self) -> Option<f64> {
+        let t = self.telemetry();
+        let p = t.position?;
+        let home = self.home?;
+        let frame = crate::area::LocalFrame::new(home);
+        let km = self.p.mission.borrow().clone();
+        let cur = usize::from(t.mission_seq?);
+        let local = |i: &MissionItem| frame.to_local(LatLon { lat: i.lat, lon: i.lon });
+        let wps: Vec<(f64, f64)> = km
+            .items
+            .iter()
+            .skip(cur)
+            .filter(|i| i.command == cmd::NAV_WAYPOINT)
+            .map(local)
+            .collect();
+        let behind = km.items[..cur.min(km.items.len())]
+            .iter()
+            .rev()
+            .find(|i| i.command == cmd::NAV_WAYPOINT)
+            .map(local);
+        let vehicle = frame.to_local(LatLon { lat: p.lat, lon: p.lon });
+        Some(reserve::predict_kj(&self.st.model, behind, vehicle, &wps, (0.0, 0.0), p.rel_alt_m))
+    }
+
+    fn reserve_check(&self, predicted: f64) -> ReserveCheck {
+        let r = &self.p.cfg.reserve;
+        let pct = if r.use_autopilot_remaining {
+            self.telemetry().battery_remaining_pct.map(f64::from)
+        } else {
+            None
+        };
+        reserve::check(r.capacity_wh, r.margin, self.p.energy.borrow().flight_kj, pct, predicted)
+    }
+
+    async fn check_reserve(&mut self) {
+        if !self.p.cfg.reserve.enabled || !self.flying() {
+            return;
+        }
+        let Some(predicted) = self.predict_current() else { return };
+        let check = self.reserve_check(predicted);
+        let mut report = ReserveReport { check, action: None, at_s: self.now_s() };
+        if !check.ok && !self.reserve_acted {
+            self.reserve_acted = true;
+            tracing::warn!(
+                "energy reserve: {:.1} kJ needed + {:.1} kJ reserve > {:.1} kJ left",
+                check.predicted_kj,
+                check.reserve_kj,
+                check.left_kj
+            );
+            let action = match self.p.cfg.reserve.action {
+                ReserveAction::Warn => "warned only".to_string(),
+                ReserveAction::Rtl => self.rtl().await,
+                ReserveAction::DropCells => match self.drop_cells().await {
+                    Ok(msg) => msg,
+                    Err(e) => format!("{e}; {}", self.rtl().await),
+                },
+            };
+            tracing::warn!("energy reserve: {action}");
+            report.action = Some(action);
+        }
+        self.st.reserve = Some(report);
+    }
+
+    async fn rtl(&mut self) -> String {
+        match command::return_to_launch(&self.p.link, &self.ccfg).await {
+            Ok(()) => "commanded return to launch".into(),
+            Err(e) => format!("return to launch failed: {e}"),
+        }
+    }
+
+    /// Drops the cells farthest from home until the rest fits the reserve.
+    async fn drop_cells(&mut self) -> Result<String, String> {
+        let a = self
+            .assignment
+            .as_ref()
+            .map(|(_, a, _)| a.clone())
+            .ok_or("no assignment to drop cells from")?;
+        let (anchor, vehicle, autopilot) = self.situation(&a)?;
+        let mut targets = self.targets(&a, &anchor, vehicle);
+        let home = a.grid.centre_m(a.home);
+        targets.sort_by(|&x, &y| {
+            let d = |c: CellId| {
+                let p = a.grid.centre_m(c);
+                (p.0 - home.0).hypot(p.1 - home.1)
+            };
+            d(y).total_cmp(&d(x))
+        });
+        let n = targets.len();
+        let fits = |pred: f64, s: &Self| s.reserve_check(pred).ok;
+        // Dropping all of them: straight home from the anchor.
+        let (m_all, p_all, _) = self.plan(&a, &anchor, vehicle, Vec::new(), autopilot).await?;
+        if !fits(p_all, self) {
+            return Err("even flying straight home does not keep the reserve".into());
+        }
+        // Binary search for the fewest cells to drop.
+        let (mut lo, mut hi) = (0usize, n);
+        let mut best = (m_all, p_all, n);
+        while lo + 1 < hi {
+            let mid = (lo + hi) / 2;
+            let keep = targets[mid..].to_vec();
+            match self.plan(&a, &anchor, vehicle, keep, autopilot).await {
+                Ok((m, p, _)) if fits(p, self) => {
+                    best = (m, p, mid);
+                    hi = mid;
+                }
+                _ => lo = mid,
+            }
+        }
+        let (m, predicted, dropped) = best;
+        self.dropped.extend_from_slice(&targets[..dropped]);
+        let r = self
+            .upload(
+                &a,
+                &anchor,
+                m,
+                predicted,
+                0.0,
+                "reserve",
+                n - dropped,
+                autopilot,
+                self.telemetry().items_reached,
+            )
+            .await?;
+        Ok(format!(
+            "dropped {dropped} of {n} remaining cells (farthest from home); {} cells left, {:.1} kJ to finish",
+            r.cells, r.predicted_kj
+        ))
+    }
+}

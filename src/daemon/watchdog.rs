@@ -1,0 +1,74 @@
+//! systemd notification: READY once every task runs, STATUS lines, and the
+//! watchdog ping — sent only while the sampler thread, the ingest thread and
+//! the MAVLink link all show progress, so a wedged task stops the pings and
+//! systemd restarts the service. Without `NOTIFY_SOCKET` (not under
+//! systemd) these are no-ops.
+
+use super::Shutdown;
+use crate::mav::Link;
+use crate::sense::SamplerStats;
+use sd_notify::NotifyState;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+/// Tells systemd the service is up.
+pub fn ready(status: &str) {
+    if let Err(e) = sd_notify::notify(&[NotifyState::Ready, NotifyState::Status(status)]) {
+        tracing::warn!("cannot notify systemd: {e}");
+    }
+}
+
+/// Tells systemd the service is stopping.
+pub fn stopping() {
+    let _ = sd_notify::notify(&[NotifyState::Stopping]);
+}
+
+/// Progress counters of the watched tasks.
+pub struct Pulses {
+    pub sampler: Arc<SamplerStats>,
+    pub ingest: Arc<AtomicU64>,
+    pub link: Link,
+}
+
+impl Pulses {
+    fn read(&self) -> [u64; 3] {
+        let s = &self.sampler;
+        let sampler = s.scans.load(Ordering::Relaxed)
+            + s.faults.load(Ordering::Relaxed)
+            + s.reconnects.load(Ordering::Relaxed);
+        [sampler, self.ingest.load(Ordering::Relaxed), self.link.pulse()]
+    }
+}
+
+/// Pings the watchdog at half its interval while every task makes progress.
+pub async fn run(pulses: Pulses, mut shutdown: Shutdown) {
+    let Some(interval) = sd_notify::watchdog_enabled() else { return };
+    let every = (interval / 2).max(Duration::from_millis(100));
+    tracing::info!(
+        "systemd watchdog every {interval:?}: pinging every {every:?} while tasks progress"
+    );
+    let mut last = pulses.read();
+    let mut tick = tokio::time::interval(every);
+    tick.tick().await;
+    loop {
+        tokio::select! {
+            _ = shutdown.wait() => break,
+            _ = tick.tick() => {
+                let now = pulses.read();
+                let stuck: Vec<&str> = ["sampler", "ingest", "link"]
+                    .iter()
+                    .zip(now.iter().zip(last.iter()))
+                    .filter(|(_, (a, b))| a == b)
+                    .map(|(n, _)| *n)
+                    .collect();
+                if stuck.is_empty() {
+                    let _ = sd_notify::notify(&[NotifyState::Watchdog]);
+                } else {
+                    tracing::error!("no progress from {}: withholding the watchdog ping", stuck.join(", "));
+                }
+                last = now;
+            }
+        }
+    }
+}

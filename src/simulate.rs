@@ -1,0 +1,303 @@
+//! The whole system in one process, in accelerated time: a ground plan of
+//! an area (made with the model the drone starts with), the simulated
+//! autopilot with its ground-truth energy model, the real daemon reading a
+//! simulated ADS1115 on that autopilot's power draw over a second port, and
+//! a ground station on the first port that uploads the plan, arms and
+//! starts the mission — then waits for the landing and reports what the
+//! daemon measured, fitted, replanned and predicted.
+
+use crate::area::{self, Area, CellId, LatLon, LoadOptions, LocalFrame};
+use crate::daemon::{Daemon, DaemonConfig, PolicyStatus};
+use crate::energy::EnergyModel;
+use crate::mav::command::{self, CommandConfig};
+use crate::mav::dialect::MavMessage;
+use crate::mav::mission::{TransferConfig, download, upload_mission};
+use crate::mav::{Link, LinkConfig, LinkState};
+use crate::mission::{MissionSettings, cmd, mission_for_path};
+use crate::plan::{Algo, Assignment, LkhdOptions, Problem, SolveOptions, solve};
+use crate::sense::{SimAds1115, SimFaults};
+use crate::sim::{SimAutopilot, SimConfig, TruthModel};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// What to simulate.
+#[derive(Clone, Debug)]
+pub struct SimulationOptions {
+    pub map: PathBuf,
+    pub cell_m: f64,
+    /// Launch cell (ROW,COL); default: the map's `S`.
+    pub start: Option<String>,
+    pub settings: MissionSettings,
+    pub truth: TruthModel,
+    pub time_scale: f64,
+    /// The daemon's configuration; `link`, `replan.assignment` and `api.bind` are filled in.
+    pub config: DaemonConfig,
+    /// Where the assignment file is written.
+    pub work_dir: PathBuf,
+    pub seed: u64,
+    /// Give up after this much real time.
+    pub timeout: Duration,
+    /// Stop the daemon this many simulated seconds after take-off, if set.
+    pub stop_after_s: Option<f64>,
+    /// Or when this turns true (a signal): the daemon then stops mid-flight.
+    pub cancel: Option<tokio::sync::watch::Receiver<bool>>,
+}
+
+/// What happened.
+#[derive(Clone, Debug, Serialize)]
+pub struct SimulationReport {
+    pub area: String,
+    pub cells: usize,
+    pub truth: (f64, f64),
+    pub start_model: EnergyModel,
+    pub ground_plan_kj: f64,
+    /// Energy the simulated drone really spent, and what the daemon logged.
+    pub truth_kj: f64,
+    pub logged_kj: f64,
+    pub policy: PolicyStatus,
+    pub samples: u64,
+    pub scans_per_sim_s: f64,
+    /// NAMED_VALUE_FLOAT / BATTERY_STATUS messages of ours the ground station received.
+    pub gcs_named_values: u64,
+    pub gcs_battery_status: u64,
+    pub flight: Option<u64>,
+    pub sim_seconds: f64,
+    pub real_seconds: f64,
+    /// The last mission the vehicle held, as downloaded by the ground station.
+    pub final_mission_items: usize,
+    pub final_mission_check: Option<String>,
+    pub api: Option<String>,
+}
+
+fn place(area: &mut Area, home_cell: CellId, home: LatLon) {
+    // Put the launch cell's centre on the simulator's home position.
+    let g = &area.grid;
+    let c = g.cell(home_cell);
+    let s = g.cell_m();
+    let west = -(f64::from(c.col) + 0.5) * s;
+    let north = (f64::from(c.row) + 0.5) * s;
+    area.grid = g.clone().georeferenced(west, north, Some(LocalFrame::new(home)));
+}
+
+/// Runs one simulated flight end to end.
+pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
+    let started = Instant::now();
+    let lo = LoadOptions { cell_m: opts.cell_m, ..LoadOptions::default() };
+    let mut area = area::load(&opts.map, &lo).map_err(|e| e.to_string())?;
+    area.check_connected().map_err(|e| e.to_string())?;
+    let home_cell = match &opts.start {
+        Some(s) => area.start_from_rowcol(s).map_err(|e| e.to_string())?,
+        None => *area.starts.first().ok_or("the map marks no launch cell (S); give a start")?,
+    };
+    let sim_cfg = SimConfig {
+        time_scale: opts.time_scale,
+        truth: opts.truth,
+        seed: opts.seed,
+        ekf_ready_after: Duration::from_secs(2),
+        ..SimConfig::default()
+    };
+    place(&mut area, home_cell, sim_cfg.home);
+    let g = &area.grid;
+    let frame = *g.frame().ok_or("internal: the area has no frame")?;
+
+    // The ground plan, with the model the drone starts with.
+    let start_model = opts.config.model();
+    let problem = Problem::closed_tour(g, home_cell, start_model).map_err(|e| e.to_string())?;
+    let sol = solve(
+        &problem,
+        &SolveOptions {
+            algo: Algo::Lkhd,
+            lkhd: LkhdOptions { seed: opts.seed, ..LkhdOptions::default() },
+            dls_depth: 2,
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    let mission = mission_for_path(g, &frame, &sol.path, &opts.settings);
+    let region = g.free_cells();
+    let assignment =
+        Assignment::for_drone(g, &area.source, 1, home_cell, &region, &opts.settings, start_model)
+            .ok_or("internal: no assignment")?;
+    std::fs::create_dir_all(&opts.work_dir)
+        .map_err(|e| format!("{}: {e}", opts.work_dir.display()))?;
+    let assignment_path = opts.work_dir.join("drone-1.assignment.json");
+    let text = serde_json::to_string_pretty(&assignment).map_err(|e| e.to_string())?;
+    std::fs::write(&assignment_path, text)
+        .map_err(|e| format!("{}: {e}", assignment_path.display()))?;
+
+    // The vehicle, with a second port for the companion computer.
+    let sim = SimAutopilot::start(sim_cfg).await.map_err(|e| format!("simulator: {e}"))?;
+    let companion = sim.add_port().await.map_err(|e| format!("simulator: {e}"))?;
+    let mut cfg = opts.config.clone();
+    cfg.link.address = companion;
+    cfg.replan.assignment = Some(assignment_path.clone());
+    if cfg.api.enabled {
+        cfg.api.bind = "127.0.0.1:0".into();
+    }
+    let clock = sim.clock();
+    let signal = sim.adc_signal(cfg.sense.sensor(), cfg.sense.divider);
+    let faults = Arc::new(SimFaults::default());
+    let address = cfg.sense.address;
+    let (sig, clk) = (signal.clone(), clock.clone());
+    let open_bus = move || {
+        Ok::<_, String>(SimAds1115::new(address, sig.clone(), clk.clone(), faults.clone(), 1))
+    };
+    let daemon =
+        Daemon::start(cfg.clone(), open_bus, clock.clone(), Duration::from_micros(150)).await?;
+    let api = daemon.api_addr.map(|a| format!("http://{a}"));
+
+    // The ground station.
+    let gcs = Link::start(LinkConfig {
+        component_id: 190,
+        system_id: 255,
+        ..LinkConfig::new(sim.address())
+    })?;
+    let named = Arc::new(AtomicU64::new(0));
+    let batteries = Arc::new(AtomicU64::new(0));
+    let counter = {
+        let (named, batteries) = (named.clone(), batteries.clone());
+        let mut rx = gcs.subscribe();
+        let ours = cfg.gcs.battery_id;
+        tokio::spawn(async move {
+            while let Ok(inc) = rx.recv().await {
+                match inc.msg {
+                    MavMessage::NAMED_VALUE_FLOAT(_) if inc.header.component_id == 191 => {
+                        named.fetch_add(1, Ordering::Relaxed);
+                    }
+                    MavMessage::BATTERY_STATUS(b) if b.id == ours => {
+                        batteries.fetch_add(1, Ordering::Relaxed);
+                    }
+                    _ => {}
+                }
+            }
+        })
+    };
+    let result = fly(&gcs, &daemon, &mission, &opts, &sim).await;
+    if matches!(result, Ok(Ending::Landed)) {
+        // Let the daemon see the disarm and close the flight.
+        let mut pol = daemon.policy.clone();
+        let _ = tokio::time::timeout(
+            Duration::from_secs(10),
+            pol.wait_for(|p| p.last_flight.is_some()),
+        )
+        .await;
+    }
+    let final_items = match download(&gcs, &TransferConfig::default()).await {
+        Ok((items, _)) => items,
+        Err(_) => Vec::new(),
+    };
+    let final_check = check_final(&assignment_path, &final_items);
+    let energy = daemon.energy.borrow().clone();
+    let policy = daemon.policy.borrow().clone();
+    let scans = daemon.sampler_stats.scans.load(Ordering::Relaxed);
+    let closed = daemon.shutdown().await;
+    counter.abort();
+    gcs.shutdown();
+    let sim_seconds = clock.now().as_secs_f64();
+    result?;
+    let logged_kj = closed
+        .as_ref()
+        .and_then(|m| m.totals.map(|t| t.energy_kj))
+        .or_else(|| policy.last_flight.as_ref().map(|f| f.energy_kj))
+        .unwrap_or(energy.flight_kj);
+    Ok(SimulationReport {
+        area: area.source.clone(),
+        cells: region.len(),
+        truth: (opts.truth.lambda_kj_per_m, opts.truth.gamma_kj_per_deg),
+        start_model,
+        ground_plan_kj: sol.stats.energy_kj,
+        truth_kj: sim.energy_kj(),
+        logged_kj,
+        samples: energy.samples,
+        scans_per_sim_s: scans as f64 / sim_seconds.max(1e-9),
+        gcs_named_values: named.load(Ordering::Relaxed),
+        gcs_battery_status: batteries.load(Ordering::Relaxed),
+        flight: policy.last_flight.as_ref().map(|f| f.id).or(closed.as_ref().map(|m| m.id)),
+        policy,
+        sim_seconds,
+        real_seconds: started.elapsed().as_secs_f64(),
+        final_mission_items: final_items.len(),
+        final_mission_check: final_check,
+        api,
+    })
+}
+
+/// Independently re-checks the mission the vehicle ended with against the assignment.
+fn check_final(
+    assignment: &std::path::Path,
+    items: &[crate::mission::MissionItem],
+) -> Option<String> {
+    let a = Assignment::load(assignment).ok()?;
+    let wps: Vec<LatLon> = items
+        .iter()
+        .filter(|i| i.command == cmd::NAV_WAYPOINT)
+        .skip(1) // home
+        .map(|i| LatLon { lat: i.lat, lon: i.lon })
+        .collect();
+    let first = wps.first()?;
+    let (e, n) = a.local(*first);
+    let anchor = a.grid.cell_at_m(e, n)?;
+    let m = crate::mission::Mission::survey(*first, &wps, &a.settings());
+    Some(match crate::daemon::continuation::check(&a, &m, anchor, &[]) {
+        Ok(cells) => format!("ok: {} cells flown over", cells.len()),
+        Err(e) => format!("FAILED: {e}"),
+    })
+}
+
+enum Ending {
+    Landed,
+    Stopped,
+}
+
+async fn fly(
+    gcs: &Link,
+    daemon: &Daemon,
+    mission: &crate::mission::Mission,
+    opts: &SimulationOptions,
+    sim: &SimAutopilot,
+) -> Result<Ending, String> {
+    gcs.wait_up(Duration::from_secs(10)).await.ok_or("the simulated autopilot did not answer")?;
+    daemon
+        .link()
+        .wait_up(Duration::from_secs(10))
+        .await
+        .ok_or("the daemon did not reach the autopilot")?;
+    let tcfg = TransferConfig::default();
+    let ccfg = CommandConfig::default();
+    upload_mission(gcs, mission, &tcfg).await.map_err(|e| format!("upload: {e}"))?;
+    // Let the daemon calibrate its zero while disarmed.
+    let mut energy = daemon.energy.clone();
+    let _ = tokio::time::timeout(
+        Duration::from_secs(10),
+        energy.wait_for(|e| e.zero.as_ref().is_some_and(|z| z.scans > 0)),
+    )
+    .await;
+    command::arm_when_ready(gcs, Duration::from_secs(30), &ccfg)
+        .await
+        .map_err(|e| format!("arming: {e}"))?;
+    command::set_mode_auto(gcs, &ccfg).await.map_err(|e| format!("AUTO: {e}"))?;
+    command::mission_start(gcs, &ccfg).await.map_err(|e| format!("mission start: {e}"))?;
+    let t0 = sim.clock().now();
+    let deadline = Instant::now() + opts.timeout;
+    let mut telemetry = gcs.telemetry();
+    loop {
+        if Instant::now() > deadline {
+            return Err(format!("the flight did not end within {:?}", opts.timeout));
+        }
+        if let Some(s) = opts.stop_after_s
+            && (sim.clock().now() - t0).as_secs_f64() >= s
+        {
+            return Ok(Ending::Stopped);
+        }
+        if opts.cancel.as_ref().is_some_and(|c| *c.borrow()) {
+            return Ok(Ending::Stopped);
+        }
+        let _ = tokio::time::timeout(Duration::from_millis(50), telemetry.changed()).await;
+        let t = telemetry.borrow().clone();
+        if !t.armed && t.link == LinkState::Up && t.items_reached > 0 {
+            return Ok(Ending::Landed);
+        }
+    }
+}
