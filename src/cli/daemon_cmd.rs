@@ -22,6 +22,9 @@ pub struct DaemonArgs {
     /// Check the configuration and exit.
     #[arg(long)]
     pub check: bool,
+    /// Use this store directory instead of the config's `store.dir`.
+    #[arg(long)]
+    pub store: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -122,7 +125,10 @@ fn bus_opener(
 }
 
 pub fn run_daemon(args: &DaemonArgs) -> Result<()> {
-    let cfg = DaemonConfig::load(&args.config).map_err(|m| anyhow!(m))?;
+    let mut cfg = DaemonConfig::load(&args.config).map_err(|m| anyhow!(m))?;
+    if let Some(s) = &args.store {
+        cfg.store.dir = s.clone();
+    }
     if args.check {
         println!("{}: ok", args.config.display());
         return Ok(());

@@ -370,6 +370,47 @@ mod tests {
         assert_eq!(DaemonConfig::parse(&text).unwrap(), c);
     }
 
+    /// Every key the daemon reads is in the shipped config file, and the file parses.
+    #[test]
+    fn the_shipped_file_documents_every_field() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/eecpp.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        DaemonConfig::parse(&text).unwrap();
+        // Uncomment the optional keys too, then compare key sets with the defaults.
+        let all: String = text
+            .lines()
+            .map(|l| match l.strip_prefix("# ") {
+                Some(rest)
+                    if rest
+                        .split_once(" = ")
+                        .is_some_and(|(k, _)| !k.is_empty() && !k.contains(' ')) =>
+                {
+                    rest
+                }
+                _ => l,
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let file: toml::Table = toml::from_str(&all).unwrap();
+        let defaults: toml::Table =
+            toml::from_str(&toml::to_string(&DaemonConfig::default()).unwrap()).unwrap();
+        fn keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+            for (k, v) in t {
+                let name = format!("{prefix}{k}");
+                match v {
+                    toml::Value::Table(sub) => keys(sub, &format!("{name}."), out),
+                    _ => out.push(name),
+                }
+            }
+        }
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        keys(&file, "", &mut a);
+        keys(&defaults, "", &mut b);
+        for k in &b {
+            assert!(a.contains(k), "config/eecpp.toml does not document {k}");
+        }
+    }
+
     #[test]
     fn errors_name_the_field() {
         let e = DaemonConfig::parse("[fit]\nmin_segments = 1\n").unwrap_err();

@@ -86,27 +86,12 @@ fn cell_latlon(a: &Assignment, c: CellId) -> LatLon {
     a.frame.to_geo(e, n)
 }
 
-/// Re-walks the mission's waypoints (then home) cell by cell and checks it.
-pub fn check(
-    a: &Assignment,
-    m: &Mission,
-    anchor: CellId,
-    targets: &[CellId],
-) -> Result<Vec<CellId>, String> {
-    let cells: Vec<CellId> = m
-        .waypoints()
-        .iter()
-        .map(|&p| {
-            let (e, n) = a.local(p);
-            a.grid.cell_at_m(e, n).ok_or_else(|| format!("waypoint {p:?} is outside the grid"))
-        })
-        .chain(std::iter::once(Ok(a.home)))
-        .collect::<Result<_, _>>()?;
-    if cells.first() != Some(&anchor) {
-        return Err("the mission does not start at the waypoint the vehicle is flying to".into());
-    }
+/// Walks straight legs between cells, step by step over the assignment's
+/// passable cells; refuses a leg off the grid directions or over a cell the
+/// drone may not fly.
+pub fn walk(a: &Assignment, cells: &[CellId]) -> Result<Vec<CellId>, String> {
     let g = &a.grid;
-    let mut walked = vec![cells[0]];
+    let mut walked: Vec<CellId> = cells.first().copied().into_iter().collect();
     for w in cells.windows(2) {
         let (p, q) = (g.cell(w[0]), g.cell(w[1]));
         let (dr, dc) = (i64::from(q.row) - i64::from(p.row), i64::from(q.col) - i64::from(p.col));
@@ -130,6 +115,44 @@ pub fn check(
             walked.push(at);
         }
     }
+    Ok(walked)
+}
+
+fn waypoint_cells(a: &Assignment, wps: &[LatLon]) -> Result<Vec<CellId>, String> {
+    wps.iter()
+        .map(|&p| {
+            let (e, n) = a.local(p);
+            a.grid.cell_at_m(e, n).ok_or_else(|| format!("waypoint {p:?} is outside the grid"))
+        })
+        .chain(std::iter::once(Ok(a.home)))
+        .collect()
+}
+
+/// The cells the vehicle's mission still flies over, from item `from` (its
+/// current waypoint) to home; `None` when it does not follow the grid.
+pub fn remaining_path(a: &Assignment, items: &[MissionItem], from: u16) -> Option<Vec<CellId>> {
+    let wps: Vec<LatLon> = items
+        .iter()
+        .skip(from as usize)
+        .filter(|i| i.command == cmd::NAV_WAYPOINT)
+        .map(|i| LatLon { lat: i.lat, lon: i.lon })
+        .collect();
+    walk(a, &waypoint_cells(a, &wps).ok()?).ok()
+}
+
+/// Re-walks the mission's waypoints (then home) cell by cell and checks it.
+pub fn check(
+    a: &Assignment,
+    m: &Mission,
+    anchor: CellId,
+    targets: &[CellId],
+) -> Result<Vec<CellId>, String> {
+    let cells = waypoint_cells(a, &m.waypoints())?;
+    if cells.first() != Some(&anchor) {
+        return Err("the mission does not start at the waypoint the vehicle is flying to".into());
+    }
+    let walked = walk(a, &cells)?;
+    let g = &a.grid;
     let mut seen = vec![false; g.len()];
     for &c in &walked {
         seen[c as usize] = true;
@@ -189,6 +212,8 @@ mod tests {
         assert_eq!(an.cell, 4);
         assert_eq!(an.heading, Some(Dir::E));
         let targets: Vec<CellId> = a.region.iter().copied().filter(|&c| c > 4).collect();
+        let old_rest = remaining_path(&a, &items, 5).unwrap();
+        assert_eq!(old_rest.first(), Some(&4));
         let sol = plan_remaining(
             &a,
             &targets,
@@ -196,6 +221,7 @@ mod tests {
             an.heading,
             EnergyModel::PAPER,
             &SolveOptions { algo: Algo::Lkhd, ..Default::default() },
+            Some(crate::plan::replan::order_along(&old_rest, an.cell, &targets)),
         )
         .unwrap();
         let m = mission_for(&a, &sol.path, home, an.seq, Autopilot::ArduPilot);

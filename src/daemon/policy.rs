@@ -21,7 +21,7 @@ use crate::mav::command::{self, CommandConfig};
 use crate::mav::mission::{TransferConfig, download, items_for, upload};
 use crate::mav::{Autopilot, Link, Telemetry};
 use crate::mission::{MissionItem, cmd};
-use crate::plan::replan::{plan_remaining, remaining_cells};
+use crate::plan::replan::{order_along, plan_remaining, remaining_cells};
 use crate::plan::{Algo, Assignment, LkhdOptions, SolveOptions};
 use crate::store::{FitRecord, FlightMeta, SegmentRecord, Store};
 use serde::Serialize;
@@ -531,8 +531,12 @@ impl Policy {
         let (a2, an) = (a.clone(), *anchor);
         let t0 = Instant::now();
         let tg = targets.clone();
+        // Start from the rest of the mission being flown: never worse than flying on.
+        let items = self.p.mission.borrow().items.clone();
+        let warm = continuation::remaining_path(a, &items, anchor.seq)
+            .map(|path| order_along(&path, anchor.cell, &targets));
         let sol = tokio::task::spawn_blocking(move || {
-            plan_remaining(&a2, &tg, an.cell, an.heading, model, &opts)
+            plan_remaining(&a2, &tg, an.cell, an.heading, model, &opts, warm)
         })
         .await
         .map_err(|e| format!("the planner stopped: {e}"))?

@@ -204,6 +204,7 @@ mod tests {
         let mut t = start_t;
         let mut e = 0.0;
         let dt = 0.1;
+        seg.energy((t * 1e6) as u64, 0.0);
         seg.reached((t * 1e6) as u64, corners[0], true);
         for w in corners.windows(2) {
             let (a, b) = (w[0], w[1]);
@@ -269,6 +270,7 @@ mod tests {
     #[test]
     fn a_broken_chain_starts_again() {
         let mut s = Segmenter::new();
+        s.energy(0, 0.0);
         s.reached(0, (0.0, 0.0), true);
         s.energy(1, 0.0);
         s.reached(1_000_000, (10.0, 0.0), false);

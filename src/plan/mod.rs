@@ -26,7 +26,7 @@ pub use links::{LinkOracle, LinkRef, OracleStats, TurnCosts, Variant, Variants, 
 pub use lkhd::{LkhdOptions, SearchStats, default_kicks, improve};
 pub use problem::Problem;
 pub use reconnect::{Evaluation, Seg, Segs};
-pub use solve::{Algo, Solution, SolveOptions, solve};
+pub use solve::{Algo, Solution, SolveOptions, solve, solve_from};
 pub use tour::Tour;
 pub use validate::validate;
 

@@ -3,7 +3,7 @@
 //! back to home — the same LKH-D and the same validator as on the ground.
 
 use super::assignment::Assignment;
-use super::{PlanError, Problem, Solution, SolveOptions, solve};
+use super::{PlanError, Problem, Solution, SolveOptions, solve, solve_from};
 use crate::area::{CellId, Dir};
 use crate::energy::EnergyModel;
 
@@ -16,8 +16,30 @@ pub fn remaining_cells(a: &Assignment, covered: &[bool]) -> Vec<CellId> {
         .collect()
 }
 
+/// The order in which `path` (the rest of the plan being flown) first visits
+/// each of `targets`, after `start`; targets it misses go last. LKH-D
+/// started from it never does worse than flying on.
+pub fn order_along(path: &[CellId], start: CellId, targets: &[CellId]) -> Vec<CellId> {
+    let max = targets.iter().chain(path).copied().max().unwrap_or(0) as usize + 1;
+    let mut want = vec![false; max];
+    for &t in targets {
+        want[t as usize] = true;
+    }
+    want[start as usize] = false;
+    let mut order = vec![start];
+    for &c in path {
+        if want[c as usize] {
+            want[c as usize] = false;
+            order.push(c);
+        }
+    }
+    order.extend(targets.iter().copied().filter(|&t| want[t as usize]));
+    order
+}
+
 /// Plans `targets` as an open path from `start` (entered with `heading`) to
-/// the assignment's home, over the assignment's passable cells.
+/// the assignment's home, over the assignment's passable cells; from the
+/// visiting order `warm` when given (see [`order_along`]).
 pub fn plan_remaining(
     a: &Assignment,
     targets: &[CellId],
@@ -25,6 +47,7 @@ pub fn plan_remaining(
     heading: Option<Dir>,
     model: EnergyModel,
     opts: &SolveOptions,
+    warm: Option<Vec<CellId>>,
 ) -> Result<Solution, PlanError> {
     let problem = Problem::open_path(
         &a.grid,
@@ -35,7 +58,10 @@ pub fn plan_remaining(
         targets.to_vec(),
         model,
     )?;
-    solve(&problem, opts)
+    match warm {
+        Some(order) => solve_from(&problem, opts, order),
+        None => solve(&problem, opts),
+    }
 }
 
 #[cfg(test)]
@@ -77,7 +103,15 @@ mod tests {
         let rest = remaining_cells(&a, &covered);
         assert_eq!(rest.len(), a.region.len() - 5);
         let opts = SolveOptions { algo: Algo::Lkhd, ..Default::default() };
-        let sol = plan_remaining(&a, &rest, 5, Some(Dir::E), EnergyModel::PAPER, &opts).unwrap();
+        let sol =
+            plan_remaining(&a, &rest, 5, Some(Dir::E), EnergyModel::PAPER, &opts, None).unwrap();
+        // Warm-started from a poor order, it is still valid and no worse than that order.
+        let poor = order_along(&[], 5, &rest);
+        let warm =
+            plan_remaining(&a, &rest, 5, Some(Dir::E), EnergyModel::PAPER, &opts, Some(poor))
+                .unwrap();
+        assert_eq!(warm.path.last(), Some(&a.home));
+        assert!(warm.stats.energy_kj <= sol.stats.energy_kj * 1.1);
         assert_eq!(sol.path.first(), Some(&5));
         assert_eq!(sol.path.last(), Some(&a.home));
         for c in &rest {

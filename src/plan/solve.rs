@@ -105,6 +105,36 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanErr
     finish(problem, &mut oracle, tour, opts.algo, runtime, time_to_best, search)
 }
 
+/// LKH-D started from a given visiting order (the start first, then every
+/// target once, in any order) instead of the look-ahead construction: an
+/// onboard replan starts from the rest of the plan being flown, so it can
+/// only end as good or better than flying on. An order that does not fit
+/// the problem falls back to the usual construction.
+pub fn solve_from(
+    problem: &Problem,
+    opts: &SolveOptions,
+    order: Vec<CellId>,
+) -> Result<Solution, PlanError> {
+    let started = Instant::now();
+    let mut oracle = LinkOracle::new(problem.grid, &problem.passable, &problem.model);
+    let fits =
+        order.first() == Some(&problem.start) && order.len() == problem.targets.len() + 1 && {
+            let mut want: Vec<CellId> = problem.targets.clone();
+            let mut got: Vec<CellId> = order[1..].to_vec();
+            want.sort_unstable();
+            got.sort_unstable();
+            want == got
+        };
+    let init = match fits.then(|| Tour::from_order(problem, &mut oracle, order)).flatten() {
+        Some(t) => t,
+        None => construct(problem, &mut oracle)?,
+    };
+    let (tour, search) = improve(problem, &mut oracle, init, &opts.lkhd, started);
+    let runtime = started.elapsed();
+    let time_to_best = search.time_to_best;
+    finish(problem, &mut oracle, tour, Algo::Lkhd, runtime, time_to_best, Some(search))
+}
+
 /// LKH-D's starting tour: the greedy two-step look-ahead (DLS at depth 2).
 /// It moves to neighbours almost always, so it starts with few long links,
 /// and it already sweeps in lanes; starting from the raster instead costs

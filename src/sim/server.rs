@@ -1,7 +1,9 @@
 //! The simulated autopilot's side of the link: accepts one TCP client at a
 //! time (later ones wait, as on a real autopilot's port), parses its
 //! messages with the `mavlink` crate, answers commands and the mission
-//! protocol, and streams what was asked for at the requested rates.
+//! protocol (re-acknowledging a late retry of an upload's last item, as
+//! PX4 does, when its acceptance was lost), streams what was asked for at
+//! the requested rates, and forwards a client's telemetry to the other ports.
 
 use super::Shared;
 use super::physics::{Event, Phase};
@@ -64,6 +66,8 @@ struct Session {
     out: mpsc::UnboundedSender<Outgoing>,
     streams: HashMap<u32, (Duration, Duration)>,
     receiving: Option<Receiving>,
+    /// Item count of the last upload accepted (to re-acknowledge a late retry).
+    accepted_count: Option<u16>,
     rng: ChaCha8Rng,
     client: (u8, u8),
 }
@@ -133,6 +137,7 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
         out: tx,
         streams: HashMap::new(),
         receiving: None,
+        accepted_count: None,
         rng: ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0xc11e),
         client: (255, 190),
     };
@@ -299,6 +304,7 @@ impl Session {
                     self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
                     return;
                 }
+                self.accepted_count = None;
                 self.receiving = Some(Receiving {
                     count: c.count,
                     next: 0,
@@ -309,7 +315,13 @@ impl Session {
                 self.request(0);
             }
             MavMessage::MISSION_ITEM_INT(m) if m.mission_type == Self::mission_type() => {
-                let Some(r) = self.receiving.as_mut() else { return };
+                let Some(r) = self.receiving.as_mut() else {
+                    // A late retry of the last item: our acceptance was lost; say it again.
+                    if self.accepted_count.is_some_and(|n| n > 0 && m.seq + 1 == n) {
+                        self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
+                    }
+                    return;
+                };
                 if m.seq != r.next {
                     // Out of order or a duplicate: ask again for the one we need.
                     let next = r.next;
@@ -326,6 +338,7 @@ impl Session {
                     return;
                 }
                 let mut items = std::mem::take(&mut r.items);
+                self.accepted_count = Some(r.count);
                 self.receiving = None;
                 if let Ok(mut v) = self.shared.vehicle.lock() {
                     if self.shared.cfg.flavour == Autopilot::ArduPilot {

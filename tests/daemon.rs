@@ -1,0 +1,308 @@
+//! The daemon end to end against the simulated drone (real MAVLink bytes on
+//! loopback, a register-level ADS1115 on the vehicle's power draw, the
+//! vehicle's clock sped up): refit, replan, prediction, GCS display; SIGTERM
+//! mid-flight; the control API and its token; systemd notification.
+
+use eecpp::daemon::{Daemon, DaemonConfig};
+use eecpp::mission::{MissionEnd, MissionSettings};
+use eecpp::sense::{SimAds1115, SimFaults};
+use eecpp::sim::TruthModel;
+use eecpp::simulate::{SimulationOptions, run};
+use eecpp::store::{Store, StoreConfig};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("eecpp-daemon-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap()
+}
+
+fn sim_config(store: &Path) -> DaemonConfig {
+    let mut c = DaemonConfig::default();
+    c.store.dir = store.to_path_buf();
+    c.sense.sensor = "acs712-30a".into();
+    c
+}
+
+#[test]
+fn a_simulated_flight_refits_replans_and_predicts_its_remainder() {
+    let dir = temp_dir("e2e");
+    let opts = SimulationOptions {
+        map: concat!(env!("CARGO_MANIFEST_DIR"), "/config/examples/area4.txt").into(),
+        cell_m: 10.0,
+        start: None,
+        settings: MissionSettings { alt_m: 30.0, speed_m_s: 5.0, end: MissionEnd::Rtl },
+        truth: TruthModel {
+            lambda_kj_per_m: 0.10,
+            gamma_kj_per_deg: 0.02,
+            leg_noise: 0.03,
+            idle_w: 0.0,
+        },
+        time_scale: 25.0,
+        config: sim_config(&dir.join("store")),
+        work_dir: dir.clone(),
+        seed: 7,
+        timeout: Duration::from_secs(240),
+        stop_after_s: None,
+        cancel: None,
+    };
+    let r = runtime().block_on(run(opts)).expect("the simulated flight completes");
+    let p = &r.policy;
+    // The daemon started from the paper's model…
+    assert_eq!(r.start_model, eecpp::energy::EnergyModel::PAPER);
+    // …and its fit lands within 5 % of the truth.
+    let f = p.last_fit.as_ref().expect("a fit was made");
+    let dl = (f.fit.lambda_kj_per_m / 0.10 - 1.0).abs();
+    let dg = (f.fit.gamma_kj_per_deg / 0.02 - 1.0).abs();
+    assert!(
+        dl < 0.05 && dg < 0.05,
+        "fit λ {:.4} γ {:.5} ({:.1} %, {:.1} %)",
+        f.fit.lambda_kj_per_m,
+        f.fit.gamma_kj_per_deg,
+        dl * 100.0,
+        dg * 100.0
+    );
+    assert!(p.adopted_fits >= 1, "{p:?}");
+    assert!(p.model != eecpp::energy::EnergyModel::PAPER);
+    // It replanned in flight and uploaded a mission that passes an independent check.
+    assert!(!p.replans.is_empty(), "no replan: {:?}", p.last_replan_error);
+    assert_eq!(p.replans[0].trigger, "refit");
+    let check = r.final_mission_check.as_deref().unwrap_or("none");
+    assert!(check.starts_with("ok"), "final mission: {check}");
+    // The whole area was covered.
+    let flight = p.last_flight.as_ref().expect("the flight closed");
+    assert_eq!(flight.covered_cells, r.cells);
+    // The prediction made at the last replan matches what was then logged.
+    let err = flight.prediction_error.expect("a prediction to compare");
+    assert!(
+        err.abs() < 0.05,
+        "predicted {:?} kJ, logged {:?} kJ",
+        flight.predicted_remainder_kj,
+        flight.logged_remainder_kj
+    );
+    // The logged energy matches the simulated drone's.
+    assert!(
+        (r.logged_kj / r.truth_kj - 1.0).abs() < 0.02,
+        "logged {} kJ, truth {} kJ",
+        r.logged_kj,
+        r.truth_kj
+    );
+    // The ground station saw our energy.
+    assert!(
+        r.gcs_named_values >= 4 && r.gcs_battery_status >= 1,
+        "{} {}",
+        r.gcs_named_values,
+        r.gcs_battery_status
+    );
+
+    // The store holds the closed flight, its legs and the fit history.
+    let (store, report) = Store::open(StoreConfig::new(dir.join("store"))).unwrap();
+    assert!(report.recovered.is_empty());
+    let flights = store.flights().unwrap();
+    assert_eq!(flights.len(), 1);
+    assert!(!flights[0].recovered);
+    let data = store.read_flight(flights[0].id).unwrap();
+    assert!(data.segments.len() >= 20, "{} legs", data.segments.len());
+    assert!(data.segments.iter().any(|s| s.tag.as_deref() == Some("replan")));
+    let fits = store.fits().unwrap();
+    assert!(fits.iter().any(|f| f.adopted));
+    assert_eq!(fits.len() as u64, p.fits);
+}
+
+#[test]
+fn sigterm_mid_flight_closes_the_flight_and_keeps_the_store_consistent() {
+    let dir = temp_dir("sigterm");
+    let store = dir.join("store");
+    let child = Command::new(env!("CARGO_BIN_EXE_eecpp"))
+        .args(["simulate", "--time-scale", "25", "--store"])
+        .arg(&store)
+        .arg("--map")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/config/examples/area4.txt"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the flight file grows, then a little longer: mid-flight.
+    let log = store.join("flights/000001.log");
+    let t0 = Instant::now();
+    while std::fs::metadata(&log).map_or(0, |m| m.len()) < 20_000 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no flight started");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    let pid = child.id() as i32;
+    // SAFETY: sending a signal to our own child process.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "exit {:?}: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (s, report) = Store::open(StoreConfig::new(&store)).unwrap();
+    assert!(report.recovered.is_empty(), "the flight needed recovery: it was not closed");
+    assert_eq!(report.truncated_bytes, 0);
+    let flights = s.flights().unwrap();
+    assert_eq!(flights.len(), 1);
+    let m = &flights[0];
+    let totals = m.totals.expect("closed with totals");
+    let data = s.read_flight(m.id).unwrap();
+    // The totals are those of the samples on disk.
+    let mut t = eecpp::store::Totals::default();
+    for x in &data.samples {
+        t.add(x);
+    }
+    assert_eq!(t.samples, totals.samples);
+    assert!((t.energy_kj - totals.energy_kj).abs() < 1e-9);
+    assert!(totals.energy_kj > 10.0, "{totals:?}");
+    assert!(!data.segments.is_empty());
+    // Mid-flight: the vehicle was still airborne, so far less than a whole flight was logged.
+    assert!(totals.energy_kj < 150.0, "{totals:?}");
+}
+
+fn http(method: &str, url: &str, token: Option<&str>) -> (u16, String, Option<String>) {
+    let agent: ureq::Agent =
+        ureq::Agent::config_builder().http_status_as_error(false).build().into();
+    let r = match method {
+        "POST" => {
+            let mut q = agent.post(url);
+            if let Some(t) = token {
+                q = q.header("Authorization", format!("Bearer {t}"));
+            }
+            q.send_empty()
+        }
+        _ => {
+            let mut q = agent.get(url);
+            if let Some(t) = token {
+                q = q.header("Authorization", format!("Bearer {t}"));
+            }
+            q.call()
+        }
+    };
+    let mut resp = r.unwrap();
+    let www =
+        resp.headers().get("www-authenticate").and_then(|v| v.to_str().ok()).map(str::to_string);
+    (resp.status().as_u16(), resp.body_mut().read_to_string().unwrap(), www)
+}
+
+async fn idle_daemon(cfg: DaemonConfig) -> Result<Daemon, String> {
+    let clock = eecpp::clock::MonotonicClock::new();
+    let signal: eecpp::sense::Signal = Arc::new(|_, _| 2.5);
+    let faults = Arc::new(SimFaults::default());
+    let c = clock.clone();
+    let open = move || {
+        Ok::<_, String>(SimAds1115::new(0x48, signal.clone(), c.clone(), faults.clone(), 1))
+    };
+    Daemon::start(cfg, open, clock, Duration::from_micros(200)).await
+}
+
+#[test]
+fn the_api_answers_only_with_its_token() {
+    let dir = temp_dir("api");
+    let rt = runtime();
+    let token = "correct-horse-battery-staple";
+    let mut cfg = sim_config(&dir.join("store"));
+    cfg.link.address = "tcpout:127.0.0.1:9".into(); // nothing there
+    cfg.api.bind = "127.0.0.1:0".into();
+    cfg.api.token = Some(token.into());
+    let d = rt.block_on(idle_daemon(cfg.clone())).unwrap();
+    let base = format!("http://{}", d.api_addr.unwrap());
+    let (code, _, www) = http("GET", &format!("{base}/status"), None);
+    assert_eq!(code, 401);
+    assert_eq!(www.as_deref(), Some("Bearer"));
+    assert_eq!(http("GET", &format!("{base}/status"), Some("wrong-token-wrong-token")).0, 401);
+    assert_eq!(http("POST", &format!("{base}/replan"), None).0, 401);
+    let (code, body, _) = http("GET", &format!("{base}/status"), Some(token));
+    assert_eq!(code, 200);
+    let v: serde_json::Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(v["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(v["policy"]["model"]["lambda_kj_per_m"], 0.1164);
+    let (code, body, _) = http("GET", &format!("{base}/flights"), Some(token));
+    assert_eq!((code, body.as_str()), (200, "[]"));
+    assert_eq!(http("GET", &format!("{base}/flights/9/samples.csv"), Some(token)).0, 404);
+    assert_eq!(http("GET", &format!("{base}/flights/x/segments.csv"), Some(token)).0, 400);
+    assert_eq!(http("GET", &format!("{base}/nothing"), Some(token)).0, 404);
+    let (code, body, _) = http("GET", &format!("{base}/fit"), Some(token));
+    assert_eq!(code, 200, "{body}");
+    // No assignment and no vehicle: a replan is refused with the reason.
+    let (code, body, _) = http("POST", &format!("{base}/replan"), Some(token));
+    assert_eq!(code, 409);
+    assert!(body.contains("assignment"), "{body}");
+    rt.block_on(d.shutdown());
+
+    // Beyond loopback without a token: refused before anything starts.
+    let mut open = cfg.clone();
+    open.api.bind = "0.0.0.0:0".into();
+    open.api.token = None;
+    let e = rt.block_on(idle_daemon(open)).err().expect("refused");
+    assert!(e.contains("api.bind") && e.contains("token"), "{e}");
+    // A short token is refused too.
+    let mut short = cfg;
+    short.api.token = Some("abc".into());
+    assert!(rt.block_on(idle_daemon(short)).err().unwrap().contains("api.token"));
+}
+
+#[test]
+fn the_daemon_binary_notifies_systemd_and_stops_on_sigterm() {
+    use std::os::unix::net::UnixDatagram;
+    let dir = temp_dir("notify");
+    let sock_path = dir.join("notify.sock");
+    let sock = UnixDatagram::bind(&sock_path).unwrap();
+    sock.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let cfg_path = dir.join("eecpp.toml");
+    std::fs::write(
+        &cfg_path,
+        format!(
+            "[link]\naddress = \"tcpout:127.0.0.1:9\"\n[store]\ndir = \"{}\"\n[api]\nbind = \"127.0.0.1:0\"\n",
+            dir.join("store").display()
+        ),
+    )
+    .unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_eecpp"))
+        .args(["daemon", "--config"])
+        .arg(&cfg_path)
+        .env("NOTIFY_SOCKET", &sock_path)
+        .env("WATCHDOG_USEC", "1000000")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut got = Vec::new();
+    let mut buf = [0u8; 512];
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(10) {
+        let Ok(n) = sock.recv(&mut buf) else { break };
+        let msg = String::from_utf8_lossy(&buf[..n]).to_string();
+        got.push(msg.clone());
+        if got.iter().any(|m| m.contains("READY=1"))
+            && got.iter().filter(|m| m.contains("WATCHDOG=1")).count() >= 2
+        {
+            break;
+        }
+    }
+    assert!(got.iter().any(|m| m.contains("READY=1")), "{got:?}");
+    // The sampler (retrying a missing bus), the logger and the link all show
+    // progress, so the watchdog is fed.
+    assert!(got.iter().filter(|m| m.contains("WATCHDOG=1")).count() >= 2, "{got:?}");
+    // SAFETY: signalling our own child.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    let mut stopping = false;
+    while let Ok(n) = sock.recv(&mut buf) {
+        if String::from_utf8_lossy(&buf[..n]).contains("STOPPING=1") {
+            stopping = true;
+            break;
+        }
+    }
+    assert!(stopping);
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+}
