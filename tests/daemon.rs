@@ -21,6 +21,16 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
+/// The simulated flights run one at a time: each runs its vehicle 25× faster
+/// than real time, so a millisecond of scheduling delay is 25 ms of flight,
+/// and two of them sharing the CI machine's two cores would measure the
+/// machine rather than the daemon.
+static ONE_FLIGHT_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_flight_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_FLIGHT_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap()
 }
@@ -34,6 +44,7 @@ fn sim_config(store: &Path) -> DaemonConfig {
 
 #[test]
 fn a_simulated_flight_refits_replans_and_predicts_its_remainder() {
+    let _turn = one_flight_at_a_time();
     let dir = temp_dir("e2e");
     let opts = SimulationOptions {
         map: concat!(env!("CARGO_MANIFEST_DIR"), "/config/examples/area4.txt").into(),
@@ -62,6 +73,14 @@ fn a_simulated_flight_refits_replans_and_predicts_its_remainder() {
     let f = p.last_fit.as_ref().expect("a fit was made");
     let dl = (f.fit.lambda_kj_per_m / 0.10 - 1.0).abs();
     let dg = (f.fit.gamma_kj_per_deg / 0.02 - 1.0).abs();
+    eprintln!(
+        "fit λ {:.4} ± {:.4}, γ {:.5} ± {:.5} from {} legs",
+        f.fit.lambda_kj_per_m,
+        f.fit.lambda_ci95,
+        f.fit.gamma_kj_per_deg,
+        f.fit.gamma_ci95,
+        f.fit.used
+    );
     assert!(
         dl < 0.05 && dg < 0.05,
         "fit λ {:.4} γ {:.5} ({:.1} %, {:.1} %)",
@@ -119,6 +138,7 @@ fn a_simulated_flight_refits_replans_and_predicts_its_remainder() {
 
 #[test]
 fn sigterm_mid_flight_closes_the_flight_and_keeps_the_store_consistent() {
+    let _turn = one_flight_at_a_time();
     let dir = temp_dir("sigterm");
     let store = dir.join("store");
     let child = Command::new(env!("CARGO_BIN_EXE_eecpp"))

@@ -3,7 +3,7 @@
 //! field and what would be valid. `config/eecpp.toml` documents each field.
 
 use crate::energy::EnergyModel;
-use crate::energy::fit::FitOptions;
+use crate::energy::fit::{FitOptions, Weighting};
 use crate::sense::SenseConfig;
 use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
@@ -96,6 +96,8 @@ pub struct FitSection {
     pub min_segments: usize,
     pub outlier_k: f64,
     pub min_change: f64,
+    /// `relative` (weights 1/Ê², the default) or `uniform` (plain least squares).
+    pub weighting: Weighting,
 }
 
 impl Default for FitSection {
@@ -107,6 +109,7 @@ impl Default for FitSection {
             min_segments: o.min_segments,
             outlier_k: o.outlier_k,
             min_change: o.min_change,
+            weighting: o.weighting,
         }
     }
 }
@@ -117,6 +120,7 @@ impl FitSection {
             min_segments: self.min_segments,
             outlier_k: self.outlier_k,
             min_change: self.min_change,
+            weighting: self.weighting,
         }
     }
 }

@@ -89,6 +89,8 @@ pub struct IngestParts {
     pub out: mpsc::UnboundedSender<FromIngest>,
     pub status: watch::Sender<EnergyStatus>,
     pub telemetry: watch::Receiver<Telemetry>,
+    /// The battery voltage over time, for turning currents into power.
+    pub volts: Arc<super::voltage::VoltageTrack>,
     /// Counts loop turns (the watchdog's proof of life).
     pub pulse: Arc<AtomicU64>,
 }
@@ -188,9 +190,10 @@ impl Ingest {
     }
 
     fn on_scans(&mut self, batch: &[RawScan]) {
-        let volts = self.p.telemetry.borrow().battery_v.filter(|v| *v > 1.0);
+        let latest = self.p.telemetry.borrow().battery_v.filter(|v| *v > 1.0);
         for s in batch {
             let t_us = s.t.as_micros() as u64;
+            let volts = self.p.volts.at(t_us).or(latest);
             if self.flight.is_none() {
                 self.calibrate(s);
                 self.prearm.push_back(*s);
@@ -300,7 +303,7 @@ impl Ingest {
                 self.emit_segments();
                 self.close_flight("disarmed");
             }
-            ToIngest::Position { t: _, pos } => self.segmenter.position(pos),
+            ToIngest::Position { t, pos } => self.segmenter.position(t.as_micros() as u64, pos),
             ToIngest::Reached { t, seq: _, pos, takeoff } => {
                 self.segmenter.reached(t.as_micros() as u64, pos, takeoff);
             }

@@ -15,6 +15,7 @@
 //! ```
 
 pub mod api;
+pub mod boot_clock;
 pub mod config;
 pub mod continuation;
 pub mod coverage;
@@ -24,6 +25,7 @@ mod monitor;
 pub mod policy;
 pub mod reserve;
 pub mod segmenter;
+pub mod voltage;
 pub mod watchdog;
 
 pub use config::{DaemonConfig, ReserveAction};
@@ -175,6 +177,7 @@ impl Daemon {
         let (coverage_tx, coverage_rx) = watch::channel(monitor::CoverageView::default());
         let (req_tx, req_rx) = mpsc::channel(8);
         let ingest_pulse = Arc::new(AtomicU64::new(0));
+        let volts = Arc::new(voltage::VoltageTrack::new());
 
         let parts = ingest::IngestParts {
             store: store.clone(),
@@ -185,6 +188,7 @@ impl Daemon {
             out: from_tx,
             status: energy_tx,
             telemetry: link.telemetry(),
+            volts: volts.clone(),
             pulse: ingest_pulse.clone(),
         };
         let ingest = std::thread::Builder::new()
@@ -212,6 +216,7 @@ impl Daemon {
             model_source,
         })));
         tasks.push(tokio::spawn(monitor::run(monitor::MonitorParts {
+            volts,
             link: link.clone(),
             clock: clock.clone(),
             to_ingest: to_ingest.clone(),

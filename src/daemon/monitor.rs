@@ -6,6 +6,7 @@
 //! the same clock the samples carry.
 
 use super::Shutdown;
+use super::boot_clock::BootClock;
 use super::coverage::Coverage;
 use super::ingest::ToIngest;
 use super::policy::{KnownMission, PolicyStatus};
@@ -30,6 +31,8 @@ pub struct CoverageView {
 
 pub struct MonitorParts {
     pub link: Link,
+    /// Where battery voltage reports go, stamped, for the ingest thread.
+    pub volts: Arc<super::voltage::VoltageTrack>,
     pub clock: Arc<dyn Clock>,
     pub to_ingest: Sender<ToIngest>,
     pub mission: watch::Receiver<Arc<KnownMission>>,
@@ -48,6 +51,7 @@ struct Monitor {
     coverage: Option<(u64, Coverage)>,
     last_pos_ms: Option<u32>,
     reached_this_flight: u32,
+    boot_clock: BootClock,
 }
 
 pub async fn run(p: MonitorParts) {
@@ -59,6 +63,7 @@ pub async fn run(p: MonitorParts) {
         coverage: None,
         last_pos_ms: None,
         reached_this_flight: 0,
+        boot_clock: BootClock::new(),
     };
     let mut rx = m.p.link.subscribe();
     let mut shutdown = m.p.shutdown.clone();
@@ -103,6 +108,10 @@ impl Monitor {
             MavMessage::HEARTBEAT(hb) if is_autopilot(hb) => self.on_heartbeat(hb),
             MavMessage::GLOBAL_POSITION_INT(g) => self.on_position(g),
             MavMessage::MISSION_ITEM_REACHED(r) => self.on_reached(r.seq),
+            MavMessage::SYS_STATUS(s) if s.voltage_battery != u16::MAX => {
+                let t = self.now().as_micros() as u64;
+                self.p.volts.push(t, f64::from(s.voltage_battery) / 1000.0);
+            }
             _ => {}
         }
     }
@@ -147,8 +156,9 @@ impl Monitor {
             self.frame = Some(LocalFrame::new(p));
         }
         let Some(pos) = self.local(p) else { return };
+        let t = self.boot_clock.map(g.time_boot_ms, self.now());
         if self.armed == Some(true) {
-            self.send(ToIngest::Position { t: self.now(), pos });
+            self.send(ToIngest::Position { t, pos });
         }
         // Coverage, over the assignment's cells, at survey height.
         let assignment = self.p.assignment.borrow().clone();

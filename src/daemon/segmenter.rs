@@ -1,14 +1,24 @@
 //! Cuts a flight into legs between consecutive MISSION_ITEM_REACHED events:
 //! each leg's energy (from the running energy integral, interpolated at the
-//! event times), its flown distance (a horizontal odometer over the reported
-//! positions, with each reached waypoint inserted so corners are not cut),
-//! the exterior turn at its start waypoint (from the positions of the
-//! waypoints actually reached, so it stays right across in-flight mission
-//! changes), duration and speed.
+//! leg's ends), its flown distance (a horizontal odometer over the reported
+//! positions), the exterior turn at its start waypoint (from the positions
+//! of the waypoints actually reached, so it stays right across in-flight
+//! mission changes), duration and speed.
+//!
+//! **Where a leg ends.** MISSION_ITEM_REACHED carries no time, and it may be
+//! read late or ahead of the positions around it. So the end of a leg is
+//! placed at the vehicle's closest approach to the reached waypoint along
+//! the position track (positions carry the autopilot's own timestamps, see
+//! `boot_clock`), time and odometer interpolated there. The vehicle itself
+//! cuts the corner inside its acceptance radius, so the track — not the
+//! waypoint — is the distance flown. Only when no track passes within
+//! [`MATCH_M`] of the waypoint (no positions) is the event's receipt time
+//! used.
 //!
 //! Legs that cannot be trusted are kept but tagged and left out of fits:
 //! `replan` (the mission changed during the leg), `gap` (samples were lost),
-//! `short` (start and end coincide). The climb to the first waypoint's
+//! `short` (start and end coincide), `takeoff` (the first leg after the
+//! take-off item: it starts from a hover and carries the end of the climb). The climb to the first waypoint's
 //! altitude and the return home are not legs.
 
 use crate::energy::exterior_angle_deg;
@@ -21,6 +31,21 @@ pub fn usable_for_fit(s: &SegmentRecord) -> bool {
         None => true,
         Some(t) => t.starts_with("cal"),
     }
+}
+
+/// One reported position with the odometer reading there.
+#[derive(Clone, Copy, Debug)]
+struct TrackPoint {
+    t_us: u64,
+    pos: (f64, f64),
+    odo_m: f64,
+}
+
+/// Where a reached event was placed on the track.
+#[derive(Clone, Copy, Debug)]
+struct Fix {
+    t_us: u64,
+    odo_m: f64,
 }
 
 /// A reached waypoint whose energy is known.
@@ -37,8 +62,8 @@ struct Mark {
 
 #[derive(Clone, Copy, Debug)]
 struct Pending {
+    /// When the event was received.
     t_us: u64,
-    odo_m: f64,
     pos: (f64, f64),
     takeoff: bool,
 }
@@ -49,7 +74,7 @@ pub struct Segmenter {
     /// (t, cumulative kJ) of recent samples.
     energy: VecDeque<(u64, f64)>,
     odo_m: f64,
-    last_pos: Option<(f64, f64)>,
+    track: VecDeque<TrackPoint>,
     pending: VecDeque<Pending>,
     last: Option<Mark>,
     changes: Vec<u64>,
@@ -61,6 +86,13 @@ pub struct Segmenter {
 
 const KEEP_US: u64 = 120_000_000;
 const MAX_PENDING: usize = 256;
+const MAX_TRACK: usize = 256;
+/// A waypoint is placed on the track only where the track passes this close (m).
+pub const MATCH_M: f64 = 3.0;
+/// The closest approach is looked for this far before the event's receipt.
+const LOOKBACK_US: u64 = 3_000_000;
+/// Without a position after an event for this long, the receipt time is used.
+const POSITION_WAIT_US: u64 = 2_000_000;
 
 impl Segmenter {
     pub fn new() -> Self {
@@ -80,28 +112,89 @@ impl Segmenter {
         }
     }
 
-    /// A reported horizontal position (local metres).
-    pub fn position(&mut self, pos: (f64, f64)) {
-        if let Some(p) = self.last_pos {
-            self.odo_m += (pos.0 - p.0).hypot(pos.1 - p.1);
+    /// A horizontal position (local metres) the autopilot reported for `t_us`.
+    pub fn position(&mut self, t_us: u64, pos: (f64, f64)) {
+        if let Some(last) = self.track.back() {
+            if t_us <= last.t_us {
+                return;
+            }
+            self.odo_m += (pos.0 - last.pos.0).hypot(pos.1 - last.pos.1);
         }
-        self.last_pos = Some(pos);
+        self.track.push_back(TrackPoint { t_us, pos, odo_m: self.odo_m });
+        if self.track.len() > MAX_TRACK {
+            self.track.pop_front();
+        }
     }
 
-    /// A waypoint was reached at `t_us`; `pos` is the waypoint's position.
+    /// A waypoint was reported reached; the event arrived at `t_us`; `pos`
+    /// is the waypoint's position (for the take-off item, the vehicle's).
     pub fn reached(&mut self, t_us: u64, pos: (f64, f64), takeoff: bool) {
         if takeoff {
             // The climb is not a leg: start counting from here.
             self.last = None;
             self.pending.clear();
-            self.last_pos = Some(pos);
-        } else {
-            self.position(pos);
         }
         if self.pending.len() >= MAX_PENDING {
             self.pending.pop_front();
         }
-        self.pending.push_back(Pending { t_us, odo_m: self.odo_m, pos, takeoff });
+        self.pending.push_back(Pending { t_us, pos, takeoff });
+    }
+
+    /// The odometer at `t_us`, interpolated along the track.
+    fn odo_at(&self, t_us: u64) -> f64 {
+        let Some(last) = self.track.back() else { return self.odo_m };
+        if t_us >= last.t_us {
+            return last.odo_m;
+        }
+        match self.track.iter().position(|p| p.t_us >= t_us) {
+            Some(k) if k > 0 => {
+                let (a, b) = (self.track[k - 1], self.track[k]);
+                let f = (t_us - a.t_us) as f64 / (b.t_us - a.t_us).max(1) as f64;
+                a.odo_m + f * (b.odo_m - a.odo_m)
+            }
+            _ => self.track[0].odo_m,
+        }
+    }
+
+    /// Places a pending event on the track; `None` while positions after it may still come.
+    fn locate(&self, p: &Pending) -> Option<Fix> {
+        let fallback = Fix { t_us: p.t_us, odo_m: self.odo_at(p.t_us) };
+        if p.takeoff {
+            return Some(fallback);
+        }
+        let newest_pos = self.track.back().map_or(0, |q| q.t_us);
+        let newest_energy = self.energy.back().map_or(0, |e| e.0);
+        if newest_pos < p.t_us {
+            return (newest_energy >= p.t_us + POSITION_WAIT_US).then_some(fallback);
+        }
+        let from = p.t_us.saturating_sub(LOOKBACK_US);
+        let mut best: Option<(f64, usize, f64)> = None; // (distance, index, fraction)
+        for k in 0..self.track.len().saturating_sub(1) {
+            let (a, b) = (self.track[k], self.track[k + 1]);
+            if b.t_us < from {
+                continue;
+            }
+            let (dx, dy) = (b.pos.0 - a.pos.0, b.pos.1 - a.pos.1);
+            let len2 = dx * dx + dy * dy;
+            let f = if len2 > 0.0 {
+                (((p.pos.0 - a.pos.0) * dx + (p.pos.1 - a.pos.1) * dy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let q = (a.pos.0 + f * dx, a.pos.1 + f * dy);
+            let d = (p.pos.0 - q.0).hypot(p.pos.1 - q.1);
+            if best.is_none_or(|(bd, _, _)| d < bd) {
+                best = Some((d, k, f));
+            }
+        }
+        let Some((_, k, f)) = best.filter(|b| b.0 <= MATCH_M) else {
+            return Some(fallback);
+        };
+        let (a, b) = (self.track[k], self.track[k + 1]);
+        Some(Fix {
+            t_us: a.t_us + (f * (b.t_us - a.t_us) as f64).round() as u64,
+            odo_m: a.odo_m + f * (b.odo_m - a.odo_m),
+        })
     }
 
     /// The mission was changed (uploaded) at `t_us`.
@@ -135,9 +228,10 @@ impl Segmenter {
     pub fn poll(&mut self) -> Vec<SegmentRecord> {
         let mut out = Vec::new();
         while let Some(&p) = self.pending.front() {
-            let Some(e) = self.energy_at(p.t_us) else {
+            let Some(fix) = self.locate(&p) else { break };
+            let Some(e) = self.energy_at(fix.t_us) else {
                 // Either no sample after the event yet (wait), or none before it (lost).
-                if self.energy.front().is_some_and(|&(t, _)| t > p.t_us) {
+                if self.energy.front().is_some_and(|&(t, _)| t > fix.t_us) {
                     self.pending.pop_front();
                     self.last = None;
                     continue;
@@ -146,9 +240,9 @@ impl Segmenter {
             };
             self.pending.pop_front();
             let mark = Mark {
-                t_us: p.t_us,
+                t_us: fix.t_us,
                 energy_kj: e,
-                odo_m: p.odo_m,
+                odo_m: fix.odo_m,
                 pos: p.pos,
                 prev: self.last.map(|m| m.pos),
                 takeoff: p.takeoff,
@@ -177,6 +271,8 @@ impl Segmenter {
             Some("gap".to_string())
         } else if (b.pos.0 - a.pos.0).hypot(b.pos.1 - a.pos.1) < 0.5 {
             Some("short".to_string())
+        } else if a.takeoff {
+            Some("takeoff".to_string())
         } else {
             self.tag.clone()
         };
@@ -199,56 +295,96 @@ impl Segmenter {
 mod tests {
     use super::*;
 
-    /// A drone flying a square at 5 m/s drawing 500 W, plus 1 kJ after each corner.
-    fn fly(seg: &mut Segmenter, corners: &[(f64, f64)], start_t: f64) -> f64 {
-        let mut t = start_t;
-        let mut e = 0.0;
+    fn us(t: f64) -> u64 {
+        (t * 1e6).round() as u64
+    }
+
+    /// A drone flying `corners` at 5 m/s drawing 500 W, plus 1 kJ over the
+    /// second after each corner; positions every 0.2 s that never fall on a
+    /// corner; each MISSION_ITEM_REACHED read `late_s` after the corner.
+    fn fly(seg: &mut Segmenter, corners: &[(f64, f64)], start_t: f64, late_s: f64) -> f64 {
         let dt = 0.1;
-        seg.energy((t * 1e6) as u64, 0.0);
-        seg.reached((t * 1e6) as u64, corners[0], true);
-        for w in corners.windows(2) {
+        let (mut t, mut e, mut step) = (start_t, 0.0, 0usize);
+        seg.energy(us(t), 0.0);
+        seg.position(us(t), corners[0]);
+        seg.reached(us(t), corners[0], true);
+        let mut due: VecDeque<(f64, (f64, f64))> = VecDeque::new();
+        let n = corners.len();
+        // Fly on 10 m past the last corner so it, too, is passed.
+        let (p, q) = (corners[n - 2], corners[n - 1]);
+        let l = (q.0 - p.0).hypot(q.1 - p.1);
+        let beyond = (q.0 + 10.0 * (q.0 - p.0) / l, q.1 + 10.0 * (q.1 - p.1) / l);
+        let mut path = corners.to_vec();
+        path.push(beyond);
+        for (leg, w) in path.windows(2).enumerate() {
             let (a, b) = (w[0], w[1]);
             let len = (b.0 - a.0).hypot(b.1 - a.1);
             let steps = (len / 5.0 / dt).round() as usize;
             for k in 1..=steps {
                 t += dt;
+                step += 1;
                 let f = k as f64 / steps as f64;
-                e += 0.5 * dt * 100.0 / 100.0;
-                if k <= 10 && a != corners[0] {
+                e += 0.05;
+                if k <= 10 && leg > 0 {
                     e += 0.1; // the turn
                 }
-                seg.energy((t * 1e6) as u64, e);
-                if k < steps {
-                    seg.position((a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1)));
+                seg.energy(us(t), e);
+                if step % 2 == 1 {
+                    seg.position(us(t), (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1)));
+                }
+                while due.front().is_some_and(|d| d.0 <= t + 1e-9) {
+                    if let Some((at, wp)) = due.pop_front() {
+                        seg.reached(us(at), wp, false);
+                    }
                 }
             }
-            seg.reached((t * 1e6) as u64, b, false);
+            if leg + 1 < path.len() - 1 {
+                due.push_back((t + late_s, b));
+            }
         }
-        t += dt;
-        seg.energy((t * 1e6) as u64, e);
         t
     }
 
-    #[test]
-    fn legs_of_a_square() {
+    fn check_square(late_s: f64) {
         let mut s = Segmenter::new();
         let sq = [(0.0, 0.0), (50.0, 0.0), (50.0, 50.0), (0.0, 50.0), (0.0, 0.0)];
-        fly(&mut s, &sq, 10.0);
+        fly(&mut s, &sq, 10.0, late_s);
         let legs = s.poll();
-        assert_eq!(legs.len(), 4);
+        assert_eq!(legs.len(), 4, "late by {late_s} s");
         for (k, l) in legs.iter().enumerate() {
-            assert!((l.distance_m - 50.0).abs() < 1e-6, "{l:?}");
+            // The track cuts each corner by the chord between the reports
+            // 0.5 m either side of it: 0.15 m per corner (the path goes
+            // straight on past the last one).
+            let cut = 0.5 - 0.5f64.hypot(0.5) / 2.0;
+            let corners = usize::from(k > 0) + usize::from(k < 3);
+            let want_d = 50.0 - cut * corners as f64;
+            assert!((l.distance_m - want_d).abs() < 1e-6, "{l:?}");
             assert!((l.speed_m_s - 5.0).abs() < 0.05);
             let want_turn = if k == 0 { 0.0 } else { 90.0 };
             assert!((l.turn_deg - want_turn).abs() < 1e-9);
             let want_e = 5.0 + if k == 0 { 0.0 } else { 1.0 };
-            assert!((l.energy_kj - want_e).abs() < 1e-6, "{l:?}");
-            assert!(usable_for_fit(l));
+            assert!((l.energy_kj - want_e).abs() < 1e-6, "late by {late_s} s: {l:?}");
+            // The leg out of the take-off starts from a hover: kept, not fitted.
+            assert_eq!(usable_for_fit(l), k > 0, "{l:?}");
         }
     }
 
     #[test]
+    fn legs_of_a_square() {
+        check_square(0.0);
+    }
+
+    #[test]
+    fn late_events_still_cut_legs_at_the_corners() {
+        // 0.3 s late: the next position report (0.1 s after the corner) and
+        // 0.2 s of turn energy arrive before the event.
+        check_square(0.3);
+        check_square(1.1);
+    }
+
+    #[test]
     fn events_wait_for_samples_and_changes_tag_legs() {
+        // No positions at all: legs are cut at the events' receipt times.
         let mut s = Segmenter::new();
         s.energy(1_000_000, 0.0);
         s.reached(1_500_000, (0.0, 0.0), true);
@@ -259,10 +395,11 @@ mod tests {
         s.energy(4_000_000, 3.0);
         s.reached(5_000_000, (20.0, 0.0), false);
         s.energy(6_000_000, 5.0);
+        s.energy(7_000_000, 6.0);
         let legs = s.poll();
         assert_eq!(legs.len(), 2);
         assert!((legs[0].energy_kj - 1.5).abs() < 1e-9, "{:?}", legs[0]);
-        assert_eq!(legs[0].tag, None);
+        assert_eq!(legs[0].tag.as_deref(), Some("takeoff"));
         assert_eq!(legs[1].tag.as_deref(), Some("replan"));
         assert!(!usable_for_fit(&legs[1]));
     }
@@ -270,21 +407,32 @@ mod tests {
     #[test]
     fn a_broken_chain_starts_again() {
         let mut s = Segmenter::new();
-        s.energy(0, 0.0);
-        s.reached(0, (0.0, 0.0), true);
-        s.energy(1, 0.0);
-        s.reached(1_000_000, (10.0, 0.0), false);
-        s.energy(2_000_000, 1.0);
+        let mut t = 0.0;
+        let mut step = |s: &mut Segmenter, x: f64, y: f64| {
+            t += 0.5;
+            s.energy(us(t), t);
+            s.position(us(t), (x, y));
+            t
+        };
+        step(&mut s, 0.0, 0.0);
+        s.reached(us(0.5), (0.0, 0.0), true);
+        step(&mut s, 5.0, 0.0);
+        let at = step(&mut s, 10.0, 0.0);
+        s.reached(us(at), (10.0, 0.0), false);
+        step(&mut s, 10.0, 5.0);
         assert_eq!(s.poll().len(), 1);
         s.break_chain();
-        s.reached(3_000_000, (10.0, 10.0), false);
-        s.energy(4_000_000, 2.0);
+        let at = step(&mut s, 10.0, 10.0);
+        s.reached(us(at), (10.0, 10.0), false);
+        step(&mut s, 15.0, 10.0);
         assert!(s.poll().is_empty());
-        s.reached(5_000_000, (20.0, 10.0), false);
-        s.energy(6_000_000, 3.0);
+        let at = step(&mut s, 20.0, 10.0);
+        s.reached(us(at), (20.0, 10.0), false);
+        step(&mut s, 25.0, 10.0);
         let legs = s.poll();
         assert_eq!(legs.len(), 1);
         // No turn is known at the start of a new chain.
         assert_eq!(legs[0].turn_deg, 0.0);
+        assert!((legs[0].distance_m - 10.0).abs() < 1e-9, "{:?}", legs[0]);
     }
 }

@@ -3,8 +3,19 @@
 //! residuals, one documented outlier rule, and the rule deciding when a new
 //! fit replaces the model the planner uses.
 //!
-//! **Outliers.** After a first fit, a segment whose residual is more than
-//! [`FitOptions::outlier_k`] robust standard deviations from zero
+//! **Weighting.** A leg's energy scatters in proportion to the leg (gusts,
+//! speed hold and sensor gain act over its whole length), so a 140 m leg
+//! scatters ten times as much, in kJ, as a 10 m one. Plain least squares
+//! lets the long legs dominate, and because nearly every coverage leg turns
+//! by 90°, γ is then decided by the few short legs and wanders by ±7 %.
+//! With [`Weighting::Relative`] (the default) each leg is weighted by
+//! 1/Ê², Ê its energy under a preliminary fit (floored at a tenth of the
+//! median so a tiny leg cannot take over), refined twice — weighted least
+//! squares for a relative-error model, which is what the measured scatter
+//! follows. [`Weighting::Uniform`] is plain least squares.
+//!
+//! **Outliers.** After a first fit, a segment whose (weighted) residual is
+//! more than [`FitOptions::outlier_k`] robust standard deviations from zero
 //! (σ̂ = 1.4826 · median |residual|) is set aside and the fit is repeated
 //! once. A gust, a wrong waypoint event or a sensor spike affects one
 //! segment; the rule removes it without letting one bad leg steer λ and γ.
@@ -14,7 +25,8 @@
 //! both distance and turn content (the two columns are not collinear),
 //! both estimates are positive, the current model is rejected by an F test
 //! at 95 % (the current λ, γ lie outside the fit's joint 95 % confidence
-//! region: `F = ((SSE_current − SSE_fit)/2) / (SSE_fit/(n−2)) > F₀.₉₅(2, n−2)`),
+//! region: `F = ((SSE_current − SSE_fit)/2) / (SSE_fit/(n−2)) > F₀.₉₅(2, n−2)`,
+//! both sums weighted alike),
 //! and λ or γ moves by at least [`FitOptions::min_change`]. Small,
 //! insignificant wobbles therefore never change plans in flight.
 
@@ -39,12 +51,30 @@ pub struct FitOptions {
     pub outlier_k: f64,
     /// Smallest relative change of λ or γ worth adopting (0.02 = 2 %).
     pub min_change: f64,
+    /// How legs are weighted (see the module documentation).
+    pub weighting: Weighting,
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions { min_segments: 8, outlier_k: 3.5, min_change: 0.02 }
+        FitOptions {
+            min_segments: 8,
+            outlier_k: 3.5,
+            min_change: 0.02,
+            weighting: Weighting::Relative,
+        }
     }
+}
+
+/// The error model behind the least squares.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Weighting {
+    /// Scatter proportional to the leg's energy: weights 1/Ê².
+    #[default]
+    Relative,
+    /// The same scatter for every leg: plain least squares.
+    Uniform,
 }
 
 /// The result of one fit.
@@ -63,8 +93,11 @@ pub struct Fit {
     pub outliers: Vec<usize>,
     /// Residual (measured − fitted, kJ) of every input segment, outliers included.
     pub residuals: Vec<f64>,
-    /// Sum of squared residuals over the used segments, kJ².
+    /// Sum of weighted squared residuals over the used segments.
     pub sse: f64,
+    /// The weight of every input segment (1 for uniform weighting).
+    #[serde(default)]
+    pub weights: Vec<f64>,
     /// Root-mean-square residual relative to the mean segment energy.
     pub relative_rms: f64,
 }
@@ -105,8 +138,26 @@ pub fn fit(obs: &[Observation], opts: &FitOptions) -> Result<Fit, FitError> {
                 && (o.distance_m > 0.0 || o.turn_deg > 0.0)
         })
         .collect();
-    let first = solve(obs, &usable)?;
-    let res: Vec<f64> = usable.iter().map(|&i| residual(&obs[i], first.0, first.1)).collect();
+    let uniform = vec![1.0; obs.len()];
+    let weights_for = |lambda: f64, gamma: f64, rows: &[usize]| -> Vec<f64> {
+        if opts.weighting == Weighting::Uniform {
+            return uniform.clone();
+        }
+        let pred = |o: &Observation| lambda * o.distance_m + gamma * o.turn_deg;
+        let mut ps: Vec<f64> = rows.iter().map(|&i| pred(&obs[i])).filter(|p| *p > 0.0).collect();
+        ps.sort_by(f64::total_cmp);
+        let floor = (0.1 * median(&ps)).max(1e-9);
+        obs.iter().map(|o| 1.0 / pred(o).max(floor).powi(2)).collect()
+    };
+    // Preliminary fit, then the weights it implies, refined once.
+    let mut w = uniform.clone();
+    let (mut lambda, mut gamma, _) = solve(obs, &usable, &w)?;
+    for _ in 0..2 {
+        w = weights_for(lambda, gamma, &usable);
+        (lambda, gamma, _) = solve(obs, &usable, &w)?;
+    }
+    let res: Vec<f64> =
+        usable.iter().map(|&i| residual(&obs[i], lambda, gamma) * w[i].sqrt()).collect();
     let mut abs: Vec<f64> = res.iter().map(|r| r.abs()).collect();
     abs.sort_by(f64::total_cmp);
     let sigma = 1.4826 * median(&abs);
@@ -120,14 +171,17 @@ pub fn fit(obs: &[Observation], opts: &FitOptions) -> Result<Fit, FitError> {
     } else {
         usable.clone()
     };
-    let (lambda, gamma, inv) = solve(obs, &kept)?;
+    let (l2, g2, _) = solve(obs, &kept, &w)?;
+    let w = weights_for(l2, g2, &kept);
+    let (lambda, gamma, inv) = solve(obs, &kept, &w)?;
     let n = kept.len();
-    let sse: f64 = kept.iter().map(|&i| residual(&obs[i], lambda, gamma).powi(2)).sum();
+    let sse: f64 = kept.iter().map(|&i| w[i] * residual(&obs[i], lambda, gamma).powi(2)).sum();
     let dof = (n - 2) as f64;
     let s2 = if dof > 0.0 { sse / dof } else { 0.0 };
     let (lambda_se, gamma_se) = ((s2 * inv[0]).max(0.0).sqrt(), (s2 * inv[2]).max(0.0).sqrt());
     let t = if n > 2 { distrs::StudentsT::ppf(0.975, dof) } else { f64::INFINITY };
     let mean_e = kept.iter().map(|&i| obs[i].energy_kj).sum::<f64>() / n as f64;
+    let plain_sse: f64 = kept.iter().map(|&i| residual(&obs[i], lambda, gamma).powi(2)).sum();
     let outliers = (0..obs.len()).filter(|i| !kept.contains(i)).collect();
     Ok(Fit {
         lambda_kj_per_m: lambda,
@@ -140,7 +194,8 @@ pub fn fit(obs: &[Observation], opts: &FitOptions) -> Result<Fit, FitError> {
         outliers,
         residuals: obs.iter().map(|o| residual(o, lambda, gamma)).collect(),
         sse,
-        relative_rms: if mean_e > 0.0 { (sse / n as f64).sqrt() / mean_e } else { 0.0 },
+        weights: w,
+        relative_rms: if mean_e > 0.0 { (plain_sse / n as f64).sqrt() / mean_e } else { 0.0 },
     })
 }
 
@@ -157,19 +212,19 @@ fn median(sorted: &[f64]) -> f64 {
 }
 
 /// Normal equations of the two-column regression through the origin over
-/// `rows`; returns (λ, γ, the inverse of XᵀX as [a, b, d] of [[a, b], [b, d]]).
-fn solve(obs: &[Observation], rows: &[usize]) -> Result<(f64, f64, [f64; 3]), FitError> {
+/// `rows`, row `i` weighted by `w[i]`; returns (λ, γ, the inverse of XᵀX as [a, b, d] of [[a, b], [b, d]]).
+fn solve(obs: &[Observation], rows: &[usize], w: &[f64]) -> Result<(f64, f64, [f64; 3]), FitError> {
     if rows.len() < 3 {
         return Err(FitError::TooFew { found: rows.len() });
     }
     let (mut sdd, mut sdt, mut stt, mut sde, mut ste) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for &i in rows {
-        let o = &obs[i];
-        sdd += o.distance_m * o.distance_m;
-        sdt += o.distance_m * o.turn_deg;
-        stt += o.turn_deg * o.turn_deg;
-        sde += o.distance_m * o.energy_kj;
-        ste += o.turn_deg * o.energy_kj;
+        let (o, w) = (&obs[i], w[i]);
+        sdd += w * o.distance_m * o.distance_m;
+        sdt += w * o.distance_m * o.turn_deg;
+        stt += w * o.turn_deg * o.turn_deg;
+        sde += w * o.distance_m * o.energy_kj;
+        ste += w * o.turn_deg * o.energy_kj;
     }
     let det = sdd * stt - sdt * sdt;
     // Scale-free collinearity test: 1 − cos² of the angle between the columns.
@@ -181,11 +236,15 @@ fn solve(obs: &[Observation], rows: &[usize]) -> Result<(f64, f64, [f64; 3]), Fi
     Ok((lambda, gamma, [stt / det, -sdt / det, sdd / det]))
 }
 
-/// Sum of squared residuals of a given model over the segments a fit used.
+/// Sum of squared residuals of a given model over the segments a fit used,
+/// weighted as the fit weighted them.
 pub fn sse_of(obs: &[Observation], fit: &Fit, model: &EnergyModel) -> f64 {
     (0..obs.len())
         .filter(|i| !fit.outliers.contains(i))
-        .map(|i| residual(&obs[i], model.lambda_kj_per_m, model.gamma_kj_per_deg).powi(2))
+        .map(|i| {
+            let w = fit.weights.get(i).copied().unwrap_or(1.0);
+            w * residual(&obs[i], model.lambda_kj_per_m, model.gamma_kj_per_deg).powi(2)
+        })
         .sum()
 }
 
@@ -287,6 +346,39 @@ mod tests {
         // A 95 % interval covers the truth about 95 % of the time (the noise
         // here is relative, not constant, so allow some slack).
         assert!((175..=200).contains(&inside), "covered {inside}/200");
+    }
+
+    /// Coverage-like legs: 10..140 m, nearly all 90° turns, scatter
+    /// proportional to the leg.
+    fn coverage_legs(seed: u64) -> Vec<Observation> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..26)
+            .map(|k| {
+                let d = [10.0, 20.0, 30.0, 40.0, 60.0, 140.0][k % 6];
+                let th = if k == 7 { 180.0 } else { 90.0 };
+                let e = 0.1 * d * (1.0 + 0.03 * rng.random_range(-1.7..1.7)) + 0.02 * th;
+                Observation { energy_kj: e, distance_m: d, turn_deg: th }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn relative_weighting_pins_gamma_down_on_coverage_legs() {
+        let uniform = FitOptions { weighting: Weighting::Uniform, ..Default::default() };
+        let (mut worst_rel, mut worst_uni, mut covered) = (0.0f64, 0.0f64, 0);
+        for seed in 0..100 {
+            let obs = coverage_legs(seed);
+            let r = fit(&obs, &FitOptions::default()).unwrap();
+            let u = fit(&obs, &uniform).unwrap();
+            worst_rel = worst_rel.max((r.gamma_kj_per_deg / 0.02 - 1.0).abs());
+            worst_uni = worst_uni.max((u.gamma_kj_per_deg / 0.02 - 1.0).abs());
+            if (r.gamma_kj_per_deg - 0.02).abs() <= r.gamma_ci95 {
+                covered += 1;
+            }
+        }
+        assert!(worst_rel < 0.05, "relative: worst γ error {:.1} %", worst_rel * 100.0);
+        assert!(worst_uni > 1.5 * worst_rel, "uniform {worst_uni} vs relative {worst_rel}");
+        assert!(covered >= 88, "γ interval covered the truth {covered}/100");
     }
 
     #[test]

@@ -54,11 +54,15 @@ impl LinkConfig {
 }
 
 /// What the daemon needs streamed (ArduPilot sends nothing until asked).
+/// SYS_STATUS carries the battery voltage that turns the motor currents
+/// into power; the pack sags by ~1 V between cruise and a hard turn, so it
+/// is asked for at 10 Hz — at 1 Hz a turn's power would be reckoned with
+/// the cruise voltage.
 pub fn default_streams() -> Vec<(u32, f32)> {
     vec![
-        (33, 5.0),  // GLOBAL_POSITION_INT
+        (33, 10.0), // GLOBAL_POSITION_INT (10 Hz: legs are cut at the closest approach)
         (74, 4.0),  // VFR_HUD
-        (1, 1.0),   // SYS_STATUS
+        (1, 10.0),  // SYS_STATUS
         (147, 1.0), // BATTERY_STATUS
         (42, 1.0),  // MISSION_CURRENT
     ]

@@ -86,6 +86,9 @@ pub(crate) struct Shared {
     pub cfg: SimConfig,
     pub clock: Arc<ScaledClock>,
     pub vehicle: Mutex<Vehicle>,
+    /// Simulated time (ns) the vehicle has been stepped to; changed only
+    /// under the vehicle lock.
+    pub stepped_to_ns: AtomicU64,
     pub paused: AtomicBool,
     pub stop: AtomicBool,
     pub stats: SimStats,
@@ -108,6 +111,7 @@ impl SimAutopilot {
     /// Starts the vehicle on a free loopback TCP port.
     pub async fn start(cfg: SimConfig) -> std::io::Result<SimAutopilot> {
         let clock = ScaledClock::new(cfg.time_scale);
+        let t0 = clock.now().as_nanos() as u64;
         let vehicle =
             Vehicle::new(cfg.home, cfg.home_alt_amsl_m, cfg.kinematics, cfg.truth, cfg.seed);
         let (events, _) = tokio::sync::broadcast::channel(1024);
@@ -116,6 +120,7 @@ impl SimAutopilot {
             cfg,
             clock,
             vehicle: Mutex::new(vehicle),
+            stepped_to_ns: AtomicU64::new(t0),
             paused: AtomicBool::new(false),
             stop: AtomicBool::new(false),
             stats: SimStats::default(),
@@ -177,6 +182,7 @@ impl SimAutopilot {
     pub fn adc_signal(&self, sensor: Acs712, divider: f64) -> Signal {
         let shared = self.shared.clone();
         Arc::new(move |ch, t| {
+            shared.advance();
             let (p, v) =
                 shared.vehicle.lock().map(|v| (v.power_w, v.battery_v)).unwrap_or((0.0, 22.2));
             let imbalance = [0.02, -0.01, 0.01, -0.02];
@@ -204,22 +210,36 @@ impl Drop for SimAutopilot {
 }
 
 async fn physics_loop(shared: Arc<Shared>) {
-    let mut last = shared.clock.now();
-    let mut events = Vec::new();
     while !shared.stop.load(Ordering::SeqCst) {
         tokio::time::sleep(Duration::from_millis(5)).await;
-        let now = shared.clock.now();
-        let mut left = now.saturating_sub(last).as_secs_f64();
-        last = now;
-        if let Ok(mut v) = shared.vehicle.lock() {
+        shared.advance();
+    }
+}
+
+impl Shared {
+    /// Steps the vehicle up to the present simulated time (in steps of at
+    /// most 20 ms) and publishes the events that happened. Called by the
+    /// physics task and before every ADC read, so a read sees the power of
+    /// its own instant rather than of the last physics tick — at 25× a tick
+    /// of the task is already 125 ms of flight.
+    pub fn advance(&self) {
+        let mut events = Vec::new();
+        if let Ok(mut v) = self.vehicle.lock() {
+            let now = self.clock.now().as_nanos() as u64;
+            let last = self.stepped_to_ns.load(Ordering::SeqCst);
+            if now <= last {
+                return;
+            }
+            self.stepped_to_ns.store(now, Ordering::SeqCst);
+            let mut left = (now - last) as f64 * 1e-9;
             while left > 1e-9 {
                 let dt = left.min(0.02);
                 v.step(dt, &mut events);
                 left -= dt;
             }
         }
-        for e in events.drain(..) {
-            let _ = shared.events.send(e);
+        for e in events {
+            let _ = self.events.send(e);
         }
     }
 }

@@ -144,7 +144,11 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
     let mut events = shared.events.subscribe();
     let mut routes = shared.routes.subscribe();
     let mut reader = AsyncMavlinkReader::new(read);
-    let mut tick = tokio::time::interval(Duration::from_millis(10));
+    // Streams are served on a tick of 40 ms of simulated time (1..10 ms of
+    // real time), so requested rates up to ~20 Hz hold in accelerated time too.
+    let tick_s = (0.04 / shared.cfg.time_scale.max(1e-3)).clamp(0.001, 0.010);
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(tick_s));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut last_hb = Duration::ZERO;
     loop {
         tokio::select! {
@@ -555,6 +559,8 @@ impl Session {
     }
 
     fn telemetry(&self, id: u32, now: Duration) -> Option<MavMessage> {
+        // Report the state of this instant, as an autopilot's main loop does.
+        self.shared.advance();
         let v = self.shared.vehicle.lock().ok()?;
         let boot_ms = now.as_millis() as u32;
         let p = v.position();
