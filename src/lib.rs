@@ -3,7 +3,7 @@
 //! Crate map (see `ARCHITECTURE.md` for the longer tour):
 //!
 //! - [`energy`] — the paper's model: λ kJ per metre, γ kJ per degree of turn;
-//!   evaluation of any flown polyline.
+//!   evaluation of any flown polyline; refitting λ and γ from measured legs.
 //! - [`area`] — areas to survey: ASCII maps, GeoJSON, QGroundControl plans →
 //!   a grid of free and obstacle cells, legal moves, the local metric frame.
 //! - [`plan`] — one drone's tour: turn-aware links, LKH-D, the raster and DLS
@@ -20,6 +20,9 @@
 //!   telemetry, mission transfer, commands.
 //! - [`sim`] — a simulated autopilot on a loopback socket, with a
 //!   ground-truth energy model driving a simulated ADC.
+//! - [`daemon`] — the onboard service: energy log, legs, refit of λ and γ,
+//!   onboard replan and upload, reserve, GCS display, control API, systemd.
+//! - [`simulate`] — the whole system in one process in accelerated time.
 //! - [`cli`] — the `eecpp` command line.
 //!
 //! The planner (`energy`, `area`, `plan`) is pure and deterministic for a

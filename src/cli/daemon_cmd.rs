@@ -150,8 +150,16 @@ pub fn run_daemon(args: &DaemonArgs) -> Result<()> {
             cfg.link.address
         );
         watchdog::ready(&format!("logging energy; link {}{api}", cfg.link.address));
-        let why = terminated().await;
-        tracing::info!("{why}: stopping");
+        let failed = tokio::select! {
+            why = terminated() => {
+                tracing::info!("{why}: stopping");
+                None
+            }
+            what = daemon.failure() => {
+                tracing::error!("{what}: stopping so that systemd restarts the service");
+                Some(what)
+            }
+        };
         watchdog::stopping();
         if let Some(m) = daemon.shutdown().await {
             tracing::info!(
@@ -160,7 +168,10 @@ pub fn run_daemon(args: &DaemonArgs) -> Result<()> {
                 m.totals.map_or(0.0, |t| t.energy_kj)
             );
         }
-        Ok(())
+        match failed {
+            Some(what) => Err(anyhow!(what)),
+            None => Ok(()),
+        }
     })
 }
 

@@ -70,7 +70,7 @@ pub struct Daemon {
     pub link: Link,
     pub sampler_stats: Arc<SamplerStats>,
     pub store: Arc<Store>,
-    tasks: Vec<JoinHandle<()>>,
+    tasks: Vec<(&'static str, JoinHandle<()>)>,
     ingest: Option<std::thread::JoinHandle<()>>,
     to_ingest: std::sync::mpsc::Sender<ingest::ToIngest>,
     sampler: Option<Sampler>,
@@ -197,45 +197,54 @@ impl Daemon {
             .map_err(|e| format!("cannot start the ingest thread: {e}"))?;
 
         let mut tasks = Vec::new();
-        tasks.push(tokio::spawn(policy::run(policy::PolicyParts {
-            link: link.clone(),
-            store: store.clone(),
-            cfg: cfg.clone(),
-            clock: clock.clone(),
-            to_ingest: to_ingest.clone(),
-            from_ingest: from_rx,
-            requests: req_rx,
-            energy: energy.clone(),
-            coverage: coverage_rx,
-            mission: mission_tx,
-            assignment: assign_tx,
-            status: policy_tx,
-            shutdown: shutdown.clone(),
-            history,
-            model,
-            model_source,
-        })));
-        tasks.push(tokio::spawn(monitor::run(monitor::MonitorParts {
-            volts,
-            link: link.clone(),
-            clock: clock.clone(),
-            to_ingest: to_ingest.clone(),
-            mission: mission_rx,
-            assignment: assign_rx,
-            policy: policy.clone(),
-            coverage: coverage_tx,
-            min_alt_m: cfg.replan.coverage_min_alt_m,
-            shutdown: shutdown.clone(),
-        })));
+        tasks.push((
+            "policy",
+            tokio::spawn(policy::run(policy::PolicyParts {
+                link: link.clone(),
+                store: store.clone(),
+                cfg: cfg.clone(),
+                clock: clock.clone(),
+                to_ingest: to_ingest.clone(),
+                from_ingest: from_rx,
+                requests: req_rx,
+                energy: energy.clone(),
+                coverage: coverage_rx,
+                mission: mission_tx,
+                assignment: assign_tx,
+                status: policy_tx,
+                shutdown: shutdown.clone(),
+                history,
+                model,
+                model_source,
+            })),
+        ));
+        tasks.push((
+            "flight monitor",
+            tokio::spawn(monitor::run(monitor::MonitorParts {
+                volts,
+                link: link.clone(),
+                clock: clock.clone(),
+                to_ingest: to_ingest.clone(),
+                mission: mission_rx,
+                assignment: assign_rx,
+                policy: policy.clone(),
+                coverage: coverage_tx,
+                min_alt_m: cfg.replan.coverage_min_alt_m,
+                shutdown: shutdown.clone(),
+            })),
+        ));
         if cfg.gcs.enabled {
-            tasks.push(tokio::spawn(gcs::run(
-                link.clone(),
-                cfg.gcs.clone(),
-                cfg.reserve.clone(),
-                energy.clone(),
-                policy.clone(),
-                shutdown.clone(),
-            )));
+            tasks.push((
+                "ground-station display",
+                tokio::spawn(gcs::run(
+                    link.clone(),
+                    cfg.gcs.clone(),
+                    cfg.reserve.clone(),
+                    energy.clone(),
+                    policy.clone(),
+                    shutdown.clone(),
+                )),
+            ));
         }
         if let Some(l) = api_listener {
             let state = api::ApiState {
@@ -248,16 +257,19 @@ impl Daemon {
                 token: token.map(Arc::from),
                 started: Instant::now(),
             };
-            tasks.push(tokio::spawn(api::serve(l, state, shutdown.clone())));
+            tasks.push(("control API", tokio::spawn(api::serve(l, state, shutdown.clone()))));
         }
-        tasks.push(tokio::spawn(watchdog::run(
-            watchdog::Pulses {
-                sampler: sampler_stats.clone(),
-                ingest: ingest_pulse,
-                link: link.clone(),
-            },
-            shutdown.clone(),
-        )));
+        tasks.push((
+            "watchdog",
+            tokio::spawn(watchdog::run(
+                watchdog::Pulses {
+                    sampler: sampler_stats.clone(),
+                    ingest: ingest_pulse,
+                    link: link.clone(),
+                },
+                shutdown.clone(),
+            )),
+        ));
         Ok(Daemon {
             stop,
             api_addr,
@@ -273,6 +285,26 @@ impl Daemon {
         })
     }
 
+    /// Resolves when a task or the ingest thread has ended although no stop
+    /// was asked for (a panic or a bug), naming it — the caller then shuts
+    /// down and exits non-zero so that systemd restarts the service. (A task
+    /// that hangs instead stops the watchdog pings.)
+    pub async fn failure(&self) -> String {
+        let mut tick = tokio::time::interval(Duration::from_millis(500));
+        loop {
+            tick.tick().await;
+            if *self.stop.borrow() {
+                std::future::pending::<()>().await;
+            }
+            if let Some((name, _)) = self.tasks.iter().find(|(_, t)| t.is_finished()) {
+                return format!("the {name} task ended unexpectedly");
+            }
+            if self.ingest.as_ref().is_some_and(|h| h.is_finished()) {
+                return "the ingest thread ended unexpectedly".into();
+            }
+        }
+    }
+
     /// Asks every task to stop.
     pub fn stop(&self) {
         self.stop.send_replace(true);
@@ -282,9 +314,9 @@ impl Daemon {
     /// waits for every task; returns the flight it closed, if one was open.
     pub async fn shutdown(mut self) -> Option<FlightMeta> {
         self.stop();
-        for t in self.tasks.drain(..) {
+        for (name, t) in self.tasks.drain(..) {
             if tokio::time::timeout(Duration::from_secs(5), t).await.is_err() {
-                tracing::warn!("a task did not stop within 5 s");
+                tracing::warn!("the {name} task did not stop within 5 s");
             }
         }
         let (tx, rx) = std::sync::mpsc::channel();

@@ -43,7 +43,12 @@ impl Pulses {
 
 /// Pings the watchdog at half its interval while every task makes progress.
 pub async fn run(pulses: Pulses, mut shutdown: Shutdown) {
-    let Some(interval) = sd_notify::watchdog_enabled() else { return };
+    let Some(interval) = sd_notify::watchdog_enabled() else {
+        // Not under a systemd watchdog: nothing to ping, but stay until told
+        // to stop (a task that ends early is taken for a failure).
+        shutdown.wait().await;
+        return;
+    };
     let every = (interval / 2).max(Duration::from_millis(100));
     tracing::info!(
         "systemd watchdog every {interval:?}: pinging every {every:?} while tasks progress"
