@@ -20,6 +20,8 @@
 //!   telemetry, mission transfer, commands.
 //! - [`sim`] — a simulated autopilot on a loopback socket, with a
 //!   ground-truth energy model driving a simulated ADC.
+//! - [`calib`] — calibration flights: the paper's patterns as a mission,
+//!   the fit of λ and γ from the tagged legs, the Fig. 2 plots.
 //! - [`daemon`] — the onboard service: energy log, legs, refit of λ and γ,
 //!   onboard replan and upload, reserve, GCS display, control API, systemd.
 //! - [`simulate`] — the whole system in one process in accelerated time.
@@ -29,6 +31,7 @@
 //! seed: no I/O beyond reading the area file, no async, no hardware.
 
 pub mod area;
+pub mod calib;
 pub mod charts;
 pub mod cli;
 pub mod clock;

@@ -100,6 +100,8 @@ pub struct Vehicle {
     pub battery_v: f64,
     armed_on_ground_s: f64,
     turn_left_s: f64,
+    /// Seconds still to wait at a waypoint with a hold time (param1).
+    hold_left_s: f64,
     turn_power_w: f64,
     leg_factor: f64,
     rng: ChaCha8Rng,
@@ -141,6 +143,7 @@ impl Vehicle {
             battery_v: NOMINAL_V,
             armed_on_ground_s: 0.0,
             turn_left_s: 0.0,
+            hold_left_s: 0.0,
             turn_power_w: 0.0,
             leg_factor: 1.0,
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -261,6 +264,11 @@ impl Vehicle {
                 self.pos.1 += self.speed * dt * h.cos();
                 p_motion = 1000.0 * self.truth.lambda_kj_per_m * self.speed * self.leg_factor;
             }
+            Phase::Cruising if self.hold_left_s > 0.0 => {
+                // A waypoint's hold time (NAV_WAYPOINT param1): hover in place.
+                self.speed = 0.0;
+                self.hold_left_s -= dt;
+            }
             Phase::Cruising => {
                 self.apply_do_commands();
                 let Some(seq) = self.next_nav(self.current) else {
@@ -281,8 +289,14 @@ impl Vehicle {
                     _ => {
                         let target = self.waypoint_local(seq);
                         let turn = self.turn_at(seq, self.pos);
-                        let corner = self.kin.cruise_m_s
-                            * (1.0 - (1.0 - self.kin.u_turn_share) * turn / 180.0);
+                        let hold =
+                            if it.params[0].is_finite() { it.params[0].max(0.0) } else { 0.0 };
+                        let corner = if hold > 0.0 {
+                            0.0
+                        } else {
+                            self.kin.cruise_m_s
+                                * (1.0 - (1.0 - self.kin.u_turn_share) * turn / 180.0)
+                        };
                         if self.fly_towards(target, corner, dt, &mut p_motion) {
                             events.push(Event::ItemReached(seq));
                             self.current = seq + 1;
@@ -294,6 +308,7 @@ impl Vehicle {
                                 1000.0 * self.truth.gamma_kj_per_deg * turn * self.leg_factor;
                             self.turn_left_s = (turn_j / TURN_POWER_W).clamp(0.3, 2.5);
                             self.turn_power_w = turn_j / self.turn_left_s;
+                            self.hold_left_s = hold;
                         }
                     }
                 }
