@@ -5,6 +5,10 @@
 //! metre times its length), and γ is the slope through the origin of that
 //! against the turn angle — without the 180° pattern, which is shown but
 //! not fitted (its turn is a stop and a reversal, not a turn at speed).
+//! Unlike the paper's plain least squares, each repetition is weighted by
+//! the inverse square of its energy: the scatter of a repetition grows with
+//! its energy, and unweighted slopes then come with intervals that are too
+//! narrow (measured: 90 % instead of 95 % coverage).
 //! The joint two-parameter fit of every pattern leg (`energy::fit`) is
 //! reported alongside as a cross-check.
 
@@ -184,7 +188,8 @@ pub fn fit_calibration(
                 .any(|p| p.name == i.pattern && matches!(p.kind, PatternKind::Distance { .. }))
         })
         .collect();
-    let lambda = slope(&straight.iter().map(|i| (i.distance_m, i.energy_kj)).collect::<Vec<_>>())
+    // A repetition's scatter grows with its length: weight by 1/d².
+    let lambda = slope(&straight.iter().map(|i| (i.distance_m, i.energy_kj, i.distance_m)).collect::<Vec<_>>())
         .ok_or_else(|| {
             format!(
                 "{} straight-line repetitions: λ needs at least 3 (fly the dist-20/40/60 patterns, --repeats ≥ 3)",
@@ -219,7 +224,14 @@ pub fn fit_calibration(
                 .map(|t| (t, i.energy_kj - kappa * i.distance_m, i.distance_m))
         })
         .collect();
-    let mut gamma = slope(&turns.iter().map(|&(t, y, _)| (t, y)).collect::<Vec<_>>()).ok_or_else(|| {
+    // Each point scatters with its whole energy (straight part and turn):
+    // weight by the energy a first, unweighted slope predicts for it.
+    let plain = slope(&turns.iter().map(|&(t, y, _)| (t, y, 1.0)).collect::<Vec<_>>());
+    let g0 = plain.map_or(0.0, |s| s.value.max(0.0));
+    let mut gamma = slope(
+        &turns.iter().map(|&(t, y, d)| (t, y, (kappa * d + g0 * t).max(1e-6))).collect::<Vec<_>>(),
+    )
+    .ok_or_else(|| {
         format!(
             "{} turn repetitions (45/90/135°): γ needs at least 3 (fly the turn patterns, --repeats ≥ 3)",
             turns.len()
@@ -243,21 +255,25 @@ pub fn fit_calibration(
     })
 }
 
-/// Least squares through the origin of y on x; `None` with fewer than 3 points.
-fn slope(pts: &[(f64, f64)]) -> Option<Slope> {
+/// Weighted least squares through the origin of y on x, each point
+/// `(x, y, scale)` weighted by 1/scale² (its scatter is proportional to
+/// `scale`); `None` with fewer than 3 points.
+fn slope(pts: &[(f64, f64, f64)]) -> Option<Slope> {
     let n = pts.len();
-    if n < 3 {
+    if n < 3 || pts.iter().any(|p| p.2.is_nan() || p.2 <= 0.0) {
         return None;
     }
-    let sxx: f64 = pts.iter().map(|p| p.0 * p.0).sum();
-    if sxx <= 0.0 {
+    let w = |p: &(f64, f64, f64)| 1.0 / (p.2 * p.2);
+    let swxx: f64 = pts.iter().map(|p| w(p) * p.0 * p.0).sum();
+    if swxx <= 0.0 {
         return None;
     }
-    let b = pts.iter().map(|p| p.0 * p.1).sum::<f64>() / sxx;
+    let b = pts.iter().map(|p| w(p) * p.0 * p.1).sum::<f64>() / swxx;
+    let swsse: f64 = pts.iter().map(|p| w(p) * (p.1 - b * p.0).powi(2)).sum();
     let sse: f64 = pts.iter().map(|p| (p.1 - b * p.0).powi(2)).sum();
     let ybar = pts.iter().map(|p| p.1).sum::<f64>() / n as f64;
     let sst: f64 = pts.iter().map(|p| (p.1 - ybar).powi(2)).sum();
-    let se = (sse / (n - 1) as f64 / sxx).sqrt();
+    let se = (swsse / (n - 1) as f64 / swxx).sqrt();
     Some(Slope {
         value: b,
         se,

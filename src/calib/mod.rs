@@ -2,6 +2,7 @@
 //! flies them inside a box around home with the table of which leg is
 //! which, the fit of λ and γ from the tagged legs, and the Fig. 2 plots.
 
+pub mod applied;
 pub mod fit;
 pub mod patterns;
 pub mod plan;

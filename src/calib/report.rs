@@ -10,6 +10,9 @@ use plotters::prelude::*;
 
 const GREY: RGBColor = RGBColor(150, 150, 150);
 
+/// A panel: caption, x axis label, and the pattern variable it plots.
+type Panel = (&'static str, &'static str, fn(&PatternKind) -> Option<f64>);
+
 /// Renders the three panels as SVG text.
 pub fn report_svg(f: &CalibFit, title: &str) -> Result<String, String> {
     let mut text = String::new();
@@ -19,7 +22,7 @@ pub fn report_svg(f: &CalibFit, title: &str) -> Result<String, String> {
         root.fill(&WHITE).map_err(e)?;
         let root = root.titled(title, ("sans-serif", 22)).map_err(e)?;
         let panels = root.split_evenly((1, 3));
-        let kinds: [(&str, &str, fn(&PatternKind) -> Option<f64>); 3] = [
+        let kinds: [Panel; 3] = [
             ("a) energy vs distance (cruise speed)", "distance (m)", |k| match k {
                 PatternKind::Distance { distance_m } => Some(*distance_m),
                 _ => None,

@@ -52,6 +52,21 @@ impl ApiClient {
         self.finish(path, req.call())
     }
 
+    /// POSTs a JSON body to `path` and returns the body (waits up to 90 s).
+    pub fn post_json(&self, path: &str, body: &serde_json::Value) -> Result<String> {
+        let agent: ureq::Agent = ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .timeout_global(Some(Duration::from_secs(90)))
+            .build()
+            .into();
+        let mut req =
+            agent.post(format!("{}{path}", self.base)).header("Content-Type", "application/json");
+        if let Some(t) = &self.token {
+            req = req.header("Authorization", format!("Bearer {t}"));
+        }
+        self.finish(path, req.send(body.to_string()))
+    }
+
     /// POSTs nothing to `path` and returns the body.
     pub fn post(&self, path: &str) -> Result<String> {
         let mut req = Self::agent().post(format!("{}{path}", self.base));

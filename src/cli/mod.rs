@@ -2,6 +2,7 @@
 //! the work happens in the library modules.
 
 mod api_client;
+mod calibrate_cmd;
 mod daemon_cmd;
 mod draw;
 mod gen_map;
@@ -45,6 +46,8 @@ pub enum Command {
     Status(daemon_cmd::StatusArgs),
     /// Ask a running daemon to replan the remaining cells now.
     Replan(daemon_cmd::StatusArgs),
+    /// Calibration flights: plan the paper's patterns, fly them, fit λ and γ, plot.
+    Calibrate(calibrate_cmd::CalibrateArgs),
 }
 
 /// Logs to stderr (`EECPP_LOG` filters, e.g. `debug` or `eecpp=trace`);
@@ -78,6 +81,7 @@ pub fn run() -> ExitCode {
         Command::Simulate(args) => daemon_cmd::run_simulate(&args),
         Command::Status(args) => daemon_cmd::run_status(&args),
         Command::Replan(args) => daemon_cmd::run_replan(&args),
+        Command::Calibrate(args) => calibrate_cmd::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -44,6 +44,7 @@ pub fn router(state: ApiState) -> Router {
         .route("/flights/{id}/segments.csv", get(segments_csv))
         .route("/fit", get(fit))
         .route("/replan", post(replan))
+        .route("/calibration", post(calibration))
         .fallback(not_found)
         .layer(middleware::from_fn_with_state(state.clone(), authorise))
         .with_state(state)
@@ -208,5 +209,41 @@ async fn replan(State(s): State<ApiState>) -> Response {
         Ok(Ok(Ok(report))) => axum::Json(report).into_response(),
         Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
         _ => error(StatusCode::GATEWAY_TIMEOUT, "the planner did not answer within 30 s"),
+    }
+}
+
+/// `POST /calibration`: `{"plan": <QGC .plan>, "legs": <leg table>, "start": false}`.
+async fn calibration(State(s): State<ApiState>, body: String) -> Response {
+    #[derive(serde::Deserialize)]
+    struct Body {
+        plan: serde_json::Value,
+        legs: crate::calib::LegTable,
+        #[serde(default)]
+        start: bool,
+    }
+    let b: Body = match serde_json::from_str(&body) {
+        Ok(b) => b,
+        Err(e) => {
+            return error(
+                StatusCode::BAD_REQUEST,
+                format!(
+                    "the body must be {{\"plan\": <QGC .plan>, \"legs\": <legs.json>, \"start\": bool}}: {e}"
+                ),
+            );
+        }
+    };
+    let mission = match crate::mission::read_qgc_plan(&b.plan.to_string()) {
+        Ok(m) => m,
+        Err(e) => return error(StatusCode::BAD_REQUEST, format!("plan: {e}")),
+    };
+    let (tx, rx) = oneshot::channel();
+    let req = Request::Calibrate { mission, table: b.legs, start: b.start, reply: tx };
+    if s.requests.try_send(req).is_err() {
+        return error(StatusCode::SERVICE_UNAVAILABLE, "the planner is busy; try again");
+    }
+    match tokio::time::timeout(Duration::from_secs(80), rx).await {
+        Ok(Ok(Ok(report))) => axum::Json(report).into_response(),
+        Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
+        _ => error(StatusCode::GATEWAY_TIMEOUT, "the daemon did not answer within 80 s"),
     }
 }

@@ -46,6 +46,8 @@ pub enum ToIngest {
     },
     /// Label the legs that follow (calibration patterns); `None` clears it.
     Tag(Option<String>),
+    /// Tags of particular legs by (from seq, to seq); `None` clears them.
+    LegTags(Option<Arc<std::collections::HashMap<(u16, u16), String>>>),
     Shutdown {
         reply: std::sync::mpsc::Sender<Option<FlightMeta>>,
     },
@@ -285,7 +287,11 @@ impl Ingest {
                 }
                 self.status.flight_kj = 0.0;
                 self.status.segments = 0;
-                self.segmenter = Segmenter::new();
+                // A new flight starts a new segmenter; labels set on the ground carry over.
+                let mut fresh = Segmenter::new();
+                fresh.tag = self.segmenter.tag.take();
+                fresh.leg_tags = self.segmenter.leg_tags.take();
+                self.segmenter = fresh;
                 let start = t.saturating_sub(PREARM);
                 let early: Vec<RawScan> = self.prearm.drain(..).filter(|s| s.t >= start).collect();
                 if self.flight.is_some() && !early.is_empty() {
@@ -304,12 +310,13 @@ impl Ingest {
                 self.close_flight("disarmed");
             }
             ToIngest::Position { t, pos } => self.segmenter.position(t.as_micros() as u64, pos),
-            ToIngest::Reached { t, seq: _, pos, takeoff } => {
-                self.segmenter.reached(t.as_micros() as u64, pos, takeoff);
+            ToIngest::Reached { t, seq, pos, takeoff } => {
+                self.segmenter.reached_item(t.as_micros() as u64, Some(seq), pos, takeoff);
             }
             ToIngest::LeftMission => self.segmenter.break_chain(),
             ToIngest::MissionChanged { t } => self.segmenter.mission_changed(t.as_micros() as u64),
             ToIngest::Tag(tag) => self.segmenter.tag = tag,
+            ToIngest::LegTags(tags) => self.segmenter.leg_tags = tags,
             ToIngest::Shutdown { .. } => {}
         }
     }

@@ -90,15 +90,35 @@ fn recent_segments(store: &Store, flights: usize) -> Vec<(u64, SegmentRecord)> {
 }
 
 /// The model to start with: the last adopted fit, or the config's.
+/// With `model.resume`, the newer of the last fit the daemon adopted and
+/// the last calibration applied (`calibration.json`); else the config's.
 fn starting_model(cfg: &DaemonConfig, store: &Store) -> (EnergyModel, String) {
-    if cfg.model.resume
-        && let Ok(fits) = store.fits()
+    if !cfg.model.resume {
+        return (cfg.model(), "config".to_string());
+    }
+    let mut best: Option<(u64, EnergyModel, String)> = None;
+    if let Ok(fits) = store.fits()
         && let Some(f) = fits.iter().rev().find(|f| f.adopted)
         && let Ok(m) = EnergyModel::new(f.lambda_kj_per_m, f.gamma_kj_per_deg)
     {
-        return (m, format!("last adopted fit ({} legs)", f.segments));
+        best = Some((f.unix_ms, m, format!("last adopted fit ({} legs)", f.segments)));
     }
-    (cfg.model(), "config".to_string())
+    let path = crate::calib::applied::path_for(&cfg.store.dir);
+    match crate::calib::applied::AppliedCalibration::load(&path) {
+        Ok(Some(c)) => {
+            if best.as_ref().is_none_or(|b| c.unix_ms > b.0)
+                && let Ok(m) = EnergyModel::new(c.lambda_kj_per_m, c.gamma_kj_per_deg)
+            {
+                best = Some((c.unix_ms, m, format!("calibration of flights {:?}", c.flights)));
+            }
+        }
+        Ok(None) => {}
+        Err(e) => tracing::warn!("ignoring the applied calibration: {e}"),
+    }
+    match best {
+        Some((_, m, why)) => (m, why),
+        None => (cfg.model(), "config".to_string()),
+    }
 }
 
 impl Daemon {

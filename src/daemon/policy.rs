@@ -42,7 +42,25 @@ pub struct KnownMission {
 
 /// A request from the control API.
 pub enum Request {
-    Replan { reply: oneshot::Sender<Result<ReplanReport, String>> },
+    Replan {
+        reply: oneshot::Sender<Result<ReplanReport, String>>,
+    },
+    /// Upload a calibration flight and tag its legs; with `start`, arm and fly it.
+    Calibrate {
+        mission: crate::mission::Mission,
+        table: crate::calib::LegTable,
+        start: bool,
+        reply: oneshot::Sender<Result<CalibrationReport, String>>,
+    },
+}
+
+/// What `POST /calibration` did.
+#[derive(Clone, Debug, Serialize)]
+pub struct CalibrationReport {
+    pub items: usize,
+    pub pattern_legs: usize,
+    pub started: bool,
+    pub note: String,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -196,9 +214,16 @@ pub async fn run(p: PolicyParts) {
                 None => break,
             },
             r = pol.p.requests.recv() => {
-                if let Some(Request::Replan { reply }) = r {
-                    let result = pol.replan("api").await;
-                    let _ = reply.send(result);
+                match r {
+                    Some(Request::Replan { reply }) => {
+                        let result = pol.replan("api").await;
+                        let _ = reply.send(result);
+                    }
+                    Some(Request::Calibrate { mission, table, start, reply }) => {
+                        let result = pol.calibrate(mission, table, start).await;
+                        let _ = reply.send(result);
+                    }
+                    None => {}
                 }
             }
             c = telemetry.changed() => {
@@ -690,6 +715,59 @@ impl Policy {
         };
         self.st.replans.push(report.clone());
         Ok(report)
+    }
+
+    // ----- calibration -----
+
+    /// Uploads a calibration flight (checked first), tells the segmenter
+    /// which legs are which, and with `start` arms, switches to AUTO and
+    /// starts it; otherwise the pilot starts it in AUTO.
+    async fn calibrate(
+        &mut self,
+        mission: crate::mission::Mission,
+        table: crate::calib::LegTable,
+        start: bool,
+    ) -> Result<CalibrationReport, String> {
+        crate::calib::check(&mission, &table)
+            .map_err(|e| format!("the calibration plan fails its check: {e}"))?;
+        let Some(target) = self.p.link.target() else {
+            return Err("no autopilot on the link yet".into());
+        };
+        if self.telemetry().armed {
+            return Err("the vehicle is armed: upload a calibration flight on the ground".into());
+        }
+        let items = items_for(&mission, target.autopilot);
+        let offset: u16 = if target.autopilot == Autopilot::ArduPilot { 1 } else { 0 };
+        let mut tags = std::collections::HashMap::new();
+        for l in &table.legs {
+            tags.insert((l.from_item as u16 + offset, l.to_item as u16 + offset), l.tag.clone());
+        }
+        let pattern_legs = table.legs.iter().filter(|l| l.tag.starts_with("cal:")).count();
+        upload(&self.p.link, &items, &self.tcfg)
+            .await
+            .map_err(|e| format!("upload failed: {e}"))?;
+        self.uploaded_at = Some(Instant::now());
+        self.home = Some(mission.home);
+        self.set_mission(items.clone(), target.autopilot);
+        let _ = self.p.to_ingest.send(ToIngest::LegTags(Some(Arc::new(tags))));
+        tracing::info!(
+            "calibration flight uploaded: {} items, {pattern_legs} pattern legs",
+            items.len()
+        );
+        let mut note = "uploaded; arm and switch to AUTO to fly it".to_string();
+        if start {
+            command::arm_when_ready(&self.p.link, Duration::from_secs(30), &self.ccfg)
+                .await
+                .map_err(|e| format!("uploaded, but arming failed: {e}"))?;
+            command::set_mode_auto(&self.p.link, &self.ccfg)
+                .await
+                .map_err(|e| format!("AUTO: {e}"))?;
+            command::mission_start(&self.p.link, &self.ccfg)
+                .await
+                .map_err(|e| format!("mission start: {e}"))?;
+            note = "uploaded and started".into();
+        }
+        Ok(CalibrationReport { items: items.len(), pattern_legs, started: start, note })
     }
 
     // ----- reserve -----

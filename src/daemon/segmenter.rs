@@ -51,6 +51,7 @@ struct Fix {
 /// A reached waypoint whose energy is known.
 #[derive(Clone, Copy, Debug)]
 struct Mark {
+    seq: Option<u16>,
     t_us: u64,
     energy_kj: f64,
     odo_m: f64,
@@ -62,6 +63,7 @@ struct Mark {
 
 #[derive(Clone, Copy, Debug)]
 struct Pending {
+    seq: Option<u16>,
     /// When the event was received.
     t_us: u64,
     pos: (f64, f64),
@@ -82,11 +84,16 @@ pub struct Segmenter {
     next_seq: u32,
     /// Tag for the legs flown (e.g. a calibration pattern name).
     pub tag: Option<String>,
+    /// Tags of particular legs, by the sequence numbers of the waypoints
+    /// they join (a calibration flight's leg table); these win over `tag`.
+    pub leg_tags: Option<std::sync::Arc<std::collections::HashMap<(u16, u16), String>>>,
 }
 
 const KEEP_US: u64 = 120_000_000;
 const MAX_PENDING: usize = 256;
 const MAX_TRACK: usize = 256;
+/// Turns smaller than this (degrees) are recorded as straight on.
+pub const MIN_TURN_DEG: f64 = 0.5;
 /// A waypoint is placed on the track only where the track passes this close (m).
 pub const MATCH_M: f64 = 3.0;
 /// The closest approach is looked for this far before the event's receipt.
@@ -129,6 +136,11 @@ impl Segmenter {
     /// A waypoint was reported reached; the event arrived at `t_us`; `pos`
     /// is the waypoint's position (for the take-off item, the vehicle's).
     pub fn reached(&mut self, t_us: u64, pos: (f64, f64), takeoff: bool) {
+        self.reached_item(t_us, None, pos, takeoff);
+    }
+
+    /// [`Segmenter::reached`] for mission item `seq`, so that the leg table can tag the leg.
+    pub fn reached_item(&mut self, t_us: u64, seq: Option<u16>, pos: (f64, f64), takeoff: bool) {
         if takeoff {
             // The climb is not a leg: start counting from here.
             self.last = None;
@@ -137,7 +149,7 @@ impl Segmenter {
         if self.pending.len() >= MAX_PENDING {
             self.pending.pop_front();
         }
-        self.pending.push_back(Pending { t_us, pos, takeoff });
+        self.pending.push_back(Pending { seq, t_us, pos, takeoff });
     }
 
     /// The odometer at `t_us`, interpolated along the track.
@@ -240,6 +252,7 @@ impl Segmenter {
             };
             self.pending.pop_front();
             let mark = Mark {
+                seq: p.seq,
                 t_us: fix.t_us,
                 energy_kj: e,
                 odo_m: fix.odo_m,
@@ -264,6 +277,9 @@ impl Segmenter {
             (false, Some(prev)) => exterior_angle_deg(prev, a.pos, b.pos),
             _ => 0.0,
         };
+        // Waypoints on a line come back a few thousandths of a degree off
+        // (lat/lon rounding); a fit must see them as no turn at all.
+        let turn = if turn < MIN_TURN_DEG { 0.0 } else { turn };
         let within = |v: &[u64]| v.iter().any(|&t| t > a.t_us && t <= b.t_us);
         let tag = if within(&self.changes) {
             Some("replan".to_string())
@@ -271,6 +287,10 @@ impl Segmenter {
             Some("gap".to_string())
         } else if (b.pos.0 - a.pos.0).hypot(b.pos.1 - a.pos.1) < 0.5 {
             Some("short".to_string())
+        } else if let Some(t) =
+            a.seq.zip(b.seq).and_then(|k| self.leg_tags.as_ref().and_then(|m| m.get(&k)))
+        {
+            Some(t.clone())
         } else if a.takeoff {
             Some("takeoff".to_string())
         } else {

@@ -41,6 +41,9 @@ pub struct Observation {
     pub turn_deg: f64,
 }
 
+/// A leg counts as turn content for the fit only from this turn (degrees).
+pub const MIN_TURN_CONTENT_DEG: f64 = 5.0;
+
 /// Knobs of the fit and of the adoption rule.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -138,6 +141,16 @@ pub fn fit(obs: &[Observation], opts: &FitOptions) -> Result<Fit, FitError> {
                 && (o.distance_m > 0.0 || o.turn_deg > 0.0)
         })
         .collect();
+    // λ and γ separate only when the legs turn: demand two real turns
+    // (≥ MIN_TURN_CONTENT_DEG), so that rounding noise on straight legs can
+    // never pass for turn content.
+    if usable.iter().filter(|&&i| obs[i].turn_deg >= MIN_TURN_CONTENT_DEG).count() < 2 {
+        return if usable.len() < 3 {
+            Err(FitError::TooFew { found: usable.len() })
+        } else {
+            Err(FitError::Collinear)
+        };
+    }
     let uniform = vec![1.0; obs.len()];
     let weights_for = |lambda: f64, gamma: f64, rows: &[usize]| -> Vec<f64> {
         if opts.weighting == Weighting::Uniform {
@@ -404,6 +417,13 @@ mod tests {
             .collect();
         assert_eq!(fit(&obs, &FitOptions::default()), Err(FitError::Collinear));
         assert_eq!(fit(&obs[..2], &FitOptions::default()), Err(FitError::TooFew { found: 2 }));
+        // Straight legs whose turns are rounding noise are still turnless.
+        let noisy: Vec<Observation> = obs
+            .iter()
+            .enumerate()
+            .map(|(k, o)| Observation { turn_deg: 1e-4 * (k % 3) as f64, ..*o })
+            .collect();
+        assert_eq!(fit(&noisy, &FitOptions::default()), Err(FitError::Collinear));
     }
 
     #[test]
