@@ -1,5 +1,16 @@
 //! The `eecpp` binary: see `eecpp --help`.
 
 fn main() -> std::process::ExitCode {
+    // Like any Unix filter, stop quietly when the reader goes away
+    // (`eecpp plan … | head`) instead of panicking on the broken pipe. Not
+    // for the daemon: a journald restart must not kill it.
+    #[cfg(unix)]
+    if std::env::args().nth(1).as_deref() != Some("daemon") {
+        // SAFETY: restores the default disposition of SIGPIPE before any
+        // thread is started; no handler code runs.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     eecpp::cli::run()
 }
