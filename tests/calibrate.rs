@@ -5,6 +5,8 @@
 //! segmenter without the sockets, whose 95 % intervals must contain the
 //! truth at least 90 % of the time.
 
+mod common;
+
 use eecpp::area::{LatLon, LocalFrame};
 use eecpp::calib::{self, CalibSettings};
 use eecpp::daemon::segmenter::Segmenter;
@@ -142,8 +144,7 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
     drop(store);
 
     // The command line on that store: fit, apply, report.
-    let exe = env!("CARGO_BIN_EXE_eecpp");
-    let r = std::process::Command::new(exe)
+    let r = common::eecpp()
         .args(["calibrate", "fit", "--apply", "--store"])
         .arg(&store_dir)
         .output()
@@ -159,7 +160,7 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
         .unwrap();
     assert!((applied.lambda_kj_per_m - f.lambda.value).abs() < 1e-12);
     let svg = dir.join("fit.svg");
-    let r = std::process::Command::new(exe)
+    let r = common::eecpp()
         .args(["calibrate", "report", "--store"])
         .arg(&store_dir)
         .arg("--out")
@@ -282,9 +283,8 @@ fn the_cli_plans_inside_the_box_and_refuses_a_fit_without_legs() {
     let dir = std::env::temp_dir().join(format!("eecpp-calib-cli-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let exe = env!("CARGO_BIN_EXE_eecpp");
     let out = dir.join("calib.plan");
-    let r = std::process::Command::new(exe)
+    let r = common::eecpp()
         .args(["calibrate", "plan", "--home", "43.0008,-78.7890", "--repeats", "3", "--out"])
         .arg(&out)
         .output()
@@ -303,7 +303,7 @@ fn the_cli_plans_inside_the_box_and_refuses_a_fit_without_legs() {
         assert!(e.abs() <= 50.5 && n.abs() <= 50.5, "({e}, {n})");
     }
     // Too small a box.
-    let r = std::process::Command::new(exe)
+    let r = common::eecpp()
         .args(["calibrate", "plan", "--home", "43.0008,-78.7890", "--box", "20", "--out"])
         .arg(dir.join("x.plan"))
         .output()
@@ -313,7 +313,7 @@ fn the_cli_plans_inside_the_box_and_refuses_a_fit_without_legs() {
     // A store without calibration legs: a clear refusal, nothing applied.
     let store = dir.join("store");
     drop(Store::open(StoreConfig::new(&store)).unwrap());
-    let r = std::process::Command::new(exe)
+    let r = common::eecpp()
         .args(["calibrate", "fit", "--apply", "--store"])
         .arg(&store)
         .output()

@@ -1,11 +1,13 @@
 //! The `eecpp` binary end to end: the README's first command, JSON output,
 //! and clear errors (exit code 2, a message naming the problem) for bad input.
 
+mod common;
+
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn eecpp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_eecpp"))
+    common::eecpp()
         .args(args)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()

@@ -3,6 +3,8 @@
 //! vehicle's clock sped up): refit, replan, prediction, GCS display; SIGTERM
 //! mid-flight; the control API and its token; systemd notification.
 
+mod common;
+
 use eecpp::daemon::{Daemon, DaemonConfig};
 use eecpp::mission::{MissionEnd, MissionSettings};
 use eecpp::sense::{SimAds1115, SimFaults};
@@ -10,7 +12,7 @@ use eecpp::sim::TruthModel;
 use eecpp::simulate::{SimulationOptions, run};
 use eecpp::store::{Store, StoreConfig};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -141,7 +143,7 @@ fn sigterm_mid_flight_closes_the_flight_and_keeps_the_store_consistent() {
     let _turn = one_flight_at_a_time();
     let dir = temp_dir("sigterm");
     let store = dir.join("store");
-    let child = Command::new(env!("CARGO_BIN_EXE_eecpp"))
+    let child = common::eecpp()
         .args(["simulate", "--time-scale", "25", "--store"])
         .arg(&store)
         .arg("--map")
@@ -287,7 +289,7 @@ fn the_daemon_binary_notifies_systemd_and_stops_on_sigterm() {
         ),
     )
     .unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_eecpp"))
+    let mut child = common::eecpp()
         .args(["daemon", "--config"])
         .arg(&cfg_path)
         .env("NOTIFY_SOCKET", &sock_path)

@@ -2,6 +2,8 @@
 //! and a broken index, retention, schema versions, bad directories, a full
 //! disk, and SIGKILL at random moments.
 
+mod common;
+
 use eecpp::energy::EnergyModel;
 use eecpp::store::{
     FitRecord, SampleRecord, SegmentRecord, Store, StoreConfig, StoreError, export,
@@ -10,7 +12,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -200,7 +202,7 @@ fn refusals_are_clear() {
 }
 
 fn writer(dir: &Path, seconds: f64, extra: &[&str]) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_eecpp"))
+    common::eecpp()
         .args([
             "logs",
             "--store",

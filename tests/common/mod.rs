@@ -1,4 +1,5 @@
-//! Helpers shared by the integration tests: random maps from a seed.
+//! Helpers shared by the integration tests: random maps from a seed, and
+//! how to start the `eecpp` binary.
 
 #![allow(dead_code)]
 
@@ -38,4 +39,20 @@ pub fn shuffled(seed: u64, mut v: Vec<CellId>) -> Vec<CellId> {
         v.swap(i, j);
     }
     v
+}
+
+/// A command running the built `eecpp`; under `cross/test.sh` through the
+/// emulator named by `EECPP_TEST_RUNNER` (cargo's runner only wraps the
+/// test executables, not the programs they start).
+pub fn eecpp() -> std::process::Command {
+    let exe = env!("CARGO_BIN_EXE_eecpp");
+    match std::env::var("EECPP_TEST_RUNNER") {
+        Ok(r) if !r.trim().is_empty() => {
+            let mut parts = r.split_whitespace();
+            let mut c = std::process::Command::new(parts.next().unwrap_or("env"));
+            c.args(parts).arg(exe);
+            c
+        }
+        _ => std::process::Command::new(exe),
+    }
 }
