@@ -53,10 +53,13 @@ fn a_simulated_flight_refits_replans_and_predicts_its_remainder() {
         cell_m: 10.0,
         start: None,
         settings: MissionSettings { alt_m: 30.0, speed_m_s: 5.0, end: MissionEnd::Rtl },
+        // 2 % per-leg scatter: nearly every coverage leg turns by 90°, so λ
+        // and γ are told apart only by the legs' lengths and one flight's 95 %
+        // interval on λ is ±3.5 % at 2 % scatter (±4.5 % at 3 %).
         truth: TruthModel {
             lambda_kj_per_m: 0.10,
             gamma_kj_per_deg: 0.02,
-            leg_noise: 0.03,
+            leg_noise: 0.02,
             idle_w: 0.0,
         },
         time_scale: 25.0,
