@@ -183,8 +183,10 @@ pub async fn upload(
     let mut last_sent: Option<u16> = None;
     let mut sent = vec![false; items.len()];
     let mut tries = 0;
+    // Only the mission protocol's own messages move the deadline: telemetry
+    // keeps arriving after a lost final ACK, and must not stall the retry.
+    let mut deadline = Instant::now() + cfg.timeout;
     loop {
-        let deadline = Instant::now() + cfg.timeout;
         let Some(msg) = next(&mut rx, t.system, deadline).await else {
             tries += 1;
             report.retries += 1;
@@ -205,6 +207,7 @@ pub async fn upload(
                 }
                 None => link.send(&count_msg).await?,
             }
+            deadline = Instant::now() + cfg.timeout;
             continue;
         };
         let seq = match msg {
@@ -229,6 +232,7 @@ pub async fn upload(
         last_sent = Some(seq);
         link.send(&MavMessage::MISSION_ITEM_INT(to_item_int(&items[seq as usize], seq, &t)))
             .await?;
+        deadline = Instant::now() + cfg.timeout;
     }
 }
 
@@ -247,8 +251,9 @@ pub async fn download(
     });
     link.send(&list).await?;
     let mut tries = 0;
+    let mut deadline = Instant::now() + cfg.timeout;
     let count = loop {
-        match next(&mut rx, t.system, Instant::now() + cfg.timeout).await {
+        match next(&mut rx, t.system, deadline).await {
             Some(MavMessage::MISSION_COUNT(c)) if c.mission_type == mission_type() => {
                 break c.count;
             }
@@ -263,6 +268,7 @@ pub async fn download(
                     });
                 }
                 link.send(&list).await?;
+                deadline = Instant::now() + cfg.timeout;
             }
         }
     };
@@ -327,8 +333,9 @@ pub async fn clear(link: &Link, cfg: &TransferConfig) -> Result<TransferReport, 
     });
     link.send(&msg).await?;
     let mut tries = 0;
+    let mut deadline = Instant::now() + cfg.timeout;
     loop {
-        match next(&mut rx, t.system, Instant::now() + cfg.timeout).await {
+        match next(&mut rx, t.system, deadline).await {
             Some(MavMessage::MISSION_ACK(a)) if a.mission_type == mission_type() => {
                 if a.mavtype == apm::MavMissionResult::MAV_MISSION_ACCEPTED {
                     return Ok(report);
@@ -346,6 +353,7 @@ pub async fn clear(link: &Link, cfg: &TransferConfig) -> Result<TransferReport, 
                     });
                 }
                 link.send(&msg).await?;
+                deadline = Instant::now() + cfg.timeout;
             }
         }
     }
