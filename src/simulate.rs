@@ -274,11 +274,7 @@ async fn fly(
         energy.wait_for(|e| e.zero.as_ref().is_some_and(|z| z.scans > 0)),
     )
     .await;
-    command::arm_when_ready(gcs, Duration::from_secs(30), &ccfg)
-        .await
-        .map_err(|e| format!("arming: {e}"))?;
-    command::set_mode_auto(gcs, &ccfg).await.map_err(|e| format!("AUTO: {e}"))?;
-    command::mission_start(gcs, &ccfg).await.map_err(|e| format!("mission start: {e}"))?;
+    command::arm_and_start(gcs, Duration::from_secs(30), &ccfg).await?;
     let t0 = sim.clock().now();
     let deadline = Instant::now() + opts.timeout;
     let mut telemetry = gcs.telemetry();

@@ -180,14 +180,7 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
     cfg.api.enabled = false;
     cfg.link.address = "tcpout:127.0.0.1:9".into();
     let model = rt.block_on(async {
-        let clock = eecpp::clock::MonotonicClock::new();
-        let signal: eecpp::sense::Signal = Arc::new(|_, _| 2.5);
-        let faults = Arc::new(SimFaults::default());
-        let c = clock.clone();
-        let open = move || {
-            Ok::<_, String>(SimAds1115::new(0x48, signal.clone(), c.clone(), faults.clone(), 1))
-        };
-        let d = Daemon::start(cfg, open, clock, Duration::from_micros(200)).await.unwrap();
+        let d = common::idle_daemon(cfg).await.unwrap();
         let mut pol = d.policy.clone();
         let p = tokio::time::timeout(
             Duration::from_secs(5),

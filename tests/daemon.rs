@@ -5,15 +5,13 @@
 
 mod common;
 
-use eecpp::daemon::{Daemon, DaemonConfig};
+use eecpp::daemon::DaemonConfig;
 use eecpp::mission::{MissionEnd, MissionSettings};
-use eecpp::sense::{SimAds1115, SimFaults};
 use eecpp::sim::TruthModel;
 use eecpp::simulate::{SimulationOptions, run};
 use eecpp::store::{Store, StoreConfig};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -219,17 +217,6 @@ fn http(method: &str, url: &str, token: Option<&str>) -> (u16, String, Option<St
     (resp.status().as_u16(), resp.body_mut().read_to_string().unwrap(), www)
 }
 
-async fn idle_daemon(cfg: DaemonConfig) -> Result<Daemon, String> {
-    let clock = eecpp::clock::MonotonicClock::new();
-    let signal: eecpp::sense::Signal = Arc::new(|_, _| 2.5);
-    let faults = Arc::new(SimFaults::default());
-    let c = clock.clone();
-    let open = move || {
-        Ok::<_, String>(SimAds1115::new(0x48, signal.clone(), c.clone(), faults.clone(), 1))
-    };
-    Daemon::start(cfg, open, clock, Duration::from_micros(200)).await
-}
-
 #[test]
 fn the_api_answers_only_with_its_token() {
     let dir = temp_dir("api");
@@ -239,7 +226,7 @@ fn the_api_answers_only_with_its_token() {
     cfg.link.address = "tcpout:127.0.0.1:9".into(); // nothing there
     cfg.api.bind = "127.0.0.1:0".into();
     cfg.api.token = Some(token.into());
-    let d = rt.block_on(idle_daemon(cfg.clone())).unwrap();
+    let d = rt.block_on(common::idle_daemon(cfg.clone())).unwrap();
     let base = format!("http://{}", d.api_addr.unwrap());
     let (code, _, www) = http("GET", &format!("{base}/status"), None);
     assert_eq!(code, 401);
@@ -268,12 +255,12 @@ fn the_api_answers_only_with_its_token() {
     let mut open = cfg.clone();
     open.api.bind = "0.0.0.0:0".into();
     open.api.token = None;
-    let e = rt.block_on(idle_daemon(open)).err().expect("refused");
+    let e = rt.block_on(common::idle_daemon(open)).err().expect("refused");
     assert!(e.contains("api.bind") && e.contains("token"), "{e}");
     // A short token is refused too.
     let mut short = cfg;
     short.api.token = Some("abc".into());
-    assert!(rt.block_on(idle_daemon(short)).err().unwrap().contains("api.token"));
+    assert!(rt.block_on(common::idle_daemon(short)).err().unwrap().contains("api.token"));
 }
 
 #[test]

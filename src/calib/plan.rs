@@ -5,7 +5,7 @@
 
 use super::patterns::{Pattern, lead_in_m, standard};
 use crate::area::{LatLon, LocalFrame};
-use crate::mission::{Mission, MissionEnd, MissionItem, cmd, frame};
+use crate::mission::{Mission, MissionEnd, MissionItem, cmd};
 use serde::{Deserialize, Serialize};
 
 /// What `eecpp calibrate plan` is asked for.
@@ -117,36 +117,10 @@ pub fn plan_calibration(s: &CalibSettings) -> Result<CalibPlan, String> {
     let patterns = standard();
     let frame = LocalFrame::new(s.home);
     let mut b = Builder { items: Vec::new(), local: Vec::new(), legs: Vec::new(), last_nav: 0 };
-    let wp = |p: (f64, f64), hold: f64| {
-        let g = frame.to_geo(p.0, p.1);
-        MissionItem {
-            command: cmd::NAV_WAYPOINT,
-            frame: frame::GLOBAL_RELATIVE_ALT,
-            params: [hold, 0.0, 0.0, f64::NAN],
-            lat: g.lat,
-            lon: g.lon,
-            alt: s.alt_m,
-            autocontinue: true,
-        }
-    };
-    let speed_item = |v: f64| MissionItem {
-        command: cmd::DO_CHANGE_SPEED,
-        frame: frame::MISSION,
-        params: [1.0, v, -1.0, 0.0],
-        lat: 0.0,
-        lon: 0.0,
-        alt: 0.0,
-        autocontinue: true,
-    };
-    b.items.push(MissionItem {
-        command: cmd::NAV_TAKEOFF,
-        frame: frame::GLOBAL_RELATIVE_ALT,
-        params: [0.0, 0.0, 0.0, f64::NAN],
-        lat: s.home.lat,
-        lon: s.home.lon,
-        alt: s.alt_m,
-        autocontinue: true,
-    });
+    let wp =
+        |p: (f64, f64), hold: f64| MissionItem::waypoint(frame.to_geo(p.0, p.1), s.alt_m, hold);
+    let speed_item = MissionItem::change_speed;
+    b.items.push(MissionItem::takeoff(s.home, s.alt_m));
     b.items.push(speed_item(s.speed_m_s));
     let mut last_tag = "transit".to_string();
     let mut k = 0usize;
@@ -189,26 +163,7 @@ pub fn plan_calibration(s: &CalibSettings) -> Result<CalibPlan, String> {
         }
     }
     let Builder { mut items, local, legs, .. } = b;
-    items.push(match s.end {
-        MissionEnd::Rtl => MissionItem {
-            command: cmd::NAV_RETURN_TO_LAUNCH,
-            frame: frame::MISSION,
-            params: [0.0; 4],
-            lat: 0.0,
-            lon: 0.0,
-            alt: 0.0,
-            autocontinue: true,
-        },
-        MissionEnd::Land => MissionItem {
-            command: cmd::NAV_LAND,
-            frame: frame::GLOBAL_RELATIVE_ALT,
-            params: [0.0, 0.0, 0.0, f64::NAN],
-            lat: s.home.lat,
-            lon: s.home.lon,
-            alt: 0.0,
-            autocontinue: true,
-        },
-    });
+    items.push(MissionItem::end(s.end, s.home));
     let need = local.iter().map(|p| p.0.abs().max(p.1.abs())).fold(0.0, f64::max);
     if !(s.box_m.is_finite() && s.box_m >= need.ceil()) {
         return Err(format!(

@@ -3,6 +3,7 @@
 //! running daemon through its API).
 
 use super::api_client::ApiClient;
+use super::runtime;
 use crate::daemon::{Daemon, DaemonConfig, watchdog};
 use crate::energy::EnergyModel;
 use crate::mission::{MissionEnd, MissionSettings};
@@ -75,14 +76,6 @@ pub struct StatusArgs {
     /// Print the raw JSON.
     #[arg(long)]
     pub json: bool,
-}
-
-fn runtime() -> Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("starting the async runtime")
 }
 
 /// Resolves on SIGTERM or SIGINT.

@@ -1,6 +1,7 @@
 //! `eecpp sim` (run the simulated autopilot) and `eecpp mav` (talk to an
 //! autopilot: status, mission upload/download, fly a mission).
 
+use super::runtime;
 use crate::area::LatLon;
 use crate::mav::command::{self, CommandConfig};
 use crate::mav::mission::{TransferConfig, download, upload_mission};
@@ -60,14 +61,6 @@ pub enum MavCommand {
     },
     /// Upload, arm (waiting for the position estimate), AUTO, start; report progress until disarmed.
     Fly { mission: PathBuf },
-}
-
-fn runtime() -> Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("starting the async runtime")
 }
 
 pub fn run_sim(args: &SimArgs) -> Result<()> {

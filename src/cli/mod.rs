@@ -50,6 +50,16 @@ pub enum Command {
     Calibrate(calibrate_cmd::CalibrateArgs),
 }
 
+/// The async runtime the commands that talk MAVLink or run the daemon use.
+fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    use anyhow::Context;
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the async runtime")
+}
+
 /// Logs to stderr (`EECPP_LOG` filters, e.g. `debug` or `eecpp=trace`);
 /// under systemd without colours or timestamps (the journal adds its own).
 fn init_logging(default: &str) {

@@ -166,35 +166,13 @@ pub fn check(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::area::{LocalFrame, Neighbourhood, parse_ascii};
     use crate::energy::EnergyModel;
     use crate::mav::mission::items_for;
     use crate::mission::MissionSettings;
     use crate::plan::replan::plan_remaining;
     use crate::plan::{Algo, SolveOptions};
 
-    fn assignment() -> Assignment {
-        let g = parse_ascii(
-            "t",
-            "S.......\n..##....\n..##....\n........\n",
-            10.0,
-            Neighbourhood::Eight,
-        )
-        .unwrap()
-        .grid
-        .georeferenced(0.0, 40.0, Some(LocalFrame::new(LatLon { lat: 43.0, lon: -78.8 })));
-        let f = Assignment::for_drone(
-            &g,
-            "t",
-            1,
-            0,
-            &g.free_cells(),
-            &MissionSettings::default(),
-            EnergyModel::PAPER,
-        )
-        .unwrap();
-        Assignment::parse("t", &serde_json::to_string(&f).unwrap()).unwrap()
-    }
+    use crate::plan::replan::tests::assignment;
 
     #[test]
     fn continuation_keeps_the_anchor_sequence_and_passes_its_check() {

@@ -756,15 +756,9 @@ impl Policy {
         );
         let mut note = "uploaded; arm and switch to AUTO to fly it".to_string();
         if start {
-            command::arm_when_ready(&self.p.link, Duration::from_secs(30), &self.ccfg)
+            command::arm_and_start(&self.p.link, Duration::from_secs(30), &self.ccfg)
                 .await
-                .map_err(|e| format!("uploaded, but arming failed: {e}"))?;
-            command::set_mode_auto(&self.p.link, &self.ccfg)
-                .await
-                .map_err(|e| format!("AUTO: {e}"))?;
-            command::mission_start(&self.p.link, &self.ccfg)
-                .await
-                .map_err(|e| format!("mission start: {e}"))?;
+                .map_err(|e| format!("uploaded, but {e}"))?;
             note = "uploaded and started".into();
         }
         Ok(CalibrationReport { items: items.len(), pattern_legs, started: start, note })

@@ -140,6 +140,20 @@ pub async fn arm_when_ready(
     }
 }
 
+/// Arms (as [`arm_when_ready`]), switches to AUTO and starts the mission;
+/// returns the arming attempts, or which step failed and why.
+pub async fn arm_and_start(
+    link: &Link,
+    give_up_after: Duration,
+    cfg: &CommandConfig,
+) -> Result<u32, String> {
+    let tries =
+        arm_when_ready(link, give_up_after, cfg).await.map_err(|e| format!("arming: {e}"))?;
+    set_mode_auto(link, cfg).await.map_err(|e| format!("AUTO: {e}"))?;
+    mission_start(link, cfg).await.map_err(|e| format!("mission start: {e}"))?;
+    Ok(tries)
+}
+
 /// Switches to the mission mode: ArduCopter AUTO (custom mode 3), PX4 AUTO.MISSION.
 pub async fn set_mode_auto(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError> {
     let t = link.target().ok_or(CommandError::NoAutopilot)?;

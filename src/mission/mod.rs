@@ -90,6 +90,63 @@ impl MissionItem {
     fn at(command: u16, frame: u8, params: [f64; 4], p: LatLon, alt: f64) -> Self {
         MissionItem { command, frame, params, lat: p.lat, lon: p.lon, alt, autocontinue: true }
     }
+
+    /// NAV_TAKEOFF at `home` to `alt_m` above it.
+    pub fn takeoff(home: LatLon, alt_m: f64) -> Self {
+        Self::at(
+            cmd::NAV_TAKEOFF,
+            frame::GLOBAL_RELATIVE_ALT,
+            [0.0, 0.0, 0.0, f64::NAN],
+            home,
+            alt_m,
+        )
+    }
+
+    /// NAV_WAYPOINT at `p`, `alt_m` above home, holding `hold_s` seconds there.
+    pub fn waypoint(p: LatLon, alt_m: f64, hold_s: f64) -> Self {
+        Self::at(
+            cmd::NAV_WAYPOINT,
+            frame::GLOBAL_RELATIVE_ALT,
+            [hold_s, 0.0, 0.0, f64::NAN],
+            p,
+            alt_m,
+        )
+    }
+
+    /// DO_CHANGE_SPEED to `speed_m_s` ground speed.
+    pub fn change_speed(speed_m_s: f64) -> Self {
+        MissionItem {
+            command: cmd::DO_CHANGE_SPEED,
+            frame: frame::MISSION,
+            params: [1.0, speed_m_s, -1.0, 0.0],
+            lat: 0.0,
+            lon: 0.0,
+            alt: 0.0,
+            autocontinue: true,
+        }
+    }
+
+    /// The last item: RTL, or LAND at `home`.
+    pub fn end(end: MissionEnd, home: LatLon) -> Self {
+        match end {
+            MissionEnd::Rtl => MissionItem {
+                command: cmd::NAV_RETURN_TO_LAUNCH,
+                frame: frame::MISSION,
+                params: [0.0; 4],
+                lat: 0.0,
+                lon: 0.0,
+                alt: 0.0,
+                autocontinue: true,
+            },
+            MissionEnd::Land => Self::at(
+                cmd::NAV_LAND,
+                frame::GLOBAL_RELATIVE_ALT,
+                [0.0, 0.0, 0.0, f64::NAN],
+                home,
+                0.0,
+            ),
+        }
+    }
 }
 
 /// A mission: the home position and the items after it.
@@ -106,51 +163,10 @@ pub struct Mission {
 impl Mission {
     /// Takeoff at home, the speed, every waypoint at the survey altitude, then RTL or LAND.
     pub fn survey(home: LatLon, waypoints: &[LatLon], s: &MissionSettings) -> Mission {
-        let mut items = vec![
-            MissionItem::at(
-                cmd::NAV_TAKEOFF,
-                frame::GLOBAL_RELATIVE_ALT,
-                [0.0, 0.0, 0.0, f64::NAN],
-                home,
-                s.alt_m,
-            ),
-            MissionItem {
-                command: cmd::DO_CHANGE_SPEED,
-                frame: frame::MISSION,
-                params: [1.0, s.speed_m_s, -1.0, 0.0],
-                lat: 0.0,
-                lon: 0.0,
-                alt: 0.0,
-                autocontinue: true,
-            },
-        ];
-        for &w in waypoints {
-            items.push(MissionItem::at(
-                cmd::NAV_WAYPOINT,
-                frame::GLOBAL_RELATIVE_ALT,
-                [0.0, 0.0, 0.0, f64::NAN],
-                w,
-                s.alt_m,
-            ));
-        }
-        items.push(match s.end {
-            MissionEnd::Rtl => MissionItem {
-                command: cmd::NAV_RETURN_TO_LAUNCH,
-                frame: frame::MISSION,
-                params: [0.0; 4],
-                lat: 0.0,
-                lon: 0.0,
-                alt: 0.0,
-                autocontinue: true,
-            },
-            MissionEnd::Land => MissionItem::at(
-                cmd::NAV_LAND,
-                frame::GLOBAL_RELATIVE_ALT,
-                [0.0, 0.0, 0.0, f64::NAN],
-                home,
-                0.0,
-            ),
-        });
+        let mut items =
+            vec![MissionItem::takeoff(home, s.alt_m), MissionItem::change_speed(s.speed_m_s)];
+        items.extend(waypoints.iter().map(|&w| MissionItem::waypoint(w, s.alt_m, 0.0)));
+        items.push(MissionItem::end(s.end, home));
         Mission { home, home_alt_m: 0.0, items, speed_m_s: s.speed_m_s }
     }
 

@@ -65,12 +65,14 @@ pub fn plan_remaining(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::area::{LatLon, LocalFrame, Neighbourhood, parse_ascii};
     use crate::plan::{Algo, validate};
 
-    fn assignment() -> Assignment {
+    /// A 4×8 georeferenced map with a 2×2 obstacle, the whole region one
+    /// drone's, read back from its file form (shared with the daemon's tests).
+    pub(crate) fn assignment() -> Assignment {
         let g = parse_ascii(
             "t",
             "S.......\n..##....\n..##....\n........\n",

@@ -1,5 +1,5 @@
-//! Helpers shared by the integration tests: random maps from a seed, and
-//! how to start the `eecpp` binary.
+//! Helpers shared by the integration tests: random maps from a seed, how
+//! to start the `eecpp` binary, an idle daemon.
 
 #![allow(dead_code)]
 
@@ -55,4 +55,21 @@ pub fn eecpp() -> std::process::Command {
         }
         _ => std::process::Command::new(exe),
     }
+}
+
+/// A daemon on the real clock whose simulated ADS1115 reads a steady 2.5 V
+/// (motors idle) — for tests of everything but the flight.
+pub async fn idle_daemon(
+    cfg: eecpp::daemon::DaemonConfig,
+) -> Result<eecpp::daemon::Daemon, String> {
+    use eecpp::sense::{SimAds1115, SimFaults};
+    use std::sync::Arc;
+    let clock = eecpp::clock::MonotonicClock::new();
+    let signal: eecpp::sense::Signal = Arc::new(|_, _| 2.5);
+    let faults = Arc::new(SimFaults::default());
+    let c = clock.clone();
+    let open = move || {
+        Ok::<_, String>(SimAds1115::new(0x48, signal.clone(), c.clone(), faults.clone(), 1))
+    };
+    eecpp::daemon::Daemon::start(cfg, open, clock, std::time::Duration::from_micros(200)).await
 }
