@@ -3,6 +3,8 @@
 //! points. For each fleet: the max and mean drone energy and plan time with
 //! LKH-D tours, the same with the turn-blind planner (the paper's LKH), and
 //! with the reference's distance-only split (eq. 11, scattered regions).
+//! Then the same fleets launched together from the S cell alone (a team
+//! sharing one launch spot: transit to the far regions is part of the cost).
 //! `cargo bench --bench fleet`.
 
 use eecpp::area::{self, LoadOptions};
@@ -48,7 +50,7 @@ fn main() {
             .collect(),
         Err(_) => vec![5, 10, 15, 20],
     };
-    for k in sizes {
+    for &k in &sizes {
         let homes = spread_homes(g, area.starts[0], k);
         let ours = run(g, &homes, Algo::Lkhd, Split::Grow);
         let blind = run(g, &homes, Algo::Lkh, Split::Grow);
@@ -66,6 +68,26 @@ fn main() {
             ours.imbalance(),
             ours.transfers,
             ours.rounds
+        );
+    }
+    println!("\nall drones from the S cell {}:", g.cell(area.starts[0]));
+    println!(
+        "{:>6} | {:>28} | {:>8} {:>8}",
+        "drones", "LKH-D: max / mean kJ, time", "max/mean", "cells"
+    );
+    for &k in &sizes {
+        let homes = vec![area.starts[0]; k];
+        let p = run(g, &homes, Algo::Lkhd, Split::Grow);
+        let (lo, hi) = p
+            .drones
+            .iter()
+            .fold((usize::MAX, 0), |(lo, hi), d| (lo.min(d.region.len()), hi.max(d.region.len())));
+        println!(
+            "{k:>6} | {:>8.1} / {:>7.1} {:>6.2} s | {:>8.3} {lo}–{hi}",
+            p.max_kj(),
+            p.mean_kj(),
+            p.runtime.as_secs_f64(),
+            p.imbalance()
         );
     }
 }

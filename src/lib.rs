@@ -41,6 +41,7 @@ pub mod mav;
 pub mod mission;
 pub mod picture;
 pub mod plan;
+pub mod render;
 pub mod sense;
 pub mod sim;
 pub mod simulate;

@@ -171,6 +171,18 @@ fn fleet_plan_writes_missions_picture_and_summary() {
     }
     let svg = std::fs::read_to_string(dir.join("plan.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("Drone 3") && svg.contains("max/mean"));
+    // The PNG copy is the same picture at twice the size, regions filled.
+    let png = std::fs::read(dir.join("plan.png")).unwrap();
+    let img = resvg::tiny_skia::Pixmap::decode_png(&png).unwrap();
+    let attr = |name: &str| -> f64 {
+        let at = svg.find(&format!("{name}=\"")).unwrap() + name.len() + 2;
+        svg[at..].split('"').next().unwrap().parse().unwrap()
+    };
+    assert_eq!(img.width(), (2.0 * attr("width")).ceil() as u32);
+    assert_eq!(img.height(), (2.0 * attr("height")).ceil() as u32);
+    // Drone 1's region colour (#aec7e8) covers a good part of the picture.
+    let region = img.pixels().iter().filter(|p| (p.red(), p.green(), p.blue()) == (174, 199, 232));
+    assert!(region.count() > (img.width() * img.height() / 50) as usize);
     let saved: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(saved["fleet"], summary["fleet"]);

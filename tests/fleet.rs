@@ -137,6 +137,24 @@ fn campus_twenty_drones_is_fair_and_beats_the_reference_split() {
 }
 
 #[test]
+fn a_team_from_one_launch_point_shares_the_work() {
+    // Twelve drones from the campus's corner launch cell: growing every
+    // region from that one cell boxed most drones in with a cell or two
+    // (max/mean 1.80, max 935 kJ before the seeds were spread).
+    let area =
+        area::load(std::path::Path::new("config/examples/campus.txt"), &LoadOptions::default())
+            .unwrap();
+    let g = &area.grid;
+    let homes = vec![area.starts[0]; 12];
+    let plan =
+        plan_fleet(g, &homes, EnergyModel::PAPER, &FleetOptions::default(), &mut |_| {}).unwrap();
+    check_fleet(g, &homes, &plan, true);
+    assert!(plan.imbalance() <= 1.10, "max/mean {}", plan.imbalance());
+    let smallest = plan.drones.iter().map(|d| d.region.len()).min().unwrap_or(0);
+    assert!(smallest >= g.free_count() / 12 / 4, "a drone covers only {smallest} cells");
+}
+
+#[test]
 fn impossible_fleets_are_refused() {
     let a = parse_ascii("t", "S..\n.#.\n", 10.0, Neighbourhood::Eight).unwrap();
     let g = &a.grid;

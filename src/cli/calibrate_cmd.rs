@@ -24,7 +24,7 @@ pub enum CalibrateCommand {
     Fly(FlyArgs),
     /// Fit λ and γ from the tagged legs of calibration flights.
     Fit(FitArgs),
-    /// Draw the paper's Fig. 2 for this airframe (SVG).
+    /// Draw the paper's Fig. 2 for this airframe (SVG, or PNG when --out ends in .png).
     Report(ReportArgs),
 }
 
@@ -330,7 +330,7 @@ fn run_report(a: &ReportArgs) -> Result<()> {
     let (f, ids) = fit_from(&a.source)?;
     let svg = calib::report_svg(&f, &format!("calibration, flight(s) {ids:?}"))
         .map_err(|m| anyhow!(m))?;
-    std::fs::write(&a.out, svg).with_context(|| format!("writing {}", a.out.display()))?;
+    crate::render::write_picture(&a.out, &svg)?;
     println!("{}", a.out.display());
     Ok(())
 }

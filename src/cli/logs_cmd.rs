@@ -38,7 +38,7 @@ pub enum LogsCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Draw a flight's power and cumulative energy against time (SVG).
+    /// Draw a flight's power and cumulative energy against time (SVG, or PNG when --out ends in .png).
     Plot {
         flight: u64,
         #[arg(long)]
@@ -200,8 +200,7 @@ fn run_direct(args: &LogsArgs) -> Result<()> {
             );
             let svg = power_chart(&title, &data.samples)
                 .map_err(|e| anyhow!("drawing the chart: {e}"))?;
-            std::fs::write(out, svg).map_err(|e| anyhow!("cannot write {}: {e}", out.display()))?;
-            Ok(())
+            crate::render::write_picture(out, &svg)
         }
         LogsCommand::Writer { rate, seconds, fsize_limit } => {
             writer(&args.store, *rate, *seconds, *fsize_limit)

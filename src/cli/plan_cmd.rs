@@ -14,6 +14,7 @@ use crate::plan::{
     Algo, Assignment, DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split,
     plan_fleet, solve,
 };
+use crate::render;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -69,7 +70,7 @@ pub struct PlanArgs {
     /// Look-ahead depth of the DLS baseline.
     #[arg(long, default_value_t = 6)]
     pub dls_depth: usize,
-    /// Write drone-<k>.plan, drone-<k>.waypoints, drone-<k>.assignment.json (for the onboard daemon), plan.svg and summary.json here.
+    /// Write drone-<k>.plan, drone-<k>.waypoints, drone-<k>.assignment.json (for the onboard daemon), plan.svg, plan.png and summary.json here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Mission altitude above home, metres.
@@ -386,8 +387,19 @@ fn write_outputs(
         ),
         "numbers: launch points; arrows: direction of flight".to_string(),
     ];
-    let doc = plan_svg(g, &title, &layers, &footer);
-    written.push(write_file(&dir.join("plan.svg"), &doc.to_string())?);
+    let svg = plan_svg(g, &title, &layers, &footer).to_string();
+    written.push(write_file(&dir.join("plan.svg"), &svg)?);
+    // The PNG is a convenience copy: without fonts it is skipped, loudly,
+    // rather than failing a plan whose missions are already written.
+    let png = dir.join("plan.png");
+    match render::svg_to_png(&svg, 2.0) {
+        Ok(bytes) => {
+            std::fs::write(&png, bytes)
+                .map_err(|e| anyhow!("cannot write {}: {e}", png.display()))?;
+            written.push("plan.png".to_string());
+        }
+        Err(e) => eprintln!("note: {} not written: {e}", png.display()),
+    }
     written.push("summary.json".to_string());
     Ok(written)
 }

@@ -116,7 +116,7 @@ pub fn plan_fleet(
     let started = Instant::now();
     check_homes(grid, homes)?;
     let owner = match opts.split {
-        Split::Grow => grow(grid, homes),
+        Split::Grow => grow(grid, homes, &model),
         Split::MinMaxDistance => min_max_distance(grid, homes),
     };
     let k = homes.len();
@@ -307,38 +307,47 @@ fn check_homes(grid: &Grid, homes: &[CellId]) -> Result<(), PlanError> {
 }
 
 /// Balanced simultaneous region growing: the least-loaded drone claims the
-/// unclaimed neighbour of its region nearest its home, until all is claimed.
-/// Drones sharing a launch cell start from the nearest unclaimed cells.
-fn grow(grid: &Grid, homes: &[CellId]) -> Vec<u32> {
+/// unclaimed neighbour of its region nearest its seed, until all is claimed.
+///
+/// A drone grows from its launch cell. Drones sharing a launch cell (a team
+/// launching from one spot) would box each other in there, so each one
+/// after the first starts instead from the free cell farthest, in flown
+/// steps, from every seed so far, and its load counts the round trip from
+/// its launch cell to that seed in cell equivalents: a far region starts
+/// "fuller" and ends smaller. The border transfers then balance the real
+/// tours.
+fn grow(grid: &Grid, homes: &[CellId], model: &EnergyModel) -> Vec<u32> {
     let k = homes.len();
     let mut owner = vec![NONE; grid.len()];
-    let mut dist: Vec<Vec<u32>> = Vec::with_capacity(k);
     let mut fronts: Vec<BinaryHeap<Reverse<(u32, CellId)>>> = vec![BinaryHeap::new(); k];
-    let mut load = vec![0usize; k];
+    let mut load = vec![0.0f64; k];
+    let mut dist: Vec<Vec<u32>> = Vec::with_capacity(k);
+    // Nearest seed so far, in flown steps, for spreading shared launches.
+    let mut nearest = vec![u32::MAX; grid.len()];
+    let transit_cells = transit_cell_equivalent(grid, model);
     for (i, &h) in homes.iter().enumerate() {
-        dist.push(bfs(grid, h));
-        let d = &dist[i];
         let seed = if owner[h as usize] == NONE {
-            h
+            Some(h)
         } else {
-            // Shared launch point: the nearest cell nobody has yet.
-            let mut best: Option<(u32, CellId)> = None;
-            for c in grid.free_cells() {
-                if owner[c as usize] == NONE && d[c as usize] != u32::MAX {
-                    let cand = (d[c as usize], c);
-                    if best.is_none_or(|b| cand < b) {
-                        best = Some(cand);
-                    }
-                }
-            }
-            match best {
-                Some((_, c)) => c,
-                None => continue,
-            }
+            grid.free_cells()
+                .into_iter()
+                .filter(|&c| owner[c as usize] == NONE && nearest[c as usize] != u32::MAX)
+                .max_by_key(|&c| (nearest[c as usize], Reverse(c)))
         };
+        let Some(seed) = seed else {
+            dist.push(Vec::new());
+            continue;
+        };
+        let d = bfs(grid, seed);
+        for (n, &x) in nearest.iter_mut().zip(&d) {
+            *n = (*n).min(x);
+        }
+        let from_home = d[h as usize];
         owner[seed as usize] = i as u32;
-        load[i] = 1;
+        load[i] =
+            1.0 + if from_home == u32::MAX { 0.0 } else { transit_cells * f64::from(from_home) };
         fronts[i].extend(free_neighbours(grid, seed).map(|n| Reverse((d[n as usize], n))));
+        dist.push(d);
     }
     loop {
         let mut pick: Option<usize> = None;
@@ -356,7 +365,7 @@ fn grow(grid: &Grid, homes: &[CellId]) -> Vec<u32> {
         let Some(i) = pick else { break };
         let Some(Reverse((_, c))) = fronts[i].pop() else { break };
         owner[c as usize] = i as u32;
-        load[i] += 1;
+        load[i] += 1.0;
         let di = &dist[i];
         for n in free_neighbours(grid, c) {
             if owner[n as usize] == NONE {
@@ -365,6 +374,16 @@ fn grow(grid: &Grid, homes: &[CellId]) -> Vec<u32> {
         }
     }
     owner
+}
+
+/// How many covered cells one step of the trip out to a region and back is
+/// worth: two steps of straight flight against a covered cell's share of
+/// flight and turning (about 1.1 cells of path and 15° of turn per cell on
+/// grid coverage). An estimate for the first split only.
+fn transit_cell_equivalent(grid: &Grid, model: &EnergyModel) -> f64 {
+    let step = model.lambda_kj_per_m * grid.cell_m();
+    let per_cell = 1.1 * step + 15.0 * model.gamma_kj_per_deg;
+    if per_cell > 0.0 { 2.0 * step / per_cell } else { 2.0 }
 }
 
 /// Steps from `from` to every free cell (4-neighbour moves).

@@ -12,6 +12,8 @@ use super::links::{LinkOracle, TurnCosts, Variant};
 use crate::area::{CellId, Dir};
 
 const ABSENT: u32 = u32::MAX;
+/// Smallest saving (kJ) for which [`Tour::polish`] replaces the tour.
+const POLISH_MIN_SAVING_KJ: f64 = 1e-7;
 
 #[derive(Clone, Debug)]
 pub struct Tour {
@@ -110,8 +112,10 @@ impl Tour {
     /// Returns the energy saved (≥ 0).
     pub fn polish(&mut self, problem: &Problem, oracle: &mut LinkOracle) -> f64 {
         let before = self.total;
+        // Re-summing the same links in another order moves the total by
+        // rounding noise (~1e-14 kJ): only a real saving counts.
         if let Some(t) = Tour::from_order(problem, oracle, self.cells.clone())
-            && t.total < before
+            && t.total < before - POLISH_MIN_SAVING_KJ
         {
             *self = t;
             return before - self.total;
