@@ -6,8 +6,13 @@
 
 use eecpp::clock::{Clock, ManualClock};
 use eecpp::energy::EnergyModel;
-use eecpp::sense::{Converter, CurrentAdc, SenseConfig, SimAds1115, SimFaults};
+use eecpp::sense::{
+    Converter, CurrentAdc, SenseConfig, SimAds1115, SimBus, SimFaults, SupplyAdcConfig,
+};
 use eecpp::store::{SampleRecord, Store, StoreConfig, Totals};
+use embedded_hal_bus::i2c::RcDevice;
+use std::cell::RefCell;
+use std::rc::Rc;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -52,31 +57,53 @@ fn main() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 
-    // CPU per scan, the bus answering at once.
-    let clock = ManualClock::new();
-    let clock_dyn: Arc<dyn Clock> = clock.clone();
-    let faults = Arc::new(SimFaults::default());
-    let signal: eecpp::sense::Signal =
-        Arc::new(|ch, t| 2.5 + 0.05 * ch as f64 + 1e-7 * t.as_micros() as f64 % 0.1);
-    let bus = SimAds1115::new(0x48, signal, clock_dyn, faults.clone(), 0);
-    let cfg = SenseConfig::default();
-    let mut adc = CurrentAdc::new(bus, &cfg).map_err(|(e, _)| e).expect("adc");
-    let conv = Converter::new(&cfg, None);
-    let mut totals = Totals::default();
-    let scans = 200_000u64;
-    let tx0 = faults.transactions.load(std::sync::atomic::Ordering::Relaxed);
-    let t = Instant::now();
-    for k in 0..scans {
-        clock.advance(Duration::from_micros(1163));
-        let raw = adc.scan(&mut || {}).expect("scan");
-        let r = conv.record(k * 1163, raw, Some(22.2), false);
-        totals.add(&r);
+    // CPU per scan, the bus answering at once: on the shared-bus handle the
+    // sampler uses, without and with a supply ADC read every 64 scans.
+    for with_supply in [false, true] {
+        let clock = ManualClock::new();
+        let clock_dyn: Arc<dyn Clock> = clock.clone();
+        let faults = Arc::new(SimFaults::default());
+        let signal: eecpp::sense::Signal =
+            Arc::new(|ch, t| 2.5 + 0.05 * ch as f64 + 1e-7 * t.as_micros() as f64 % 0.1);
+        let rail: eecpp::sense::Signal = Arc::new(|_, _| 4.9);
+        let mut devices = vec![SimAds1115::new(0x48, signal, clock_dyn.clone(), faults.clone(), 0)];
+        if with_supply {
+            devices.push(SimAds1115::new(0x49, rail, clock_dyn, faults.clone(), 0));
+        }
+        let bus = Rc::new(RefCell::new(SimBus::new(devices)));
+        let cfg = SenseConfig::default();
+        let sa = SupplyAdcConfig::default();
+        let mut adc =
+            CurrentAdc::new(RcDevice::new(bus.clone()), &cfg).map_err(|(e, _)| e).expect("adc");
+        let mut supply_adc = with_supply.then(|| {
+            CurrentAdc::open(RcDevice::new(bus.clone()), sa.address, 860, sa.full_scale_v)
+                .map_err(|(e, _)| e)
+                .expect("supply adc")
+        });
+        let conv = Converter::new(&cfg, None);
+        let mut totals = Totals::default();
+        let mut supply = None;
+        let scans = 200_000u64;
+        let tx0 = faults.transactions.load(std::sync::atomic::Ordering::Relaxed);
+        let t = Instant::now();
+        for k in 0..scans {
+            clock.advance(Duration::from_micros(1163));
+            let raw = adc.scan(&mut || {}).expect("scan");
+            if let Some(s) = supply_adc.as_mut()
+                && k % u64::from(sa.every_scans) == 0
+            {
+                supply = Some(sa.volts(s.read(0, &mut || {}).expect("supply")));
+            }
+            let r = conv.record(k * 1163, raw, supply, Some(22.2), false);
+            totals.add(&r);
+        }
+        let per = t.elapsed().as_secs_f64() / scans as f64 * 1e6;
+        let tx = faults.transactions.load(std::sync::atomic::Ordering::Relaxed) - tx0;
+        println!(
+            "CPU per 4-channel scan{} (driver + conversion + integration, bus wait excluded): {per:.2} µs ({:.2} I²C transactions per scan; {:.1} kJ integrated)",
+            if with_supply { ", supply ADC every 64 scans" } else { "" },
+            tx as f64 / scans as f64,
+            totals.energy_kj
+        );
     }
-    let per = t.elapsed().as_secs_f64() / scans as f64 * 1e6;
-    let tx = faults.transactions.load(std::sync::atomic::Ordering::Relaxed) - tx0;
-    println!(
-        "CPU per 4-channel scan (driver + conversion + integration, bus wait excluded): {per:.2} µs ({} I²C transactions per scan; {:.1} kJ integrated)",
-        tx / scans,
-        totals.energy_kj
-    );
 }

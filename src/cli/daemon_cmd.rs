@@ -390,6 +390,11 @@ pub fn run_status(args: &StatusArgs) -> Result<()> {
         s["faults"],
         s["last_fault"].as_str().map(|f| format!(" (last: {f})")).unwrap_or_default()
     );
+    if let Some(v) = s["supply_v"].as_f64() {
+        println!("  supply    {v:.3} V measured ({} supply ADC faults)", s["supply_faults"]);
+    } else if s["supply_faults"].as_u64().is_some_and(|n| n > 0) {
+        println!("  supply    not measured: {} supply ADC faults", s["supply_faults"]);
+    }
     if let Some(z) = e["zero_error"].as_str() {
         println!("  zero      {z}");
     }

@@ -415,6 +415,30 @@ mod tests {
         }
     }
 
+    /// The commented-out supply ADC example is a working configuration.
+    #[test]
+    fn the_shipped_supply_adc_example_parses() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/eecpp.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut left = 0;
+        let enabled: Vec<&str> = text
+            .lines()
+            .map(|l| {
+                if l == "# [sense.supply_adc]" {
+                    left = 6;
+                }
+                if left > 0 {
+                    left -= 1;
+                    l.strip_prefix("# ").unwrap_or(l)
+                } else {
+                    l
+                }
+            })
+            .collect();
+        let c = DaemonConfig::parse(&enabled.join("\n")).unwrap();
+        assert_eq!(c.sense.supply_adc, Some(crate::sense::SupplyAdcConfig::default()));
+    }
+
     #[test]
     fn errors_name_the_field() {
         let e = DaemonConfig::parse("[fit]\nmin_segments = 1\n").unwrap_err();

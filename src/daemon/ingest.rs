@@ -204,7 +204,7 @@ impl Ingest {
                 }
                 continue;
             }
-            let rec = self.converter.record(t_us, s.raw, volts, s.gap_before);
+            let rec = self.converter.record(t_us, s.raw, s.supply_v, volts, s.gap_before);
             if s.gap_before {
                 self.segmenter.gap(t_us);
             }
@@ -240,7 +240,7 @@ impl Ingest {
 
     fn calibrate(&mut self, s: &RawScan) {
         let v: [f64; 4] = std::array::from_fn(|k| self.converter.sensor_volts(s.raw[k]));
-        let Some(verdict) = self.zero.push(s.t, v, unix_ms()) else { return };
+        let Some(verdict) = self.zero.push(s.t, v, s.supply_v, unix_ms()) else { return };
         match verdict {
             Ok(z) => {
                 if let Err(m) = z.save(&self.p.zero_path) {

@@ -2,7 +2,7 @@
 //! one after another in single-shot mode (in continuous mode the first
 //! result after a multiplexer switch still belongs to the previous channel).
 //! Generic over any embedded-hal 1.0 I²C bus: rppal on the Pi, a mock or the
-//! simulated ADC in tests.
+//! simulated ADC in tests. The optional supply ADC is one more of these.
 
 use super::config::SenseConfig;
 use ads1x1x::{Ads1x1x, DataRate16Bit, FullScaleRange, TargetAddr, channel, ic, mode};
@@ -79,17 +79,29 @@ fn full_scale(v: f64) -> FullScaleRange {
 }
 
 impl<I2C: I2c> CurrentAdc<I2C> {
-    /// Configures data rate and range. On failure the bus is handed back.
+    /// The current ADC of `cfg`: configures data rate and range. On
+    /// failure the bus is handed back.
     pub fn new(i2c: I2C, cfg: &SenseConfig) -> Result<Self, (AdcError, I2C)> {
-        let mut dev = Ads1x1x::new_ads1115(i2c, target(cfg.address));
-        if let Err(e) = dev.set_data_rate(data_rate(cfg.data_rate_sps)) {
+        Self::open(i2c, cfg.address, cfg.data_rate_sps, cfg.full_scale_v)
+    }
+
+    /// Any ADS1115 (the supply ADC too) at `address` with this data rate
+    /// and full-scale range.
+    pub fn open(
+        i2c: I2C,
+        address: u8,
+        data_rate_sps: u32,
+        full_scale_v: f64,
+    ) -> Result<Self, (AdcError, I2C)> {
+        let mut dev = Ads1x1x::new_ads1115(i2c, target(address));
+        if let Err(e) = dev.set_data_rate(data_rate(data_rate_sps)) {
             return Err((classify(e), dev.destroy_ads1115()));
         }
-        if let Err(e) = dev.set_full_scale_range(full_scale(cfg.full_scale_v)) {
+        if let Err(e) = dev.set_full_scale_range(full_scale(full_scale_v)) {
             return Err((classify(e), dev.destroy_ads1115()));
         }
         // A conversion takes 1/rate; allow 20 of them before giving up.
-        Ok(CurrentAdc { dev, lsb_v: cfg.full_scale_v / 32768.0, max_polls: 1000 })
+        Ok(CurrentAdc { dev, lsb_v: full_scale_v / 32768.0, max_polls: 1000 })
     }
 
     /// Volts per ADC count.

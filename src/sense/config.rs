@@ -29,6 +29,9 @@ pub struct SenseConfig {
     pub nominal_battery_v: f64,
     /// Zero calibration.
     pub zero: ZeroConfig,
+    /// An optional second ADS1115 on the same bus measuring the sensors'
+    /// supply, for the ratiometric correction (`supply_v` is used without it).
+    pub supply_adc: Option<SupplyAdcConfig>,
     /// Scans per batch handed to the logger, and batches the queue holds.
     pub batch_scans: usize,
     pub queue_batches: usize,
@@ -45,6 +48,38 @@ pub struct ZeroConfig {
     /// Largest change (A) from the previous offsets that is believable.
     pub max_shift_a: f64,
 }
+
+/// The second ADS1115 that measures the ACS712 supply rail.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SupplyAdcConfig {
+    /// Its address (0x48–0x4B), different from the current ADC's.
+    pub address: u8,
+    /// The input (0–3) wired to the supply rail.
+    pub channel: u8,
+    /// ADC volts per supply volt (e.g. 0.5 with two equal resistors; 1 if none).
+    pub divider: f64,
+    /// Full-scale range, volts (one of the ADS1115's).
+    pub full_scale_v: f64,
+    /// Read the supply once every this many current scans (it moves slowly).
+    pub every_scans: u32,
+}
+
+impl Default for SupplyAdcConfig {
+    fn default() -> Self {
+        SupplyAdcConfig {
+            address: 0x49,
+            channel: 0,
+            divider: 1.0,
+            full_scale_v: 6.144,
+            every_scans: 64,
+        }
+    }
+}
+
+/// Supply readings outside this range (volts) are not believed: the ACS712
+/// runs from 4.5–5.5 V, so such a reading is a wiring or divider error.
+pub const SUPPLY_PLAUSIBLE_V: (f64, f64) = (4.0, 6.0);
 
 impl Default for ZeroConfig {
     fn default() -> Self {
@@ -65,6 +100,7 @@ impl Default for SenseConfig {
             divider: 1.0,
             nominal_battery_v: 22.2,
             zero: ZeroConfig::default(),
+            supply_adc: None,
             batch_scans: 32,
             queue_batches: 256,
         }
@@ -140,6 +176,9 @@ impl SenseConfig {
         if self.queue_batches == 0 || self.queue_batches > 100_000 {
             return Err(bad("queue_batches", self.queue_batches, "between 1 and 100000"));
         }
+        if let Some(sa) = &self.supply_adc {
+            sa.validate(self.address, self.supply_v)?;
+        }
         // The sensor's swing, after the divider, must fit the ADC range.
         let top = self.supply_v * self.divider;
         if top > self.full_scale_v + 1e-9 {
@@ -161,6 +200,52 @@ impl SenseConfig {
             SensorModel::parse(&self.sensor).map_or(0.1, |m| m.sensitivity_v_per_a())
         });
         Acs712 { sensitivity_5v: s, supply_v: self.supply_v }
+    }
+}
+
+impl SupplyAdcConfig {
+    fn validate(&self, current_address: u8, supply_v: f64) -> Result<(), ConfigError> {
+        if !(0x48..=0x4b).contains(&self.address) || self.address == current_address {
+            return Err(bad(
+                "supply_adc.address",
+                format!("{:#04x}", self.address),
+                &format!(
+                    "0x48, 0x49, 0x4A or 0x4B, and not the current ADC's {current_address:#04x}"
+                ),
+            ));
+        }
+        if self.channel > 3 {
+            return Err(bad("supply_adc.channel", self.channel, "an input 0, 1, 2 or 3"));
+        }
+        positive("supply_adc.divider", self.divider, 1.0)?;
+        if !FULL_SCALES.iter().any(|&f| (f - self.full_scale_v).abs() < 1e-9) {
+            return Err(bad(
+                "supply_adc.full_scale_v",
+                self.full_scale_v,
+                "one of 6.144, 4.096, 2.048, 1.024, 0.512, 0.256",
+            ));
+        }
+        let top = SUPPLY_PLAUSIBLE_V.1.max(supply_v) * self.divider;
+        if top > self.full_scale_v + 1e-9 {
+            return Err(bad(
+                "supply_adc.full_scale_v",
+                self.full_scale_v,
+                &format!(
+                    "a supply of up to {} V reaches {top:.2} V at the ADC through divider {}: choose a larger range or a smaller divider",
+                    SUPPLY_PLAUSIBLE_V.1.max(supply_v),
+                    self.divider
+                ),
+            ));
+        }
+        if self.every_scans == 0 || self.every_scans > 100_000 {
+            return Err(bad("supply_adc.every_scans", self.every_scans, "between 1 and 100000"));
+        }
+        Ok(())
+    }
+
+    /// Supply volts for a raw count of its ADC.
+    pub fn volts(&self, raw: i16) -> f64 {
+        f64::from(raw) * self.full_scale_v / 32768.0 / self.divider
     }
 }
 
@@ -189,5 +274,22 @@ mod tests {
             .validate()
             .unwrap_err();
         assert_eq!(e.field, "nominal_battery_v");
+        let with = |sa: SupplyAdcConfig| SenseConfig { supply_adc: Some(sa), ..Default::default() };
+        assert_eq!(with(SupplyAdcConfig::default()).validate(), Ok(()));
+        let e =
+            with(SupplyAdcConfig { address: 0x48, ..Default::default() }).validate().unwrap_err();
+        assert!(e.to_string().starts_with("sense.supply_adc.address = 0x48"), "{e}");
+        assert!(e.to_string().contains("not the current ADC's 0x48"), "{e}");
+        let e = with(SupplyAdcConfig { channel: 4, ..Default::default() }).validate().unwrap_err();
+        assert_eq!(e.field, "supply_adc.channel");
+        let e = with(SupplyAdcConfig { full_scale_v: 4.096, ..Default::default() })
+            .validate()
+            .unwrap_err();
+        assert!(e.to_string().contains("smaller divider"), "{e}");
+        assert_eq!(
+            with(SupplyAdcConfig { full_scale_v: 4.096, divider: 0.5, ..Default::default() })
+                .validate(),
+            Ok(())
+        );
     }
 }

@@ -1,7 +1,9 @@
 //! From raw ADC counts to a stored sample: counts → ADC volts → sensor volts
 //! (undoing any divider) → amps against the zero offsets; saturation flagged
 //! at the sensor's rails or the ADC's full scale; the battery voltage from
-//! the autopilot when known, else the configured nominal.
+//! the autopilot when known, else the configured nominal. With a measured
+//! supply both the sensitivity and the zero offsets (taken at the supply of
+//! their calibration) scale with it — the ACS712 is ratiometric.
 
 use super::acs712::Acs712;
 use super::config::SenseConfig;
@@ -42,10 +44,19 @@ impl Converter {
         f64::from(raw) * self.volts_per_count
     }
 
-    /// Amps of each channel for one scan.
-    pub fn amps(&self, raw: [i16; 4]) -> [f64; 4] {
+    /// The zero offset of channel `k` at supply `supply_v`.
+    fn zero_at(&self, k: usize, supply_v: Option<f64>) -> f64 {
+        match (supply_v, self.zero.supply_v) {
+            (Some(now), Some(then)) if then > 0.0 => self.zero.volts[k] * now / then,
+            _ => self.zero.volts[k],
+        }
+    }
+
+    /// Amps of each channel for one scan; `supply_v` is the measured
+    /// sensor supply, if any.
+    pub fn amps(&self, raw: [i16; 4], supply_v: Option<f64>) -> [f64; 4] {
         std::array::from_fn(|k| {
-            self.sensor.amps(self.sensor_volts(raw[k]), self.zero.volts[k], None)
+            self.sensor.amps(self.sensor_volts(raw[k]), self.zero_at(k, supply_v), supply_v)
         })
     }
 
@@ -54,12 +65,16 @@ impl Converter {
         &self,
         t_us: u64,
         raw: [i16; 4],
+        supply_v: Option<f64>,
         battery_v: Option<f64>,
         gap_before: bool,
     ) -> SampleRecord {
         let mut flags = 0u8;
         for (k, &r) in raw.iter().enumerate() {
-            if r == i16::MAX || r == i16::MIN || self.sensor.saturated(self.sensor_volts(r), None) {
+            if r == i16::MAX
+                || r == i16::MIN
+                || self.sensor.saturated(self.sensor_volts(r), supply_v)
+            {
                 flags |= 1 << k;
             }
         }
@@ -69,6 +84,11 @@ impl Converter {
         if gap_before {
             flags |= flag::GAP_BEFORE;
         }
-        SampleRecord::new(t_us, self.amps(raw), battery_v.unwrap_or(self.nominal_battery_v), flags)
+        SampleRecord::new(
+            t_us,
+            self.amps(raw, supply_v),
+            battery_v.unwrap_or(self.nominal_battery_v),
+            flags,
+        )
     }
 }

@@ -19,10 +19,10 @@ mod zero;
 
 pub use acs712::{Acs712, SensorModel};
 pub use adc::{AdcError, CurrentAdc};
-pub use config::{ConfigError, DATA_RATES, FULL_SCALES, SenseConfig, ZeroConfig};
+pub use config::{ConfigError, DATA_RATES, FULL_SCALES, SenseConfig, SupplyAdcConfig, ZeroConfig};
 pub use convert::Converter;
 #[cfg(feature = "rpi")]
 pub use rpi::open_bus;
 pub use sampler::{RawScan, Sampler, SamplerReport, SamplerStats};
-pub use sim_adc::{Signal, SimAds1115, SimFaults, SimI2cError};
+pub use sim_adc::{Signal, SimAds1115, SimBus, SimFaults, SimI2cError};
 pub use zero::{ZeroCalibrator, ZeroError, ZeroOffsets};

@@ -4,13 +4,19 @@
 //! consumer — a full queue drops the batch and counts it — and it never
 //! gives up: a bus error or a missing device is counted, reported, retried
 //! with backoff (10 ms doubling to 1 s, the bus reopened), and the first
-//! scan after it carries a gap mark.
+//! scan after it carries a gap mark. With a supply ADC configured, the
+//! sensors' supply is read on the same bus every few scans and carried on
+//! each scan; a supply fault only costs the correction (counted, retried),
+//! never the currents.
 
 use super::adc::{AdcError, CurrentAdc};
-use super::config::SenseConfig;
+use super::config::{SUPPLY_PLAUSIBLE_V, SenseConfig, SupplyAdcConfig};
 use crate::clock::Clock;
 use embedded_hal::i2c::I2c;
+use embedded_hal_bus::i2c::RcDevice;
 use serde::Serialize;
+use std::cell::RefCell;
+use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
@@ -23,6 +29,9 @@ pub struct RawScan {
     /// Monotonic time of the scan's middle.
     pub t: Duration,
     pub raw: [i16; 4],
+    /// The sensors' supply, volts, from the supply ADC's latest good
+    /// reading; `None` without one (the configured supply applies).
+    pub supply_v: Option<f64>,
     /// Scans were lost just before this one (fault or full queue).
     pub gap_before: bool,
 }
@@ -36,6 +45,10 @@ pub struct SamplerStats {
     pub dropped_scans: AtomicU64,
     pub faults: AtomicU64,
     pub reconnects: AtomicU64,
+    /// Supply ADC readings that failed or were implausible.
+    pub supply_faults: AtomicU64,
+    /// Latest good supply reading, millivolts (0 = none yet).
+    supply_mv: AtomicU64,
     last_fault: Mutex<Option<String>>,
 }
 
@@ -48,12 +61,22 @@ pub struct SamplerReport {
     pub dropped_scans: u64,
     pub faults: u64,
     pub reconnects: u64,
+    pub supply_faults: u64,
+    /// Latest measured sensor supply, volts (with a supply ADC).
+    pub supply_v: Option<f64>,
     pub last_fault: Option<String>,
 }
 
 impl SamplerStats {
     fn fault(&self, msg: String) {
         self.faults.fetch_add(1, Ordering::Relaxed);
+        if let Ok(mut m) = self.last_fault.lock() {
+            *m = Some(msg);
+        }
+    }
+
+    fn supply_fault(&self, msg: String) {
+        self.supply_faults.fetch_add(1, Ordering::Relaxed);
         if let Ok(mut m) = self.last_fault.lock() {
             *m = Some(msg);
         }
@@ -67,6 +90,11 @@ impl SamplerStats {
             dropped_scans: self.dropped_scans.load(Ordering::Relaxed),
             faults: self.faults.load(Ordering::Relaxed),
             reconnects: self.reconnects.load(Ordering::Relaxed),
+            supply_faults: self.supply_faults.load(Ordering::Relaxed),
+            supply_v: match self.supply_mv.load(Ordering::Relaxed) {
+                0 => None,
+                mv => Some(mv as f64 / 1000.0),
+            },
             last_fault: self.last_fault.lock().ok().and_then(|m| m.clone()),
         }
     }
@@ -138,6 +166,82 @@ fn pause(stop: &AtomicBool, d: Duration) {
     }
 }
 
+/// Reads the supply ADC every `every_scans` scans, on its own handle of the
+/// shared bus.
+struct SupplyReader<I2C: I2c> {
+    cfg: SupplyAdcConfig,
+    data_rate_sps: u32,
+    adc: Option<CurrentAdc<RcDevice<I2C>>>,
+    last: Option<f64>,
+    countdown: u32,
+    /// Scans to wait after a failure: doubles up to 64 × `every_scans`.
+    retry_after: u32,
+}
+
+impl<I2C: I2c> SupplyReader<I2C> {
+    fn new(cfg: SupplyAdcConfig, data_rate_sps: u32) -> Self {
+        let retry_after = cfg.every_scans;
+        SupplyReader { cfg, data_rate_sps, adc: None, last: None, countdown: 0, retry_after }
+    }
+
+    fn failed(&mut self, stats: &SamplerStats, msg: String) -> Option<f64> {
+        stats.supply_fault(msg);
+        self.countdown = self.retry_after;
+        self.retry_after = (self.retry_after.saturating_mul(2)).min(self.cfg.every_scans * 64);
+        self.last = None;
+        None
+    }
+
+    /// The supply to stamp on the next scan, reading it when due.
+    fn next(
+        &mut self,
+        bus: &Rc<RefCell<I2C>>,
+        wait: &mut dyn FnMut(),
+        stats: &SamplerStats,
+    ) -> Option<f64> {
+        if self.countdown > 0 {
+            self.countdown -= 1;
+            return self.last;
+        }
+        self.countdown = self.cfg.every_scans.saturating_sub(1);
+        let at = self.cfg.address;
+        if self.adc.is_none() {
+            match CurrentAdc::open(
+                RcDevice::new(bus.clone()),
+                at,
+                self.data_rate_sps,
+                self.cfg.full_scale_v,
+            ) {
+                Ok(a) => self.adc = Some(a),
+                Err((e, _)) => {
+                    return self.failed(stats, format!("supply ADS1115 at {at:#04x}: {e}"));
+                }
+            }
+        }
+        let read = self.adc.as_mut().map(|a| a.read(usize::from(self.cfg.channel), wait));
+        match read {
+            Some(Ok(raw)) => {
+                let v = self.cfg.volts(raw);
+                if !(SUPPLY_PLAUSIBLE_V.0..=SUPPLY_PLAUSIBLE_V.1).contains(&v) {
+                    return self.failed(stats, format!(
+                        "supply ADS1115 at {at:#04x} input {} reads {v:.3} V, outside {}–{} V: check the wiring and supply_adc.divider",
+                        self.cfg.channel, SUPPLY_PLAUSIBLE_V.0, SUPPLY_PLAUSIBLE_V.1
+                    ));
+                }
+                stats.supply_mv.store((v * 1000.0).round() as u64, Ordering::Relaxed);
+                self.retry_after = self.cfg.every_scans;
+                self.last = Some(v);
+                self.last
+            }
+            Some(Err(e)) => {
+                self.adc = None;
+                self.failed(stats, format!("reading the supply ADS1115 at {at:#04x}: {e}"))
+            }
+            None => None,
+        }
+    }
+}
+
 fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
     open_bus: &mut F,
     cfg: &SenseConfig,
@@ -170,7 +274,10 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
                 continue;
             }
         };
-        let mut adc = match CurrentAdc::new(bus, cfg) {
+        // Both ADCs talk through handles of one bus, in this thread only.
+        let bus = Rc::new(RefCell::new(bus));
+        let mut supply = cfg.supply_adc.clone().map(|c| SupplyReader::new(c, cfg.data_rate_sps));
+        let mut adc = match CurrentAdc::new(RcDevice::new(bus.clone()), cfg) {
             Ok(a) => a,
             Err((e, _bus)) => {
                 stats.fault(format!("ADS1115 at {:#04x} on {}: {e}", cfg.address, cfg.bus));
@@ -187,9 +294,11 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
                 Ok(raw) => {
                     backoff = BACKOFF_MIN;
                     let t1 = clock.now();
+                    let supply_v = supply.as_mut().and_then(|s| s.next(&bus, &mut wait, stats));
                     batch.push(RawScan {
                         t: t0 + (t1.saturating_sub(t0)) / 2,
                         raw,
+                        supply_v,
                         gap_before: gap,
                     });
                     gap = false;

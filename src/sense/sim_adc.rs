@@ -155,3 +155,33 @@ impl I2c for SimAds1115 {
         Ok(())
     }
 }
+
+/// Several simulated ADS1115s on one simulated bus, each answering at its
+/// own address (the current ADC and a supply ADC, say). Addresses nobody
+/// answers are not acknowledged.
+pub struct SimBus {
+    devices: Vec<SimAds1115>,
+}
+
+impl SimBus {
+    pub fn new(devices: Vec<SimAds1115>) -> Self {
+        SimBus { devices }
+    }
+}
+
+impl ErrorType for SimBus {
+    type Error = SimI2cError;
+}
+
+impl I2c for SimBus {
+    fn transaction(
+        &mut self,
+        address: u8,
+        operations: &mut [Operation<'_>],
+    ) -> Result<(), Self::Error> {
+        match self.devices.iter_mut().find(|d| d.address == address) {
+            Some(d) => d.transaction(address, operations),
+            None => Err(SimI2cError(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address))),
+        }
+    }
+}

@@ -17,12 +17,22 @@ pub struct ZeroOffsets {
     pub noise_a: [f64; 4],
     pub scans: u32,
     pub unix_ms: u64,
+    /// The measured sensor supply during calibration, volts (`None` when
+    /// there is no supply ADC); offsets scale with it.
+    #[serde(default)]
+    pub supply_v: Option<f64>,
 }
 
 impl ZeroOffsets {
     /// Offsets at the sensor's nominal mid-supply, before any calibration.
     pub fn nominal(sensor: &Acs712) -> Self {
-        ZeroOffsets { volts: [sensor.nominal_zero_v(); 4], noise_a: [0.0; 4], scans: 0, unix_ms: 0 }
+        ZeroOffsets {
+            volts: [sensor.nominal_zero_v(); 4],
+            noise_a: [0.0; 4],
+            scans: 0,
+            unix_ms: 0,
+            supply_v: None,
+        }
     }
 
     /// Reads offsets saved by [`save`](Self::save); `None` if there are none yet.
@@ -64,11 +74,13 @@ pub enum ZeroError {
 pub struct ZeroCalibrator {
     cfg: ZeroConfig,
     sensor: Acs712,
-    previous: Option<[f64; 4]>,
+    previous: Option<([f64; 4], Option<f64>)>,
     start: Option<Duration>,
     n: u32,
     sum: [f64; 4],
     sum_sq: [f64; 4],
+    /// Sum of the measured supply, while every scan had one.
+    supply_sum: Option<f64>,
 }
 
 impl ZeroCalibrator {
@@ -76,23 +88,26 @@ impl ZeroCalibrator {
         ZeroCalibrator {
             cfg,
             sensor,
-            previous: previous.filter(|p| p.scans > 0).map(|p| p.volts),
+            previous: previous.filter(|p| p.scans > 0).map(|p| (p.volts, p.supply_v)),
             start: None,
             n: 0,
             sum: [0.0; 4],
             sum_sq: [0.0; 4],
+            supply_sum: Some(0.0),
         }
     }
 
-    /// Adds one scan of sensor-output volts taken at `t`; once the window is
-    /// full, the verdict.
+    /// Adds one scan of sensor-output volts taken at `t` (with the measured
+    /// supply, if any); once the window is full, the verdict.
     pub fn push(
         &mut self,
         t: Duration,
         volts: [f64; 4],
+        supply_v: Option<f64>,
         unix_ms: u64,
     ) -> Option<Result<ZeroOffsets, ZeroError>> {
         let start = *self.start.get_or_insert(t);
+        self.supply_sum = self.supply_sum.zip(supply_v).map(|(a, b)| a + b);
         for (k, v) in volts.iter().enumerate() {
             self.sum[k] += v;
             self.sum_sq[k] += v * v;
@@ -109,7 +124,8 @@ impl ZeroCalibrator {
             return Err(ZeroError::TooFewScans(self.n));
         }
         let n = f64::from(self.n);
-        let per_amp = self.sensor.sensitivity_5v * self.sensor.supply_v / 5.0;
+        let supply_v = self.supply_sum.map(|s| s / n);
+        let per_amp = self.sensor.sensitivity_5v * supply_v.unwrap_or(self.sensor.supply_v) / 5.0;
         let mut volts = [0.0; 4];
         let mut noise_a = [0.0; 4];
         for k in 0..4 {
@@ -124,8 +140,13 @@ impl ZeroCalibrator {
                     max_a: self.cfg.max_noise_a,
                 });
             }
-            if let Some(prev) = self.previous {
-                let shift_a = (mean - prev[k]).abs() / per_amp;
+            if let Some((prev, prev_supply)) = self.previous {
+                // Compare at today's supply when both were measured.
+                let was = match (supply_v, prev_supply) {
+                    (Some(now), Some(then)) if then > 0.0 => prev[k] * now / then,
+                    _ => prev[k],
+                };
+                let shift_a = (mean - was).abs() / per_amp;
                 if shift_a > self.cfg.max_shift_a {
                     return Err(ZeroError::Shifted {
                         channel: k + 1,
@@ -135,7 +156,7 @@ impl ZeroCalibrator {
                 }
             }
         }
-        Ok(ZeroOffsets { volts, noise_a, scans: self.n, unix_ms })
+        Ok(ZeroOffsets { volts, noise_a, scans: self.n, unix_ms, supply_v })
     }
 }
 
@@ -152,7 +173,7 @@ mod tests {
         f: impl Fn(u32) -> [f64; 4],
     ) -> Result<ZeroOffsets, ZeroError> {
         for i in 0..10_000u32 {
-            if let Some(r) = cal.push(Duration::from_millis(u64::from(i) * 5), f(i), 0) {
+            if let Some(r) = cal.push(Duration::from_millis(u64::from(i) * 5), f(i), None, 0) {
                 return r;
             }
         }
@@ -179,6 +200,7 @@ mod tests {
             noise_a: [0.0; 4],
             scans: 400,
             unix_ms: 0,
+            supply_v: None,
         };
         let e = run(&mut ZeroCalibrator::new(cfg, sensor(), Some(&prev)), quiet).unwrap_err();
         assert!(matches!(e, ZeroError::Shifted { channel: 3, .. }), "{e}");
