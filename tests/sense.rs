@@ -305,10 +305,18 @@ fn a_measured_supply_corrects_sensitivity_and_zero() {
     std::thread::sleep(Duration::from_millis(30));
     let _ = collect(&s, 30);
     let scans = collect(&s, 50);
-    let r = s.stop();
+    let r = s.stats.report();
     let last = scans.last().expect("scans after the sag");
     assert!((last.supply_v.unwrap() - 4.75).abs() < 0.001, "{:?}", last.supply_v);
     assert!((r.supply_v.unwrap() - 4.75).abs() < 0.001 && r.supply_faults == 0, "{r:?}");
+    // A broken supply wire reads 2 V: not believed, reported, the configured supply used.
+    supply.store(2.0f64.to_bits(), Ordering::Relaxed);
+    let _ = collect(&s, 50);
+    let broken = collect(&s, 80);
+    let rb = s.stop();
+    assert!(broken.last().is_some_and(|x| x.supply_v.is_none()), "{rb:?}");
+    assert!(rb.supply_v.is_none() && rb.supply_faults > 0, "{rb:?}");
+    assert!(rb.last_fault.as_deref().is_some_and(|f| f.contains("outside 4–6 V")), "{rb:?}");
     let measured = conv.amps(last.raw, last.supply_v);
     let assumed = conv.amps(last.raw, None);
     for k in 0..4 {

@@ -47,7 +47,7 @@ pub struct SamplerStats {
     pub reconnects: AtomicU64,
     /// Supply ADC readings that failed or were implausible.
     pub supply_faults: AtomicU64,
-    /// Latest good supply reading, millivolts (0 = none yet).
+    /// Latest good supply reading, millivolts (0 = none, or the last read failed).
     supply_mv: AtomicU64,
     last_fault: Mutex<Option<String>>,
 }
@@ -186,6 +186,8 @@ impl<I2C: I2c> SupplyReader<I2C> {
 
     fn failed(&mut self, stats: &SamplerStats, msg: String) -> Option<f64> {
         stats.supply_fault(msg);
+        // Until it reads again, nothing is being measured.
+        stats.supply_mv.store(0, Ordering::Relaxed);
         self.countdown = self.retry_after;
         self.retry_after = (self.retry_after.saturating_mul(2)).min(self.cfg.every_scans * 64);
         self.last = None;
