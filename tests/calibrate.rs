@@ -11,6 +11,7 @@ use eecpp::area::{LatLon, LocalFrame};
 use eecpp::calib::{self, CalibSettings};
 use eecpp::daemon::segmenter::Segmenter;
 use eecpp::daemon::{Daemon, DaemonConfig};
+use eecpp::energy::EnergyModel;
 use eecpp::mav::Autopilot;
 use eecpp::mav::mission::items_for;
 use eecpp::mission::{MissionEnd, cmd, write_qgc_plan};
@@ -329,5 +330,60 @@ fn the_cli_plans_inside_the_box_and_refuses_a_fit_without_legs() {
         String::from_utf8_lossy(&r.stderr)
     );
     assert!(!dir.join("calibration.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_calibration_applied_while_the_daemon_runs_is_taken_up() {
+    let _turn = one_at_a_time();
+    let dir = std::env::temp_dir().join(format!("eecpp-calib-live-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let store_dir = dir.join("store");
+    let mut cfg = DaemonConfig::default();
+    cfg.store.dir = store_dir.clone();
+    cfg.api.enabled = false;
+    cfg.link.address = "tcpout:127.0.0.1:9".into();
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let (before, broken, after) = rt.block_on(async {
+        let d = common::idle_daemon(cfg).await.unwrap();
+        let mut pol = d.policy.clone();
+        let wait = |pol: &mut tokio::sync::watch::Receiver<eecpp::daemon::policy::PolicyStatus>,
+                    want: &'static str| {
+            let mut pol = pol.clone();
+            async move {
+                tokio::time::timeout(
+                    Duration::from_secs(5),
+                    pol.wait_for(|p| p.model_source.starts_with(want)),
+                )
+                .await
+                .ok()
+                .and_then(|r| r.ok().map(|p| p.clone()))
+            }
+        };
+        let before = wait(&mut pol, "config").await.expect("starts from the config");
+        let path = calib::applied::path_for(&store_dir);
+        // A file that is not a calibration changes nothing.
+        std::fs::write(&path, "{ not json").unwrap();
+        tokio::time::sleep(Duration::from_millis(1500)).await;
+        let broken = pol.borrow().clone();
+        let applied = calib::applied::AppliedCalibration {
+            lambda_kj_per_m: 0.085,
+            gamma_kj_per_deg: 0.031,
+            lambda_ci95: 0.002,
+            gamma_ci95: 0.001,
+            unix_ms: 1,
+            flights: vec![4, 5],
+        };
+        applied.save(&path).unwrap();
+        let after = wait(&mut pol, "calibration").await;
+        d.shutdown().await;
+        (before, broken, after)
+    });
+    assert_eq!(before.model, EnergyModel::PAPER);
+    assert_eq!(broken.model, EnergyModel::PAPER, "{}", broken.model_source);
+    let after = after.expect("the applied calibration is taken up within seconds");
+    assert_eq!(after.model_source, "calibration of flights [4, 5]");
+    assert!((after.model.lambda_kj_per_m - 0.085).abs() < 1e-12);
+    assert!((after.model.gamma_kj_per_deg - 0.031).abs() < 1e-12);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,6 +1,7 @@
 //! The calibration a user applied (`eecpp calibrate fit --apply`): a small
 //! JSON file next to the energy store, `calibration.json`, that the daemon
-//! starts from when it is newer than the last fit it adopted itself.
+//! starts from when it is newer than the last fit it adopted itself, and
+//! takes up while running as soon as it is disarmed.
 //! Written to a temporary file and renamed, so a reader never sees half.
 
 use serde::{Deserialize, Serialize};

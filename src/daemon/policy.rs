@@ -168,6 +168,8 @@ struct Policy {
     ccfg: CommandConfig,
     reserve_acted: bool,
     uploaded_at: Option<Instant>,
+    /// When `calibration.json` was last looked at (its modification time).
+    calibration_seen: Option<SystemTime>,
 }
 
 fn unix_ms() -> u64 {
@@ -198,7 +200,10 @@ pub async fn run(p: PolicyParts) {
         ccfg: CommandConfig::default(),
         reserve_acted: false,
         uploaded_at: None,
+        calibration_seen: None,
     };
+    // The starting model already weighed the calibration file as it is now.
+    pol.calibration_seen = pol.calibration_mtime();
     pol.reload_assignment();
     pol.publish();
     let mut telemetry = pol.p.link.telemetry();
@@ -234,6 +239,7 @@ pub async fn run(p: PolicyParts) {
                 pol.on_telemetry(&t).await;
             }
             _ = tick.tick() => {
+                pol.reload_calibration_if_applied();
                 if pol.assignment_file_changed() {
                     pol.reload_assignment();
                     if pol.flying() {
@@ -271,6 +277,45 @@ impl Policy {
     fn flying(&self) -> bool {
         let t = self.telemetry();
         t.armed && t.position.is_some_and(|p| p.rel_alt_m >= self.p.cfg.replan.coverage_min_alt_m)
+    }
+
+    // ----- calibration applied while running -----
+
+    fn calibration_mtime(&self) -> Option<SystemTime> {
+        let path = crate::calib::applied::path_for(&self.p.cfg.store.dir);
+        std::fs::metadata(path).and_then(|m| m.modified()).ok()
+    }
+
+    /// `eecpp calibrate fit --apply` while the daemon runs: the new
+    /// calibration becomes the planning model at once when disarmed, or at
+    /// the next disarm (never in the middle of a flight).
+    fn reload_calibration_if_applied(&mut self) {
+        if !self.p.cfg.model.resume || self.telemetry().armed {
+            return;
+        }
+        let mtime = self.calibration_mtime();
+        if mtime.is_none() || mtime == self.calibration_seen {
+            return;
+        }
+        self.calibration_seen = mtime;
+        let path = crate::calib::applied::path_for(&self.p.cfg.store.dir);
+        match crate::calib::applied::AppliedCalibration::load(&path) {
+            Ok(Some(c)) => match EnergyModel::new(c.lambda_kj_per_m, c.gamma_kj_per_deg) {
+                Ok(m) => {
+                    tracing::info!(
+                        "calibration applied: λ = {} kJ/m, γ = {} kJ/deg (flights {:?})",
+                        m.lambda_kj_per_m,
+                        m.gamma_kj_per_deg,
+                        c.flights
+                    );
+                    self.st.model = m;
+                    self.st.model_source = format!("calibration of flights {:?}", c.flights);
+                }
+                Err(e) => tracing::warn!("{}: not used: {e}", path.display()),
+            },
+            Ok(None) => {}
+            Err(e) => tracing::warn!("ignoring the applied calibration: {e}"),
+        }
     }
 
     // ----- assignment -----
