@@ -318,3 +318,60 @@ fn the_daemon_binary_notifies_systemd_and_stops_on_sigterm() {
     let status = child.wait().unwrap();
     assert!(status.success(), "{status:?}");
 }
+
+#[test]
+fn an_assignment_given_through_the_api_is_checked_kept_and_used() {
+    let _turn = one_flight_at_a_time();
+    let dir = temp_dir("assign");
+    let out = dir.join("plan");
+    let r = common::eecpp()
+        .args(["plan", "--map", "config/examples/area4.txt", "--origin", "43.0,-78.79", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let file = out.join("drone-1.assignment.json");
+    let rt = runtime();
+    let mut cfg = sim_config(&dir.join("store"));
+    cfg.link.address = "tcpout:127.0.0.1:9".into();
+    cfg.api.bind = "127.0.0.1:0".into();
+    let d = rt.block_on(common::idle_daemon(cfg.clone())).unwrap();
+    let base = format!("http://{}", d.api_addr.unwrap());
+    // Not an assignment: 400, with what is wrong.
+    let agent: ureq::Agent =
+        ureq::Agent::config_builder().http_status_as_error(false).build().into();
+    let mut resp = agent.post(format!("{base}/assignment")).send("{\"format\": 7}").unwrap();
+    assert_eq!(resp.status().as_u16(), 400);
+    assert!(resp.body_mut().read_to_string().unwrap().contains("the uploaded assignment"));
+    // A bad file is named by the CLI before anything is sent.
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, "[]").unwrap();
+    let r = common::eecpp().args(["assign", "--api", &base]).arg(&bad).output().unwrap();
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("bad.json"));
+    // The real one: kept next to the store and in use.
+    let r = common::eecpp().args(["assign", "--api", &base]).arg(&file).output().unwrap();
+    let said = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{said}{}", String::from_utf8_lossy(&r.stderr));
+    assert!(said.contains("drone 1 now covers 104 cells"), "{said}");
+    let kept = dir.join("assignment.json");
+    let json = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    assert_eq!(json(&kept), json(&file));
+    let status = |base: &str| -> serde_json::Value {
+        let (code, body, _) = http("GET", &format!("{base}/status"), None);
+        assert_eq!(code, 200);
+        serde_json::from_str(&body).unwrap()
+    };
+    let v = status(&base);
+    assert_eq!(v["policy"]["assignment_cells"], 104);
+    assert_eq!(v["policy"]["assignment"], kept.display().to_string());
+    rt.block_on(d.shutdown());
+    // After a restart the daemon still has it.
+    let d = rt.block_on(common::idle_daemon(cfg)).unwrap();
+    let v = status(&format!("http://{}", d.api_addr.unwrap()));
+    assert_eq!(v["policy"]["assignment_cells"], 104);
+    rt.block_on(d.shutdown());
+    let _ = std::fs::remove_dir_all(&dir);
+}

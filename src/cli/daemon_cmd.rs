@@ -78,6 +78,14 @@ pub struct StatusArgs {
     pub json: bool,
 }
 
+#[derive(clap::Args, Debug)]
+pub struct AssignArgs {
+    /// The drone's assignment file, as `eecpp plan --out` wrote it.
+    pub file: std::path::PathBuf,
+    #[command(flatten)]
+    pub api: StatusArgs,
+}
+
 /// Resolves on SIGTERM or SIGINT.
 async fn terminated() -> &'static str {
     #[cfg(unix)]
@@ -415,6 +423,40 @@ pub fn run_replan(args: &StatusArgs) -> Result<()> {
         v["plan_ms"].as_f64().unwrap_or(0.0),
         v["predicted_kj"].as_f64().unwrap_or(0.0)
     );
+    Ok(())
+}
+
+pub fn run_assign(args: &AssignArgs) -> Result<()> {
+    let text = std::fs::read_to_string(&args.file)
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", args.file.display()))?;
+    // Checked here first, so a bad file is named before anything is sent.
+    let name = args.file.display().to_string();
+    crate::plan::Assignment::parse(&name, &text)?;
+    let body: Value =
+        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{name}: not JSON: {e}"))?;
+    let reply = client(&args.api).post_json("/assignment", &body)?;
+    if args.api.json {
+        println!("{reply}");
+        return Ok(());
+    }
+    let v: Value = serde_json::from_str(&reply)?;
+    println!(
+        "drone {} now covers {} cells of {} (kept at {})",
+        v["drone"],
+        v["cells"],
+        v["source"].as_str().unwrap_or("?"),
+        v["path"].as_str().unwrap_or("?")
+    );
+    if let Some(r) = v["replan"].as_object() {
+        println!(
+            "replanned in flight: {} cells, {:.1} kJ to finish",
+            r.get("cells").cloned().unwrap_or_default(),
+            r.get("predicted_kj").and_then(Value::as_f64).unwrap_or(0.0)
+        );
+    }
+    if let Some(e) = v["replan_error"].as_str() {
+        println!("not replanned: {e}");
+    }
     Ok(())
 }
 

@@ -46,6 +46,8 @@ pub enum Command {
     Status(daemon_cmd::StatusArgs),
     /// Ask a running daemon to replan the remaining cells now.
     Replan(daemon_cmd::StatusArgs),
+    /// Give a running daemon its drone's assignment (drone-<k>.assignment.json from plan --out).
+    Assign(daemon_cmd::AssignArgs),
     /// Calibration flights: plan the paper's patterns, fly them, fit λ and γ, plot.
     Calibrate(calibrate_cmd::CalibrateArgs),
 }
@@ -91,6 +93,7 @@ pub fn run() -> ExitCode {
         Command::Simulate(args) => daemon_cmd::run_simulate(&args),
         Command::Status(args) => daemon_cmd::run_status(&args),
         Command::Replan(args) => daemon_cmd::run_replan(&args),
+        Command::Assign(args) => daemon_cmd::run_assign(&args),
         Command::Calibrate(args) => calibrate_cmd::run(&args),
     };
     match result {

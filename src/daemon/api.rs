@@ -45,6 +45,7 @@ pub fn router(state: ApiState) -> Router {
         .route("/fit", get(fit))
         .route("/replan", post(replan))
         .route("/calibration", post(calibration))
+        .route("/assignment", post(assignment))
         .fallback(not_found)
         .layer(middleware::from_fn_with_state(state.clone(), authorise))
         .with_state(state)
@@ -209,6 +210,23 @@ async fn replan(State(s): State<ApiState>) -> Response {
         Ok(Ok(Ok(report))) => axum::Json(report).into_response(),
         Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
         _ => error(StatusCode::GATEWAY_TIMEOUT, "the planner did not answer within 30 s"),
+    }
+}
+
+/// `POST /assignment`: the body is a `drone-<k>.assignment.json` from
+/// `eecpp plan --out`; checked here, kept and switched to by the policy.
+async fn assignment(State(s): State<ApiState>, body: String) -> Response {
+    if let Err(e) = crate::plan::Assignment::parse("the uploaded assignment", &body) {
+        return error(StatusCode::BAD_REQUEST, e.to_string());
+    }
+    let (tx, rx) = oneshot::channel();
+    if s.requests.try_send(Request::Assign { text: body, reply: tx }).is_err() {
+        return error(StatusCode::SERVICE_UNAVAILABLE, "the planner is busy; try again");
+    }
+    match tokio::time::timeout(Duration::from_secs(30), rx).await {
+        Ok(Ok(Ok(report))) => axum::Json(report).into_response(),
+        Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
+        _ => error(StatusCode::GATEWAY_TIMEOUT, "the daemon did not answer within 30 s"),
     }
 }
 

@@ -26,7 +26,7 @@ use crate::plan::{Algo, Assignment, LkhdOptions, SolveOptions};
 use crate::store::{FitRecord, FlightMeta, SegmentRecord, Store};
 use serde::Serialize;
 use std::collections::VecDeque;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime};
 use tokio::sync::{mpsc, oneshot, watch};
@@ -45,6 +45,12 @@ pub enum Request {
     Replan {
         reply: oneshot::Sender<Result<ReplanReport, String>>,
     },
+    /// Use this assignment (the text of a `drone-<k>.assignment.json`) from now
+    /// on, kept next to the store; replan at once when flying.
+    Assign {
+        text: String,
+        reply: oneshot::Sender<Result<AssignReport, String>>,
+    },
     /// Upload a calibration flight and tag its legs; with `start`, arm and fly it.
     Calibrate {
         mission: crate::mission::Mission,
@@ -52,6 +58,32 @@ pub enum Request {
         start: bool,
         reply: oneshot::Sender<Result<CalibrationReport, String>>,
     },
+}
+
+/// What `POST /assignment` did.
+#[derive(Clone, Debug, Serialize)]
+pub struct AssignReport {
+    pub drone: usize,
+    pub cells: usize,
+    pub source: String,
+    /// Where the daemon keeps it.
+    pub path: String,
+    /// The replan made because the drone was flying.
+    pub replan: Option<ReplanReport>,
+    pub replan_error: Option<String>,
+}
+
+/// Where an assignment uploaded through the API is kept: next to the store
+/// (`/var/lib/eecpp/assignment.json` for `/var/lib/eecpp/store`).
+pub fn uploaded_assignment_path(store_dir: &Path) -> PathBuf {
+    match store_dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.join("assignment.json"),
+        _ => PathBuf::from("assignment.json"),
+    }
+}
+
+fn modified(path: &Path) -> Option<SystemTime> {
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
 }
 
 /// What `POST /calibration` did.
@@ -170,6 +202,8 @@ struct Policy {
     uploaded_at: Option<Instant>,
     /// When `calibration.json` was last looked at (its modification time).
     calibration_seen: Option<SystemTime>,
+    /// The assignment file last read and its modification time.
+    assignment_seen: Option<(PathBuf, Option<SystemTime>)>,
 }
 
 fn unix_ms() -> u64 {
@@ -201,6 +235,7 @@ pub async fn run(p: PolicyParts) {
         reserve_acted: false,
         uploaded_at: None,
         calibration_seen: None,
+        assignment_seen: None,
     };
     // The starting model already weighed the calibration file as it is now.
     pol.calibration_seen = pol.calibration_mtime();
@@ -222,6 +257,10 @@ pub async fn run(p: PolicyParts) {
                 match r {
                     Some(Request::Replan { reply }) => {
                         let result = pol.replan("api").await;
+                        let _ = reply.send(result);
+                    }
+                    Some(Request::Assign { text, reply }) => {
+                        let result = pol.assign(&text).await;
                         let _ = reply.send(result);
                     }
                     Some(Request::Calibrate { mission, table, start, reply }) => {
@@ -320,22 +359,35 @@ impl Policy {
 
     // ----- assignment -----
 
+    /// The assignment in use: the configured file or the one uploaded
+    /// through the API, whichever was written last.
     fn assignment_path(&self) -> Option<PathBuf> {
-        self.p.cfg.replan.assignment.clone()
+        let configured = self.p.cfg.replan.assignment.clone();
+        let uploaded = uploaded_assignment_path(&self.p.cfg.store.dir);
+        match (configured, modified(&uploaded)) {
+            (Some(c), Some(u)) => {
+                Some(if modified(&c).is_some_and(|m| m > u) { c } else { uploaded })
+            }
+            (Some(c), None) => Some(c),
+            (None, Some(_)) => Some(uploaded),
+            (None, None) => None,
+        }
     }
 
     fn assignment_file_changed(&self) -> bool {
         let Some(path) = self.assignment_path() else { return false };
-        let mtime = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
-        match &self.assignment {
-            Some((_, _, seen)) => mtime.is_some() && mtime != *seen,
+        let mtime = modified(&path);
+        match &self.assignment_seen {
+            Some((p, seen)) => mtime.is_some() && (p != &path || mtime != *seen),
             None => mtime.is_some(),
         }
     }
 
     fn reload_assignment(&mut self) {
         let Some(path) = self.assignment_path() else { return };
-        let mtime = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
+        let mtime = modified(&path);
+        // Remembered even when the file is bad, so it is not re-read every second.
+        self.assignment_seen = Some((path.clone(), mtime));
         match Assignment::load(&path) {
             Ok(a) => {
                 let version = self.assignment.as_ref().map_or(1, |(v, _, _)| v + 1);
@@ -356,12 +408,52 @@ impl Policy {
             Err(e) => {
                 tracing::error!("{e}; replanning is off until the file is fixed");
                 self.st.last_replan_error = Some(e.to_string());
-                // Remember the bad file's time so it is not re-read every second.
-                if let Some((v, a, _)) = self.assignment.take() {
-                    self.assignment = Some((v, a, mtime));
-                }
             }
         }
+    }
+
+    /// `POST /assignment`: checks the text, keeps it next to the store
+    /// (written aside, then renamed), switches to it and, when flying,
+    /// replans the remaining cells at once.
+    async fn assign(&mut self, text: &str) -> Result<AssignReport, String> {
+        let a = Assignment::parse("the uploaded assignment", text).map_err(|e| e.to_string())?;
+        let path = uploaded_assignment_path(&self.p.cfg.store.dir);
+        let tmp = path.with_extension("json.tmp");
+        std::fs::write(&tmp, text)
+            .and_then(|()| std::fs::rename(&tmp, &path))
+            .map_err(|e| format!("cannot keep the assignment at {}: {e}", path.display()))?;
+        self.reload_assignment();
+        let in_use = self
+            .assignment
+            .as_ref()
+            .is_some_and(|(_, cur, _)| cur.file.drone == a.file.drone && cur.region == a.region);
+        if !in_use || self.assignment_seen.as_ref().is_none_or(|(p, _)| p != &path) {
+            return Err(format!(
+                "{} was written but is not the one in use: {}",
+                path.display(),
+                self.st
+                    .last_replan_error
+                    .clone()
+                    .unwrap_or_else(|| "a newer configured file wins".into())
+            ));
+        }
+        let (replan, replan_error) = if self.flying() {
+            match self.replan("assignment uploaded").await {
+                Ok(r) => (Some(r), None),
+                Err(e) => (None, Some(e)),
+            }
+        } else {
+            (None, None)
+        };
+        self.publish();
+        Ok(AssignReport {
+            drone: a.file.drone,
+            cells: a.region.len(),
+            source: a.file.source.clone(),
+            path: path.display().to_string(),
+            replan,
+            replan_error,
+        })
     }
 
     // ----- mission knowledge -----
