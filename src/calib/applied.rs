@@ -20,10 +20,7 @@ pub struct AppliedCalibration {
 /// Where the applied calibration lives for a store directory (its parent:
 /// `/var/lib/eecpp/calibration.json` for `/var/lib/eecpp/store`).
 pub fn path_for(store_dir: &Path) -> PathBuf {
-    match store_dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.join("calibration.json"),
-        _ => PathBuf::from("calibration.json"),
-    }
+    crate::store::beside(store_dir, "calibration.json")
 }
 
 impl AppliedCalibration {
@@ -49,9 +46,7 @@ impl AppliedCalibration {
 
     /// Writes the file atomically.
     pub fn save(&self, path: &Path) -> Result<(), String> {
-        let tmp = path.with_extension("json.tmp");
         let text = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
-        std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+        crate::store::write_atomically(path, &text)
     }
 }

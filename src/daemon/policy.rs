@@ -76,10 +76,7 @@ pub struct AssignReport {
 /// Where an assignment uploaded through the API is kept: next to the store
 /// (`/var/lib/eecpp/assignment.json` for `/var/lib/eecpp/store`).
 pub fn uploaded_assignment_path(store_dir: &Path) -> PathBuf {
-    match store_dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.join("assignment.json"),
-        _ => PathBuf::from("assignment.json"),
-    }
+    crate::store::beside(store_dir, "assignment.json")
 }
 
 fn modified(path: &Path) -> Option<SystemTime> {
@@ -321,8 +318,7 @@ impl Policy {
     // ----- calibration applied while running -----
 
     fn calibration_mtime(&self) -> Option<SystemTime> {
-        let path = crate::calib::applied::path_for(&self.p.cfg.store.dir);
-        std::fs::metadata(path).and_then(|m| m.modified()).ok()
+        modified(&crate::calib::applied::path_for(&self.p.cfg.store.dir))
     }
 
     /// `eecpp calibrate fit --apply` while the daemon runs: the new
@@ -412,31 +408,27 @@ impl Policy {
         }
     }
 
-    /// `POST /assignment`: checks the text, keeps it next to the store
-    /// (written aside, then renamed), switches to it and, when flying,
-    /// replans the remaining cells at once.
+    /// `POST /assignment` (the API checked the text): keeps it next to the
+    /// store, switches to it and, when flying, replans the remaining cells
+    /// at once.
     async fn assign(&mut self, text: &str) -> Result<AssignReport, String> {
-        let a = Assignment::parse("the uploaded assignment", text).map_err(|e| e.to_string())?;
         let path = uploaded_assignment_path(&self.p.cfg.store.dir);
-        let tmp = path.with_extension("json.tmp");
-        std::fs::write(&tmp, text)
-            .and_then(|()| std::fs::rename(&tmp, &path))
-            .map_err(|e| format!("cannot keep the assignment at {}: {e}", path.display()))?;
+        crate::store::write_atomically(&path, text)
+            .map_err(|e| format!("cannot keep the assignment: {e}"))?;
+        let before = self.assignment.as_ref().map(|(v, _, _)| *v);
         self.reload_assignment();
-        let in_use = self
-            .assignment
-            .as_ref()
-            .is_some_and(|(_, cur, _)| cur.file.drone == a.file.drone && cur.region == a.region);
-        if !in_use || self.assignment_seen.as_ref().is_none_or(|(p, _)| p != &path) {
-            return Err(format!(
-                "{} was written but is not the one in use: {}",
-                path.display(),
-                self.st
-                    .last_replan_error
-                    .clone()
-                    .unwrap_or_else(|| "a newer configured file wins".into())
-            ));
-        }
+        let read_it = self.assignment_seen.as_ref().is_some_and(|(p, _)| p == &path);
+        let a = match &self.assignment {
+            Some((v, a, _)) if read_it && Some(*v) != before => a.clone(),
+            _ => {
+                let why = if read_it {
+                    self.st.last_replan_error.clone().unwrap_or_default()
+                } else {
+                    "a newer configured file wins".into()
+                };
+                return Err(format!("{} was written but is not in use: {why}", path.display()));
+            }
+        };
         let (replan, replan_error) = if self.flying() {
             match self.replan("assignment uploaded").await {
                 Ok(r) => (Some(r), None),

@@ -68,15 +68,18 @@ pub struct SamplerReport {
 }
 
 impl SamplerStats {
+    /// Counts a fault of the current ADC or bus and keeps its message.
     fn fault(&self, msg: String) {
-        self.faults.fetch_add(1, Ordering::Relaxed);
-        if let Ok(mut m) = self.last_fault.lock() {
-            *m = Some(msg);
-        }
+        self.count_fault(&self.faults, msg);
     }
 
+    /// Counts a fault of the supply ADC and keeps its message.
     fn supply_fault(&self, msg: String) {
-        self.supply_faults.fetch_add(1, Ordering::Relaxed);
+        self.count_fault(&self.supply_faults, msg);
+    }
+
+    fn count_fault(&self, counter: &AtomicU64, msg: String) {
+        counter.fetch_add(1, Ordering::Relaxed);
         if let Ok(mut m) = self.last_fault.lock() {
             *m = Some(msg);
         }

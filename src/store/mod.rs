@@ -30,6 +30,26 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+/// A file of the daemon's state directory, beside the store directory
+/// (`/var/lib/eecpp/<name>` for `/var/lib/eecpp/store`).
+pub fn beside(store_dir: &Path, name: &str) -> PathBuf {
+    match store_dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.join(name),
+        _ => PathBuf::from(name),
+    }
+}
+
+/// Writes `text` so that a reader finds the old file or the new one, never
+/// half of it: written aside (`<name>.tmp`), then renamed over `path`. The
+/// error names the file.
+pub fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
 /// Version of the store layout (`store.json`, index contents).
 pub const SCHEMA: u32 = 1;
 
