@@ -206,6 +206,27 @@ async fn link_loss_is_reported_and_recovered_without_restarting() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn missing_heartbeats_alone_do_not_drop_a_talking_autopilot() {
+    // A lossy radio can swallow several heartbeats in a row while telemetry
+    // and the mission protocol still get through: the link stays up.
+    let (sim, link) = connect(SimConfig::default()).await;
+    let mut t = link.telemetry();
+    tokio::time::timeout(Duration::from_secs(5), t.wait_for(|t| t.position.is_some()))
+        .await
+        .expect("telemetry flows")
+        .unwrap();
+    let before = link.telemetry().borrow().connections;
+    sim.mute_heartbeats(true);
+    let dropped =
+        tokio::time::timeout(Duration::from_secs(6), t.wait_for(|t| t.link != LinkState::Up)).await;
+    assert!(dropped.is_err(), "the link was dropped while the autopilot kept talking");
+    let m = Mission::survey(HOME, &waypoints(5), &MissionSettings::default());
+    upload_mission(&link, &m, &TransferConfig::default()).await.expect("upload without heartbeats");
+    sim.mute_heartbeats(false);
+    assert_eq!(link.telemetry().borrow().connections, before, "the transport was not reopened");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn garbage_on_the_wire_never_stops_the_reader() {
     use mavlink::dialects::ardupilotmega as apm;
     use rand::{RngExt, SeedableRng};

@@ -252,8 +252,8 @@ async fn supervise(inner: Arc<Inner>) {
         inner.connections.fetch_add(1, Ordering::Relaxed);
         inner.telemetry.send_modify(|t| t.connections += 1);
         *inner.conn.write().await = Some(conn.clone());
-        let last_heartbeat = Arc::new(std::sync::Mutex::new(Instant::now()));
-        let reader = tokio::spawn(read_loop(inner.clone(), conn.clone(), last_heartbeat.clone()));
+        let last_heard = Arc::new(std::sync::Mutex::new(Instant::now()));
+        let reader = tokio::spawn(read_loop(inner.clone(), conn.clone(), last_heard.clone()));
         // Watchdog: the reader ends on a dead transport; silence ends it here.
         loop {
             tokio::select! {
@@ -264,7 +264,7 @@ async fn supervise(inner: Arc<Inner>) {
             if inner.stop.load(Ordering::SeqCst) || reader.is_finished() {
                 break;
             }
-            let silent = last_heartbeat.lock().map_or(Duration::ZERO, |t| t.elapsed());
+            let silent = last_heard.lock().map_or(Duration::ZERO, |t| t.elapsed());
             if silent > inner.cfg.heartbeat_timeout {
                 let was = inner.telemetry.borrow().link;
                 if was != LinkState::Lost {
@@ -294,11 +294,7 @@ async fn sleep_or_stop(inner: &Inner, d: Duration) {
     }
 }
 
-async fn read_loop(
-    inner: Arc<Inner>,
-    conn: Arc<Conn>,
-    last_heartbeat: Arc<std::sync::Mutex<Instant>>,
-) {
+async fn read_loop(inner: Arc<Inner>, conn: Arc<Conn>, last_heard: Arc<std::sync::Mutex<Instant>>) {
     let mut requested_for: Option<u8> = None;
     loop {
         match conn.recv().await {
@@ -310,10 +306,15 @@ async fn read_loop(
                 inner.telemetry.send_modify(|t| {
                     is_hb = t.apply(system, component, &msg, inner.cfg.our_battery_id)
                 });
-                if is_hb {
-                    if let Ok(mut t) = last_heartbeat.lock() {
+                // Anything from the autopilot proves the link alive, not only
+                // its 1 Hz heartbeat: at 20 % loss four heartbeats in a row
+                // go missing about once in ten minutes while telemetry flows.
+                if is_hb || requested_for == Some(system) {
+                    if let Ok(mut t) = last_heard.lock() {
                         *t = Instant::now();
                     }
+                }
+                if is_hb {
                     inner.system_id.store(system, Ordering::Relaxed);
                     if requested_for != Some(system) {
                         requested_for = Some(system);

@@ -90,6 +90,8 @@ pub(crate) struct Shared {
     /// under the vehicle lock.
     pub stepped_to_ns: AtomicU64,
     pub paused: AtomicBool,
+    /// Heartbeats withheld (everything else still flows).
+    pub heartbeats_muted: AtomicBool,
     pub stop: AtomicBool,
     pub stats: SimStats,
     pub events: tokio::sync::broadcast::Sender<Event>,
@@ -122,6 +124,7 @@ impl SimAutopilot {
             vehicle: Mutex::new(vehicle),
             stepped_to_ns: AtomicU64::new(t0),
             paused: AtomicBool::new(false),
+            heartbeats_muted: AtomicBool::new(false),
             stop: AtomicBool::new(false),
             stats: SimStats::default(),
             events,
@@ -153,6 +156,12 @@ impl SimAutopilot {
     /// nor answers, like a hung or rebooting flight controller.
     pub fn pause(&self, frozen: bool) {
         self.shared.paused.store(frozen, Ordering::SeqCst);
+    }
+
+    /// Withholds (true) or resumes the heartbeat while telemetry and the
+    /// mission protocol carry on: the lost-heartbeats-on-a-lossy-radio case.
+    pub fn mute_heartbeats(&self, muted: bool) {
+        self.shared.heartbeats_muted.store(muted, Ordering::SeqCst);
     }
 
     pub fn stats(&self) -> &SimStats {

@@ -189,7 +189,9 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
                 let now = shared.clock.now();
                 if now.saturating_sub(last_hb) >= Duration::from_secs(1) {
                     last_hb = now;
-                    s.send(s.heartbeat());
+                    if !shared.heartbeats_muted.load(Ordering::SeqCst) {
+                        s.send(s.heartbeat());
+                    }
                 }
                 s.streams_due(now);
                 s.upload_timeouts();
