@@ -309,10 +309,10 @@ async fn read_loop(inner: Arc<Inner>, conn: Arc<Conn>, last_heard: Arc<std::sync
                 // Anything from the autopilot proves the link alive, not only
                 // its 1 Hz heartbeat: at 20 % loss four heartbeats in a row
                 // go missing about once in ten minutes while telemetry flows.
-                if is_hb || requested_for == Some(system) {
-                    if let Ok(mut t) = last_heard.lock() {
-                        *t = Instant::now();
-                    }
+                if (is_hb || requested_for == Some(system))
+                    && let Ok(mut t) = last_heard.lock()
+                {
+                    *t = Instant::now();
                 }
                 if is_hb {
                     inner.system_id.store(system, Ordering::Relaxed);
