@@ -9,7 +9,7 @@
 use crate::area::{self, Area, CellId, LatLon, LoadOptions, LocalFrame};
 use crate::daemon::{Daemon, DaemonConfig, PolicyStatus};
 use crate::energy::EnergyModel;
-use crate::mav::command::{self, CommandConfig};
+use crate::mav::command::CommandConfig;
 use crate::mav::dialect::MavMessage;
 use crate::mav::mission::{TransferConfig, download, upload_mission};
 use crate::mav::{Link, LinkConfig, LinkState};
@@ -224,23 +224,25 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
     })
 }
 
-/// Independently re-checks the mission the vehicle ended with against the assignment.
+/// Independently re-checks the mission the vehicle ended with against the
+/// assignment: its waypoints (home excluded), then the home cell, walked
+/// cell by cell over the cells the drone may fly.
 fn check_final(
     assignment: &std::path::Path,
     items: &[crate::mission::MissionItem],
 ) -> Option<String> {
     let a = Assignment::load(assignment).ok()?;
-    let wps: Vec<LatLon> = items
+    let mut cells: Vec<CellId> = items
         .iter()
-        .filter(|i| i.command == cmd::NAV_WAYPOINT)
         .skip(1) // home
-        .map(|i| LatLon { lat: i.lat, lon: i.lon })
-        .collect();
-    let first = wps.first()?;
-    let (e, n) = a.local(*first);
-    let anchor = a.grid.cell_at_m(e, n)?;
-    let m = crate::mission::Mission::survey(*first, &wps, &a.settings());
-    Some(match crate::daemon::continuation::check(&a, &m, anchor, &[]) {
+        .filter(|i| i.command == cmd::NAV_WAYPOINT)
+        .map(|i| {
+            let (e, n) = a.local(LatLon { lat: i.lat, lon: i.lon });
+            a.grid.cell_at_m(e, n)
+        })
+        .collect::<Option<Vec<_>>>()?;
+    cells.push(a.home);
+    Some(match crate::daemon::continuation::walk(&a, &cells) {
         Ok(cells) => format!("ok: {} cells flown over", cells.len()),
         Err(e) => format!("FAILED: {e}"),
     })
@@ -274,7 +276,9 @@ async fn fly(
         energy.wait_for(|e| e.zero.as_ref().is_some_and(|z| z.scans > 0)),
     )
     .await;
-    command::arm_and_start(gcs, Duration::from_secs(30), &ccfg).await?;
+    crate::mav::start::start_mission(gcs, Duration::from_secs(30), &ccfg)
+        .await
+        .map_err(|e| format!("start: {e}"))?;
     let t0 = sim.clock().now();
     let deadline = Instant::now() + opts.timeout;
     let mut telemetry = gcs.telemetry();

@@ -9,14 +9,16 @@ mod common;
 
 use eecpp::area::{LatLon, LocalFrame};
 use eecpp::calib::{self, CalibSettings};
+use eecpp::daemon::monitor::{LegEvent, leg_event};
 use eecpp::daemon::segmenter::Segmenter;
 use eecpp::daemon::{Daemon, DaemonConfig};
 use eecpp::energy::EnergyModel;
 use eecpp::mav::Autopilot;
 use eecpp::mav::mission::items_for;
+use eecpp::mav::progress::MissionProgress;
 use eecpp::mission::{MissionEnd, cmd, write_qgc_plan};
 use eecpp::sense::{SimAds1115, SimFaults};
-use eecpp::sim::{Event, Kinematics, SimAutopilot, SimConfig, TruthModel, Vehicle};
+use eecpp::sim::{Event, Kinematics, SimAutopilot, SimConfig, TruthModel, Vehicle, copter_mode};
 use eecpp::store::{SegmentRecord, Store, StoreConfig};
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -221,8 +223,12 @@ fn fly_offline(plan: &calib::CalibPlan, noise: f64, seed: u64) -> Vec<SegmentRec
         tags.insert((l.from_item as u16 + 1, l.to_item as u16 + 1), l.tag.clone());
     }
     seg.leg_tags = Some(Arc::new(tags));
-    v.arm(true).unwrap();
-    v.auto_mode = true;
+    // Armed in GUIDED with a position, then AUTO, as a real start goes.
+    v.position_ready = true;
+    v.set_mode(copter_mode::GUIDED, false, false).unwrap();
+    v.arm().unwrap();
+    v.set_mode(copter_mode::AUTO, true, false).unwrap();
+    let mut progress = MissionProgress::new(&v.items, 1);
     let mut events = Vec::new();
     assert!(v.start_mission(&mut events));
     let dt = 0.01;
@@ -239,11 +245,23 @@ fn fly_offline(plan: &calib::CalibPlan, noise: f64, seed: u64) -> Vec<SegmentRec
         let mut landed = false;
         for e in events.drain(..) {
             match e {
+                // Coalesced as ArduPilot sends them: the daemon's progress
+                // and leg rules turn them into legs.
                 Event::ItemReached(s) => {
-                    let it = v.items[s as usize];
-                    let pos = frame.to_local(LatLon { lat: it.lat, lon: it.lon });
-                    let takeoff = it.command == cmd::NAV_TAKEOFF;
-                    seg.reached_item(t_us, Some(s), if takeoff { v.pos } else { pos }, takeoff);
+                    for p in progress.reached(s) {
+                        let item = v.items.get(usize::from(p.seq));
+                        let local = |q: LatLon| Some(frame.to_local(q));
+                        match leg_event(item, Some(v.pos), local) {
+                            Some(LegEvent::Start(pos)) => {
+                                seg.reached_item(t_us, Some(p.seq), pos, true)
+                            }
+                            Some(LegEvent::Waypoint(pos)) => {
+                                seg.reached_item(t_us, Some(p.seq), pos, false)
+                            }
+                            Some(LegEvent::End) => seg.break_chain(),
+                            None => {}
+                        }
+                    }
                 }
                 Event::Disarmed => landed = true,
                 _ => {}

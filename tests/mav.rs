@@ -6,7 +6,7 @@
 use eecpp::area::LatLon;
 use eecpp::mav::command::{self, CommandConfig, CommandError};
 use eecpp::mav::mission::{TransferConfig, download, items_for, upload, upload_mission};
-use eecpp::mav::{Autopilot, Link, LinkConfig, LinkState};
+use eecpp::mav::{Autopilot, Link, LinkConfig, LinkState, follow, start};
 use eecpp::mission::{Mission, MissionSettings, cmd};
 use eecpp::sim::{SimAutopilot, SimConfig};
 use mavlink::dialects::ardupilotmega::MavMessage;
@@ -88,79 +88,148 @@ async fn twenty_percent_loss_still_completes() {
     assert!(up.duplicate_requests + up.retries + down.retries + vehicle_retries as u32 > 0);
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_flown_mission_reports_every_item_in_order() {
-    let cfg = SimConfig {
-        time_scale: 20.0,
-        ekf_ready_after: Duration::from_secs(2),
-        ..SimConfig::default()
-    };
-    let (sim, link) = connect(cfg).await;
+fn square_mission() -> Mission {
     let frame = eecpp::area::LocalFrame::new(HOME);
     let square: Vec<LatLon> =
         [(0.0, 30.0), (30.0, 30.0), (30.0, 0.0), (60.0, 0.0), (60.0, 30.0), (0.0, 0.0)]
             .iter()
             .map(|&(e, n)| frame.to_geo(e, n))
             .collect();
-    let m = Mission::survey(HOME, &square, &MissionSettings { alt_m: 10.0, ..Default::default() });
-    upload_mission(&link, &m, &TransferConfig::default()).await.expect("upload");
-    let mut events = link.subscribe();
+    Mission::survey(HOME, &square, &MissionSettings { alt_m: 10.0, ..Default::default() })
+}
+
+/// Flies `m` from the ground as `eecpp mav fly` does; returns the raw
+/// MISSION_ITEM_REACHED sequence numbers and the items passed.
+async fn fly(link: &Link, m: &Mission) -> (Vec<u16>, Vec<u16>, follow::Landed) {
+    let items = items_for(m, Autopilot::ArduPilot);
+    upload(link, &items, &TransferConfig::default()).await.expect("upload");
+    let (raw, collector) = reached_reports(link);
     let c = CommandConfig::default();
-    let attempts = command::arm_when_ready(&link, Duration::from_secs(20), &c)
+    start::start_mission(link, Duration::from_secs(20), &c).await.expect("the start works");
+    let mut passed = Vec::new();
+    let landed = follow::follow(link, &items, 1, Duration::from_secs(60), |p| passed.push(p.seq))
         .await
-        .expect("arms once the EKF is ready");
-    command::set_mode_auto(&link, &c).await.expect("AUTO");
-    command::mission_start(&link, &c).await.expect("start");
-    let mut reached = Vec::new();
-    let mut was_armed = false;
-    let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        let left =
-            deadline.checked_duration_since(Instant::now()).expect("the flight ends in time");
-        let Ok(Ok(inc)) = tokio::time::timeout(left, events.recv()).await else { continue };
-        match inc.msg {
-            MavMessage::MISSION_ITEM_REACHED(r) => reached.push(r.seq),
-            MavMessage::HEARTBEAT(h)
-                if h.mavtype
-                    != mavlink::dialects::ardupilotmega::MavType::MAV_TYPE_ONBOARD_CONTROLLER =>
-            {
-                let armed = h.base_mode.contains(
-                    mavlink::dialects::ardupilotmega::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
-                );
-                if was_armed && !armed {
-                    break;
-                }
-                was_armed |= armed;
+        .expect("the flight lands with every item flown");
+    collector.abort();
+    let raw = raw.lock().unwrap().clone();
+    (raw, passed, landed)
+}
+
+/// Collects the MISSION_ITEM_REACHED sequence numbers the link receives.
+fn reached_reports(
+    link: &Link,
+) -> (std::sync::Arc<std::sync::Mutex<Vec<u16>>>, tokio::task::JoinHandle<()>) {
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let mut events = link.subscribe();
+    let s = seen.clone();
+    let task = tokio::spawn(async move {
+        while let Ok(inc) = events.recv().await {
+            if let MavMessage::MISSION_ITEM_REACHED(r) = inc.msg {
+                s.lock().unwrap().push(r.seq);
             }
-            _ => {}
         }
-    }
-    // seq 0 home, 1 takeoff, 2 speed, 3..=8 the waypoints, 9 RTL (not reported).
-    assert_eq!(reached, vec![1, 3, 4, 5, 6, 7, 8], "arming took {attempts} attempts");
-    let e = sim.energy_kj();
-    assert!(e > 10.0, "the flight used {e} kJ");
-    let t = link.telemetry().borrow().clone();
-    assert_eq!(t.items_reached, 7);
-    assert!(!t.armed);
+    });
+    (seen, task)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn commands_and_refusals() {
+async fn a_flown_mission_is_followed_despite_coalesced_reports() {
+    let cfg = SimConfig {
+        time_scale: 20.0,
+        ekf_ready_after: Duration::from_secs(2),
+        ..SimConfig::default()
+    };
+    let (sim, link) = connect(cfg).await;
+    let m = square_mission();
+    let (raw, passed, landed) = fly(&link, &m).await;
+    // seq 0 home, 1 takeoff, 2 speed, 3..=8 the waypoints, 9 RTL. As on
+    // ArduCopter 4.5.7 SITL: the take-off's report is overwritten by the
+    // speed item's, and the RTL is reported at touchdown.
+    assert_eq!(raw, vec![2, 3, 4, 5, 6, 7, 8, 9]);
+    assert_eq!(passed, vec![1, 3, 4, 5, 6, 7, 8, 9], "every navigation item once, in order");
+    // The take-off at least was inferred (a MISSION_CURRENT may also beat a REACHED).
+    assert!(landed.items_passed == 8 && landed.inferred >= 1, "{landed:?}");
+    let e = sim.energy_kj();
+    assert!(e > 10.0, "the flight used {e} kJ");
+    let t = link.telemetry().borrow().clone();
+    assert!(!t.armed);
+    // After the mission ArduCopter stays in AUTO and reports item 0 of a 10-item mission.
+    assert_eq!(t.mode, "AUTO");
+    assert_eq!(t.mission_items(), Some(10));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_second_flight_starts_although_the_vehicle_is_still_in_auto() {
+    let cfg = SimConfig {
+        time_scale: 20.0,
+        ekf_ready_after: Duration::from_secs(2),
+        ..SimConfig::default()
+    };
+    let (_sim, link) = connect(cfg).await;
+    let m = square_mission();
+    fly(&link, &m).await;
+    // Arming in AUTO is refused at once, with ArduPilot's reason, not retried.
+    let c = CommandConfig::default();
+    let t0 = Instant::now();
+    let e = command::arm_when_ready(&link, Duration::from_secs(60), &c).await.unwrap_err();
+    assert!(e.to_string().contains("AUTO mode not armable"), "{e}");
+    assert!(t0.elapsed() < Duration::from_secs(5), "not retried for a minute");
+    // The start goes through GUIDED and flies it again.
+    let (_, passed, _) = fly(&link, &m).await;
+    assert_eq!(passed.len(), 8);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn commands_and_refusals_as_arducopter_gives_them() {
     let cfg = SimConfig { ekf_ready_after: Duration::from_secs(3600), ..SimConfig::default() };
     let (_sim, link) = connect(cfg).await;
     let c = CommandConfig { timeout: Duration::from_millis(500), retries: 1 };
-    match command::arm(&link, &c).await {
+    // It boots in STABILIZE, which arms without a position...
+    tokio::time::sleep(Duration::from_millis(1200)).await;
+    assert_eq!(link.telemetry().borrow().mode, "STABILIZE");
+    command::arm(&link, &c).await.expect("STABILIZE arms without a position");
+    // ...and then refuses AUTO, the reason coming after the ACK.
+    match command::set_mode_auto(&link, &c).await {
         Err(CommandError::Refused { result, reason, .. }) => {
             assert_eq!(result, "FAILED");
-            assert_eq!(reason.as_deref(), Some("PreArm: Need Position Estimate"));
+            assert_eq!(reason.as_deref(), Some("Mode change to AUTO failed: requires position"));
         }
-        other => panic!("arming before the position estimate: {other:?}"),
+        other => panic!("AUTO without a position: {other:?}"),
     }
+    command::disarm(&link, &c).await.unwrap();
     let e = command::mission_start(&link, &c).await.unwrap_err();
     assert!(e.to_string().contains("MISSION_START refused"), "{e}");
-    command::set_mode_auto(&link, &c).await.unwrap();
+    // Before the fix there is no position: GLOBAL_POSITION_INT's 0,0 is not one.
+    let t = link.telemetry().borrow().clone();
+    assert!(t.position.is_none() && t.home.is_none() && !t.position_ready(), "{t:?}");
+    // A start without a position gives up, leaving the motors disarmed.
+    let e = start::start_mission(&link, Duration::from_secs(2), &c).await.unwrap_err();
+    assert!(e.to_string().contains("no position"), "{e}");
+    assert!(!link.telemetry().borrow().armed);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_start_that_fails_after_arming_disarms_with_the_autopilots_reason() {
+    let cfg = SimConfig {
+        time_scale: 20.0,
+        ekf_ready_after: Duration::from_secs(1),
+        ..SimConfig::default()
+    };
+    let (_sim, link) = connect(cfg).await;
+    // A mission without a take-off: ArduCopter refuses AUTO on the ground.
+    let m = square_mission();
+    let mut items = items_for(&m, Autopilot::ArduPilot);
+    items.remove(1);
+    upload(&link, &items, &TransferConfig::default()).await.unwrap();
+    let c = CommandConfig::default();
+    let e = start::start_mission(&link, Duration::from_secs(20), &c).await.unwrap_err();
+    let text = e.to_string();
+    assert!(text.contains("Missing Takeoff Cmd") && text.contains("disarmed again"), "{text}");
     let mut t = link.telemetry();
-    t.wait_for(|t| t.mode == "AUTO").await.unwrap();
+    tokio::time::timeout(Duration::from_secs(3), t.wait_for(|t| !t.armed && t.mode == "GUIDED"))
+        .await
+        .expect("disarmed, in GUIDED")
+        .unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -61,8 +61,12 @@ fn plan_round_trip_and_schema() {
             assert!(p == q || (p.is_nan() && q.is_nan()));
         }
     }
-    // One waypoint per turn of the flown path (home excluded: takeoff and RTL cover it).
-    assert_eq!(m.waypoints().len(), turn_points(&a.grid, &path).len() - 2);
+    // One waypoint per turn point of the flown path, home (first and last)
+    // included: RTL flies to where the copter armed, so the home cell is a
+    // waypoint of its own at both ends.
+    let tp = turn_points(&a.grid, &path);
+    assert_eq!(m.waypoints().len(), tp.len());
+    assert_eq!(m.waypoints().first(), m.waypoints().last());
 }
 
 #[test]

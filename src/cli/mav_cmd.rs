@@ -3,14 +3,13 @@
 
 use super::runtime;
 use crate::area::LatLon;
-use crate::mav::command::{self, CommandConfig};
-use crate::mav::mission::{TransferConfig, download, upload_mission};
-use crate::mav::{Autopilot, Link, LinkConfig, LinkState};
+use crate::mav::command::CommandConfig;
+use crate::mav::mission::{TransferConfig, download, upload, upload_mission};
+use crate::mav::{Autopilot, Link, LinkConfig};
 use crate::mission::{Mission, read_qgc_plan, read_wpl};
 use crate::sim::{SimAutopilot, SimConfig};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand};
-use mavlink::dialects::ardupilotmega::MavMessage;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -59,7 +58,9 @@ pub enum MavCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Upload, arm (waiting for the position estimate), AUTO, start; report progress until disarmed.
+    /// Upload, wait for a position, arm (in GUIDED), AUTO, start; report each item until it lands.
+    /// Exits non-zero when the start fails (the motors are disarmed again), the autopilot
+    /// reboots or the link drops during the flight, or it lands before the last item.
     Fly { mission: PathBuf },
 }
 
@@ -121,6 +122,17 @@ async fn up(link: &Link) -> Result<()> {
     })
 }
 
+fn command_name(c: u16) -> &'static str {
+    use crate::mission::cmd;
+    match c {
+        cmd::NAV_WAYPOINT => "waypoint",
+        cmd::NAV_TAKEOFF => "take-off",
+        cmd::NAV_LAND => "land",
+        cmd::NAV_RETURN_TO_LAUNCH => "return to launch",
+        _ => "navigation item",
+    }
+}
+
 pub fn run_mav(args: &MavArgs) -> Result<()> {
     runtime()?.block_on(async {
         let link =
@@ -166,35 +178,31 @@ pub fn run_mav(args: &MavArgs) -> Result<()> {
             }
             MavCommand::Fly { mission } => {
                 let m = load_mission(mission)?;
-                let mut events = link.subscribe();
-                let r = upload_mission(&link, &m, &tcfg).await?;
+                let items = crate::mav::mission::items_for(&m, target.autopilot);
+                let r = upload(&link, &items, &tcfg).await?;
                 println!("uploaded {} items", r.items);
-                let tries = command::arm_when_ready(&link, Duration::from_secs(120), &ccfg).await?;
-                println!("armed (after {tries} attempt(s))");
-                command::set_mode_auto(&link, &ccfg).await?;
-                command::mission_start(&link, &ccfg).await?;
-                println!("mission started");
-                let mut telemetry = link.telemetry();
-                loop {
-                    tokio::select! {
-                        e = events.recv() => {
-                            if let Ok(inc) = e
-                                && let MavMessage::MISSION_ITEM_REACHED(r) = inc.msg {
-                                    println!("reached item {}", r.seq);
-                                }
-                        }
-                        c = telemetry.changed() => {
-                            if c.is_err() {
-                                break;
-                            }
-                            let t = telemetry.borrow().clone();
-                            if !t.armed && t.link == LinkState::Up && t.items_reached > 0 {
-                                println!("landed and disarmed");
-                                break;
-                            }
-                        }
-                    }
-                }
+                let s = crate::mav::start::start_mission(&link, Duration::from_secs(120), &ccfg)
+                    .await?;
+                println!(
+                    "armed (after {} attempt(s), {:.0} s waiting for a position; was in {}); mission started",
+                    s.arm_attempts, s.waited_for_position_s, s.mode_before
+                );
+                let first = u16::from(target.autopilot == Autopilot::ArduPilot);
+                let landed = crate::mav::follow::follow(
+                    &link,
+                    &items,
+                    first,
+                    Duration::from_secs(4 * 3600),
+                    |p| {
+                        let how = if p.reported { "reached" } else { "passed" };
+                        println!("{how} item {} ({})", p.seq, command_name(p.command));
+                    },
+                )
+                .await?;
+                println!(
+                    "landed and disarmed: {} items flown ({} without their own MISSION_ITEM_REACHED), {:.0} s, up to {:.1} m",
+                    landed.items_passed, landed.inferred, landed.seconds, landed.max_alt_m
+                );
             }
         }
         link.shutdown();

@@ -1,37 +1,55 @@
-//! The mission that continues a survey after an onboard replan. The new
-//! path starts at the waypoint the vehicle is already flying to (the
-//! *anchor*), so the drone never leaves its present, validated leg; the
-//! mission is laid out so that this waypoint keeps its sequence number
-//! (see [`Mission::continuation`]). Before upload the mission itself — not
-//! just the planner's path — is checked: its legs are re-walked cell by cell
-//! and must stay on passable cells, start at the anchor, end at home, and
-//! pass over every target.
+//! The mission that continues a survey after an onboard replan, laid out
+//! so that a real ArduCopter takes it quietly in AUTO.
+//!
+//! ArduCopter watches the next three navigation items of a running mission
+//! and, when any of them changes while the current one stays, restarts the
+//! current command and says so, CRITICAL, on the ground station ("Auto
+//! mission changed, restarted command") — once per item written. So the
+//! continuation keeps the vehicle's own items up to [`FIXED_WAYPOINTS`]
+//! waypoints from the one being flown unchanged, at their sequence numbers,
+//! and replaces only what follows: the new path starts at the last kept
+//! waypoint (the *anchor*). The one extra kept waypoint absorbs a vehicle
+//! that moved on while the plan was made. Nothing is sent to make an item
+//! current: the vehicle flies on exactly as before until it reaches the new
+//! part, so it can never be sent back to a waypoint it has passed.
+//!
+//! The new path ends with a waypoint over the plan's home cell before the
+//! RTL (RTL flies to where the copter was armed, not to the home cell), or
+//! with LAND there when the straight line from the home cell to the arming
+//! point would cross a cell the drone may not fly over.
+//!
+//! Before upload the mission itself — not just the planner's path — is
+//! checked: its legs from the anchor are re-walked cell by cell and must
+//! stay on passable cells, end at home, and pass over every target; the
+//! kept items must equal the vehicle's.
 
 use crate::area::{CellId, Dir, LatLon};
-use crate::mav::Autopilot;
-use crate::mission::{Mission, MissionItem, cmd, turn_points};
+use crate::mav::progress::is_nav;
+use crate::mission::{MissionEnd, MissionItem, cmd, turn_points};
 use crate::plan::Assignment;
 
+/// Waypoints kept unchanged from the one being flown (it included): the
+/// three ArduCopter watches, plus one for a vehicle that moved on meanwhile.
+pub const FIXED_WAYPOINTS: usize = 4;
+
 /// Where the new path starts.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Anchor {
-    /// Sequence number of the waypoint the vehicle is flying to.
+    /// Sequence number of the last kept waypoint.
     pub seq: u16,
     pub cell: CellId,
     /// Heading of the leg into it.
     pub heading: Option<Dir>,
-    /// Local position of the waypoint and of the leg's start.
+    /// Local position of the anchor and of the waypoint before it.
     pub pos: (f64, f64),
     pub from: (f64, f64),
+    /// The kept waypoints still to fly, from the one being flown to the
+    /// anchor (local positions): the vehicle flies these whatever the plan.
+    pub ahead: Vec<(f64, f64)>,
 }
 
-/// Index of the first waypoint in a fresh survey mission as the autopilot numbers it.
-pub fn natural_first_seq(autopilot: Autopilot) -> usize {
-    // ArduPilot: home, takeoff, speed; PX4: takeoff, speed.
-    if autopilot == Autopilot::ArduPilot { 3 } else { 2 }
-}
-
-/// Finds the anchor: the vehicle's current item must be a waypoint on a free cell of the assignment.
+/// Finds the anchor from the item being flown (`current`): the kept
+/// waypoints must be survey waypoints over cells of the assignment.
 pub fn anchor(
     a: &Assignment,
     items: &[MissionItem],
@@ -39,7 +57,7 @@ pub fn anchor(
     vehicle: (f64, f64),
 ) -> Result<Anchor, String> {
     let it = items
-        .get(current as usize)
+        .get(usize::from(current))
         .ok_or_else(|| format!("the current item {current} is not in the known mission"))?;
     if it.command != cmd::NAV_WAYPOINT {
         return Err(format!(
@@ -47,43 +65,97 @@ pub fn anchor(
             it.command
         ));
     }
-    let pos = a.local(LatLon { lat: it.lat, lon: it.lon });
+    let mut kept = Vec::new();
+    for (seq, item) in items.iter().enumerate().skip(usize::from(current)) {
+        if kept.len() == FIXED_WAYPOINTS {
+            break;
+        }
+        if !is_nav(item.command) {
+            continue;
+        }
+        if item.command != cmd::NAV_WAYPOINT {
+            return Err(format!(
+                "the mission ends within {} waypoints (item {seq} is command {}): nothing left to replan",
+                FIXED_WAYPOINTS, item.command
+            ));
+        }
+        kept.push(seq as u16);
+    }
+    if kept.len() < FIXED_WAYPOINTS {
+        return Err(format!(
+            "fewer than {FIXED_WAYPOINTS} waypoints are left: nothing left to replan"
+        ));
+    }
+    let local = |seq: u16| {
+        let i = &items[usize::from(seq)];
+        a.local(LatLon { lat: i.lat, lon: i.lon })
+    };
+    let ahead: Vec<(f64, f64)> = kept.iter().map(|&s| local(s)).collect();
+    let seq = kept[kept.len() - 1];
+    let pos = ahead[ahead.len() - 1];
     let cell = a
         .grid
         .cell_at_m(pos.0, pos.1)
         .filter(|&c| a.passable[c as usize])
-        .ok_or_else(|| format!("waypoint {current} is not over a cell this drone may fly"))?;
-    // The leg's start: the previous waypoint if there is one, else where the drone is.
-    let from = (1..current as usize)
-        .rev()
-        .map(|k| &items[k])
-        .find(|i| i.command == cmd::NAV_WAYPOINT)
-        .map(|i| a.local(LatLon { lat: i.lat, lon: i.lon }))
-        .unwrap_or(vehicle);
-    let heading = Dir::nearest(pos.0 - from.0, pos.1 - from.1)
-        .or_else(|| Dir::nearest(pos.0 - vehicle.0, pos.1 - vehicle.1));
-    Ok(Anchor { seq: current, cell, heading, pos, from })
-}
-
-/// The continuation mission for a planned path (anchor first, home last).
-pub fn mission_for(
-    a: &Assignment,
-    path: &[CellId],
-    home: LatLon,
-    anchor_seq: u16,
-    autopilot: Autopilot,
-) -> Mission {
-    let pts = turn_points(&a.grid, path);
-    // The last point is home: RTL flies the final leg.
-    let keep = if pts.len() > 1 { &pts[..pts.len() - 1] } else { &pts[..] };
-    let wps: Vec<LatLon> = keep.iter().map(|&c| cell_latlon(a, c)).collect();
-    let pad = (anchor_seq as usize).saturating_sub(natural_first_seq(autopilot));
-    Mission::continuation(home, &wps, &a.settings(), pad)
+        .ok_or_else(|| format!("waypoint {seq} is not over a cell this drone may fly"))?;
+    let from = if ahead.len() >= 2 { ahead[ahead.len() - 2] } else { vehicle };
+    let heading = Dir::nearest(pos.0 - from.0, pos.1 - from.1);
+    Ok(Anchor { seq, cell, heading, pos, from, ahead })
 }
 
 fn cell_latlon(a: &Assignment, c: CellId) -> LatLon {
     let (e, n) = a.grid.centre_m(c);
     a.frame.to_geo(e, n)
+}
+
+/// The cells a straight line between two local points passes over (sampled
+/// at a tenth of a cell), for the RTL leg from the home cell to where the
+/// copter was armed.
+fn cells_on_line(a: &Assignment, p: (f64, f64), q: (f64, f64)) -> Vec<Option<CellId>> {
+    let len = (q.0 - p.0).hypot(q.1 - p.1);
+    let steps = ((len / (a.grid.cell_m() / 10.0)).ceil() as usize).max(1);
+    (0..=steps)
+        .map(|k| {
+            let f = k as f64 / steps as f64;
+            a.grid.cell_at_m(p.0 + f * (q.0 - p.0), p.1 + f * (q.1 - p.1))
+        })
+        .collect()
+}
+
+/// How the continuation ends: RTL from the home cell, unless the straight
+/// flight from there to the arming point (`armed_at`) would cross a cell of
+/// the grid this drone may not fly over — then LAND on the home cell.
+pub fn ending(a: &Assignment, armed_at: Option<LatLon>) -> MissionEnd {
+    let Some(p) = armed_at else { return MissionEnd::Rtl };
+    let home = a.grid.centre_m(a.home);
+    let blocked = cells_on_line(a, home, a.local(p))
+        .into_iter()
+        .any(|c| c.is_some_and(|c| !a.passable[c as usize]));
+    if blocked { MissionEnd::Land } else { MissionEnd::Rtl }
+}
+
+/// The continuation: the vehicle's items up to the anchor, unchanged, then
+/// the planned path (from the anchor cell to home) as waypoints, a waypoint
+/// over the home cell, and the end.
+pub fn mission_for(
+    a: &Assignment,
+    items: &[MissionItem],
+    anchor_seq: u16,
+    path: &[CellId],
+    end: MissionEnd,
+) -> Vec<MissionItem> {
+    let s = a.settings();
+    let mut out: Vec<MissionItem> = items[..=usize::from(anchor_seq)].to_vec();
+    let pts = turn_points(&a.grid, path);
+    // The first turn point is the anchor itself, the last the home cell.
+    for &c in pts.iter().skip(1) {
+        out.push(MissionItem::waypoint(cell_latlon(a, c), s.alt_m, 0.0));
+    }
+    if pts.len() <= 1 {
+        out.push(MissionItem::waypoint(cell_latlon(a, a.home), s.alt_m, 0.0));
+    }
+    out.push(MissionItem::end(end, cell_latlon(a, a.home)));
+    out
 }
 
 /// Walks straight legs between cells, step by step over the assignment's
@@ -118,47 +190,69 @@ pub fn walk(a: &Assignment, cells: &[CellId]) -> Result<Vec<CellId>, String> {
     Ok(walked)
 }
 
-fn waypoint_cells(a: &Assignment, wps: &[LatLon]) -> Result<Vec<CellId>, String> {
-    wps.iter()
-        .map(|&p| {
-            let (e, n) = a.local(p);
-            a.grid.cell_at_m(e, n).ok_or_else(|| format!("waypoint {p:?} is outside the grid"))
+/// The cells of the waypoints from item `from` on (a LAND's position
+/// counts; RTL flies to the arming point, which is not a grid waypoint).
+fn waypoint_cells(a: &Assignment, items: &[MissionItem], from: u16) -> Result<Vec<CellId>, String> {
+    items
+        .iter()
+        .enumerate()
+        .skip(usize::from(from))
+        .filter(|(_, i)| matches!(i.command, cmd::NAV_WAYPOINT | cmd::NAV_LAND))
+        .map(|(seq, i)| {
+            let (e, n) = a.local(LatLon { lat: i.lat, lon: i.lon });
+            a.grid.cell_at_m(e, n).ok_or_else(|| format!("item {seq} is outside the grid"))
         })
-        .chain(std::iter::once(Ok(a.home)))
         .collect()
 }
 
-/// The cells the vehicle's mission still flies over, from item `from` (its
-/// current waypoint) to home; `None` when it does not follow the grid.
+/// The cells the vehicle's mission still flies over, from item `from` to
+/// the home cell; `None` when it does not follow the grid.
 pub fn remaining_path(a: &Assignment, items: &[MissionItem], from: u16) -> Option<Vec<CellId>> {
-    let wps: Vec<LatLon> = items
-        .iter()
-        .skip(from as usize)
-        .filter(|i| i.command == cmd::NAV_WAYPOINT)
-        .map(|i| LatLon { lat: i.lat, lon: i.lon })
-        .collect();
-    walk(a, &waypoint_cells(a, &wps).ok()?).ok()
+    let mut cells = waypoint_cells(a, items, from).ok()?;
+    if cells.last() != Some(&a.home) {
+        cells.push(a.home);
+    }
+    walk(a, &cells).ok()
 }
 
-/// Re-walks the mission's waypoints (then home) cell by cell and checks it.
+/// Checks a continuation before upload: the items up to the anchor equal
+/// the vehicle's, and the legs from the anchor re-walked cell by cell stay
+/// on passable cells, end on the home cell and pass over every target.
 pub fn check(
     a: &Assignment,
-    m: &Mission,
-    anchor: CellId,
+    vehicle_items: &[MissionItem],
+    new: &[MissionItem],
+    anchor: &Anchor,
     targets: &[CellId],
 ) -> Result<Vec<CellId>, String> {
-    let cells = waypoint_cells(a, &m.waypoints())?;
-    if cells.first() != Some(&anchor) {
-        return Err("the mission does not start at the waypoint the vehicle is flying to".into());
+    let keep = usize::from(anchor.seq) + 1;
+    let kept = new.len() >= keep
+        && vehicle_items.len() >= keep
+        && new[..keep].iter().zip(&vehicle_items[..keep]).all(|(x, y)| x.same_as(y));
+    if !kept {
+        return Err(format!(
+            "the mission does not keep the vehicle's items 0..={} unchanged",
+            anchor.seq
+        ));
+    }
+    let cells = waypoint_cells(a, new, anchor.seq)?;
+    if cells.first() != Some(&anchor.cell) {
+        return Err("the new path does not start at the anchor waypoint".into());
+    }
+    if cells.last() != Some(&a.home) {
+        return Err("the mission does not end over the home cell".into());
+    }
+    let last = new.last().map(|i| i.command);
+    if !matches!(last, Some(cmd::NAV_RETURN_TO_LAUNCH | cmd::NAV_LAND)) {
+        return Err("the mission does not end with RTL or LAND".into());
     }
     let walked = walk(a, &cells)?;
-    let g = &a.grid;
-    let mut seen = vec![false; g.len()];
+    let mut seen = vec![false; a.grid.len()];
     for &c in &walked {
         seen[c as usize] = true;
     }
     if let Some(&miss) = targets.iter().find(|&&c| !seen[c as usize]) {
-        return Err(format!("the mission leaves cell {} uncovered", g.cell(miss)));
+        return Err(format!("the mission leaves cell {} uncovered", a.grid.cell(miss)));
     }
     Ok(walked)
 }
@@ -167,31 +261,35 @@ pub fn check(
 mod tests {
     use super::*;
     use crate::energy::EnergyModel;
+    use crate::mav::Autopilot;
     use crate::mav::mission::items_for;
-    use crate::mission::MissionSettings;
+    use crate::mission::{Mission, MissionSettings};
     use crate::plan::replan::plan_remaining;
     use crate::plan::{Algo, SolveOptions};
 
     use crate::plan::replan::tests::assignment;
 
+    fn along_top_row(a: &Assignment) -> Vec<MissionItem> {
+        let home = cell_latlon(a, 0);
+        let wps: Vec<LatLon> = (0..7).map(|c| cell_latlon(a, c)).collect();
+        items_for(&Mission::survey(home, &wps, &MissionSettings::default()), Autopilot::ArduPilot)
+    }
+
     #[test]
-    fn continuation_keeps_the_anchor_sequence_and_passes_its_check() {
+    fn the_continuation_keeps_the_watched_items_and_passes_its_check() {
         let a = assignment();
-        // The vehicle flies the top row eastwards, towards cell 4 as item 5.
-        let home = cell_latlon(&a, 0);
-        let old = Mission::survey(
-            home,
-            &[cell_latlon(&a, 2), cell_latlon(&a, 3), cell_latlon(&a, 4)],
-            &MissionSettings::default(),
-        );
-        let items = items_for(&old, Autopilot::ArduPilot);
-        let vehicle = (33.0, 35.0);
+        // The vehicle flies the top row eastwards: items 0 home, 1 take-off,
+        // 2 speed, 3.. waypoints over cells 0..6; it is flying to item 5 (cell 2).
+        let items = along_top_row(&a);
+        let vehicle = (13.0, 35.0);
         let an = anchor(&a, &items, 5, vehicle).unwrap();
-        assert_eq!(an.cell, 4);
+        assert_eq!(an.seq, 5 + FIXED_WAYPOINTS as u16 - 1);
+        assert_eq!(an.cell, 5);
         assert_eq!(an.heading, Some(Dir::E));
-        let targets: Vec<CellId> = a.region.iter().copied().filter(|&c| c > 4).collect();
-        let old_rest = remaining_path(&a, &items, 5).unwrap();
-        assert_eq!(old_rest.first(), Some(&4));
+        assert_eq!(an.ahead.len(), FIXED_WAYPOINTS);
+        let targets: Vec<CellId> = a.region.iter().copied().filter(|&c| c > 6).collect();
+        let old_rest = remaining_path(&a, &items, an.seq).unwrap();
+        assert_eq!(old_rest.first(), Some(&5));
         let sol = plan_remaining(
             &a,
             &targets,
@@ -202,32 +300,52 @@ mod tests {
             Some(crate::plan::replan::order_along(&old_rest, an.cell, &targets)),
         )
         .unwrap();
-        let m = mission_for(&a, &sol.path, home, an.seq, Autopilot::ArduPilot);
-        let up = items_for(&m, Autopilot::ArduPilot);
-        let first = up.iter().skip(1).position(|i| i.command == cmd::NAV_WAYPOINT).unwrap() + 1;
-        assert_eq!(first, 5, "the anchor keeps its sequence number");
-        assert_eq!(up[5].lat, items[5].lat);
-        let walked = check(&a, &m, an.cell, &targets).unwrap();
-        assert_eq!(walked.first(), Some(&4));
+        let new = mission_for(&a, &items, an.seq, &sol.path, MissionEnd::Rtl);
+        assert!(new.iter().zip(&items).take(usize::from(an.seq) + 1).all(|(x, y)| x.same_as(y)));
+        let walked = check(&a, &items, &new, &an, &targets).unwrap();
+        assert_eq!(walked.first(), Some(&5));
         assert_eq!(walked.last(), Some(&a.home));
+        assert_eq!(new[new.len() - 2].command, cmd::NAV_WAYPOINT, "home cell before RTL");
+        assert_eq!(new.last().map(|i| i.command), Some(cmd::NAV_RETURN_TO_LAUNCH));
+        // Changing a kept item is refused.
+        let mut moved = new.clone();
+        moved[4].lat += 1e-4;
+        assert!(check(&a, &items, &moved, &an, &targets).is_err());
+        // Near the end of the mission there is nothing to replan.
+        assert!(anchor(&a, &items, items.len() as u16 - 3, vehicle).is_err());
     }
 
     #[test]
     fn a_mission_through_an_obstacle_or_missing_a_cell_is_refused() {
         let a = assignment();
-        let home = cell_latlon(&a, 0);
-        // Straight from cell 1 (row 0, col 1) to cell 25 (row 3, col 1) is fine; 2 → 26 crosses the block.
-        let through = Mission::survey(
-            home,
-            &[cell_latlon(&a, 2), cell_latlon(&a, 26)],
-            &MissionSettings::default(),
-        );
-        let e = check(&a, &through, 2, &[]).unwrap_err();
-        assert!(e.contains("may not fly"), "{e}");
-        let short = Mission::survey(home, &[cell_latlon(&a, 1)], &MissionSettings::default());
-        let e = check(&a, &short, 1, &[31]).unwrap_err();
+        let items = along_top_row(&a);
+        let an = anchor(&a, &items, 3, (5.0, 35.0)).unwrap();
+        // Straight from the anchor (cell 3, row 0) to cell 27 (row 3, col 3) crosses the block.
+        let mut through = items[..=usize::from(an.seq)].to_vec();
+        for c in [27, a.home] {
+            through.push(MissionItem::waypoint(cell_latlon(&a, c), 30.0, 0.0));
+        }
+        through.push(MissionItem::end(MissionEnd::Rtl, cell_latlon(&a, a.home)));
+        let e = check(&a, &items, &through, &an, &[]).unwrap_err();
+        assert!(e.contains("may not fly") || e.contains("grid direction"), "{e}");
+        let short = mission_for(&a, &items, an.seq, &[an.cell, 2, 1, 0], MissionEnd::Rtl);
+        let e = check(&a, &items, &short, &an, &[31]).unwrap_err();
         assert!(e.contains("uncovered"), "{e}");
-        let wrong_start = Mission::survey(home, &[cell_latlon(&a, 1)], &MissionSettings::default());
-        assert!(check(&a, &wrong_start, 7, &[]).is_err());
+    }
+
+    #[test]
+    fn rtl_across_an_obstacle_becomes_a_landing_on_the_home_cell() {
+        let a = assignment();
+        let home = a.grid.centre_m(a.home);
+        // Armed right next to the home cell: RTL is fine.
+        assert_eq!(ending(&a, Some(a.frame.to_geo(home.0 + 3.0, home.1))), MissionEnd::Rtl);
+        // Armed beyond the obstacle block (see the fixture): land on the home cell instead.
+        let beyond = a.grid.centre_m(27);
+        let far = a.frame.to_geo(beyond.0, beyond.1 - 10.0);
+        let through = cells_on_line(&a, home, a.local(far))
+            .into_iter()
+            .any(|c| c.is_some_and(|c| !a.passable[c as usize]));
+        assert_eq!(ending(&a, Some(far)), if through { MissionEnd::Land } else { MissionEnd::Rtl });
+        assert!(through, "the fixture's block lies between home and that point");
     }
 }

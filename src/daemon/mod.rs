@@ -21,7 +21,7 @@ pub mod continuation;
 pub mod coverage;
 mod gcs;
 pub mod ingest;
-mod monitor;
+pub mod monitor;
 pub mod policy;
 pub mod reserve;
 pub mod segmenter;

@@ -1,9 +1,13 @@
 //! The flight monitor: reads the autopilot's messages in the order they
-//! arrived (heartbeats, positions, MISSION_ITEM_REACHED) and turns them into
-//! what the ingest thread needs — arming and disarming, positions in local
-//! metres, reached waypoints with their positions — and into the covered-cell
-//! mask the replanner reads. Every event is stamped with the daemon clock,
-//! the same clock the samples carry.
+//! arrived (heartbeats, positions, MISSION_ITEM_REACHED, MISSION_CURRENT)
+//! and turns them into what the ingest thread needs — arming and disarming,
+//! positions in local metres, the navigation items passed with their
+//! positions — and into the covered-cell mask and mission progress the
+//! replanner reads. ArduPilot coalesces MISSION_ITEM_REACHED (a waypoint's
+//! is lost when a DO item follows it, the take-off's usually), so progress
+//! comes from [`MissionProgress`]: every navigation item is passed once, in
+//! order, whichever message proved it. Every event is stamped with the
+//! daemon clock, the same clock the samples carry.
 
 use super::Shutdown;
 use super::boot_clock::BootClock;
@@ -13,8 +17,9 @@ use super::policy::{KnownMission, PolicyStatus};
 use crate::area::{LatLon, LocalFrame};
 use crate::clock::Clock;
 use crate::mav::dialect::{self as apm, MavMessage};
-use crate::mav::{Link, is_autopilot};
-use crate::mission::cmd;
+use crate::mav::progress::{MissionProgress, Passed};
+use crate::mav::{Autopilot, Link, is_autopilot};
+use crate::mission::{MissionItem, cmd};
 use crate::plan::Assignment;
 use std::sync::Arc;
 use std::sync::mpsc::Sender;
@@ -27,6 +32,9 @@ pub struct CoverageView {
     pub count: usize,
     /// Which assignment (version) the mask belongs to.
     pub assignment_version: u64,
+    /// The first mission item not yet passed (the one being flown), from
+    /// every REACHED and MISSION_CURRENT seen — fresher than MISSION_CURRENT alone.
+    pub mission_next: Option<u16>,
 }
 
 pub struct MonitorParts {
@@ -52,6 +60,9 @@ struct Monitor {
     last_pos_ms: Option<u32>,
     reached_this_flight: u32,
     boot_clock: BootClock,
+    /// Progress through the known mission, from arming on.
+    progress: Option<MissionProgress>,
+    mission_version: u64,
 }
 
 pub async fn run(p: MonitorParts) {
@@ -64,6 +75,8 @@ pub async fn run(p: MonitorParts) {
         last_pos_ms: None,
         reached_this_flight: 0,
         boot_clock: BootClock::new(),
+        progress: None,
+        mission_version: 0,
     };
     let mut rx = m.p.link.subscribe();
     let mut shutdown = m.p.shutdown.clone();
@@ -104,10 +117,17 @@ impl Monitor {
         if self.p.link.target().is_some_and(|t| t.system != system) {
             return;
         }
+        self.sync_mission();
         match msg {
             MavMessage::HEARTBEAT(hb) if is_autopilot(hb) => self.on_heartbeat(hb),
             MavMessage::GLOBAL_POSITION_INT(g) => self.on_position(g),
             MavMessage::MISSION_ITEM_REACHED(r) => self.on_reached(r.seq),
+            MavMessage::MISSION_CURRENT(c) if self.armed == Some(true) => {
+                if let Some(p) = self.progress.as_mut() {
+                    let passed = p.current(c.seq);
+                    self.on_passed(&passed);
+                }
+            }
             MavMessage::SYS_STATUS(s) if s.voltage_battery != u16::MAX => {
                 let t = self.now().as_micros() as u64;
                 self.p.volts.push(t, f64::from(s.voltage_battery) / 1000.0);
@@ -126,6 +146,9 @@ impl Monitor {
                 let model = self.p.policy.borrow().model;
                 self.send(ToIngest::Armed { t, model, note: format!("armed in {mode}") });
                 self.reached_this_flight = 0;
+                let km = self.p.mission.borrow().clone();
+                self.mission_version = km.version;
+                self.progress = Some(MissionProgress::new(&km.items, first_item(km.autopilot)));
                 self.frame = self
                     .p
                     .link
@@ -136,7 +159,11 @@ impl Monitor {
                 self.coverage = None;
                 self.publish_coverage();
             }
-            (Some(true), false) => self.send(ToIngest::Disarmed { t }),
+            (Some(true), false) => {
+                self.send(ToIngest::Disarmed { t });
+                self.progress = None;
+                self.publish_coverage();
+            }
             _ => {}
         }
         if self.auto && !auto {
@@ -185,41 +212,111 @@ impl Monitor {
     }
 
     fn publish_coverage(&self) {
-        let view = match &self.coverage {
+        let mut view = match &self.coverage {
             Some((v, c)) => CoverageView {
                 mask: Arc::new(c.mask().to_vec()),
                 count: c.count(),
                 assignment_version: *v,
+                mission_next: None,
             },
             None => CoverageView::default(),
         };
+        view.mission_next = self.progress.as_ref().map(|p| p.next_item());
         self.p.coverage.send_replace(view);
     }
 
+    /// The mission changed (downloaded at arming, or replanned): progress
+    /// goes on over the new items (a continuation keeps what was flown at
+    /// its sequence numbers).
+    fn sync_mission(&mut self) {
+        let km = self.p.mission.borrow().clone();
+        if km.version == self.mission_version {
+            return;
+        }
+        self.mission_version = km.version;
+        if let Some(p) = self.progress.as_mut() {
+            p.replace_items(&km.items);
+        }
+    }
+
+    fn vehicle_local(&self) -> Option<(f64, f64)> {
+        let p = self.p.link.telemetry().borrow().position?;
+        self.local(LatLon { lat: p.lat, lon: p.lon })
+    }
+
     fn on_reached(&mut self, seq: u16) {
-        let t = self.now();
-        let mission = self.p.mission.borrow().clone();
-        let item = mission.items.get(seq as usize).copied();
-        let first = self.reached_this_flight == 0;
-        self.reached_this_flight += 1;
-        let takeoff = match item {
-            Some(i) => i.command == cmd::NAV_TAKEOFF,
-            None => first,
-        };
-        let vehicle = self
-            .p
-            .link
-            .telemetry()
-            .borrow()
-            .position
-            .and_then(|p| self.local(LatLon { lat: p.lat, lon: p.lon }));
-        let pos = match item {
-            Some(i) if i.command == cmd::NAV_WAYPOINT => {
-                self.local(LatLon { lat: i.lat, lon: i.lon })
+        let known = self.progress.as_ref().is_some_and(|p| !p.nav_items().is_empty());
+        if known {
+            if let Some(p) = self.progress.as_mut() {
+                let passed = p.reached(seq);
+                self.on_passed(&passed);
             }
-            _ => vehicle,
-        };
-        let Some(pos) = pos else { return };
-        self.send(ToIngest::Reached { t, seq, pos, takeoff });
+            return;
+        }
+        // The mission is not known (not downloaded yet): the first report
+        // is the take-off, every other one a waypoint where the vehicle is.
+        let t = self.now();
+        let takeoff = self.reached_this_flight == 0;
+        self.reached_this_flight += 1;
+        if let Some(pos) = self.vehicle_local() {
+            self.send(ToIngest::Reached { t, seq, pos, takeoff });
+        }
+    }
+
+    /// Navigation items passed: the take-off starts the legs, each waypoint
+    /// ends one (at its own position), anything else (RTL, LAND) ends them.
+    fn on_passed(&mut self, passed: &[Passed]) {
+        if passed.is_empty() {
+            return;
+        }
+        let t = self.now();
+        let items = self.p.mission.borrow().items.clone();
+        for p in passed {
+            self.reached_this_flight += 1;
+            let item = items.get(usize::from(p.seq)).copied();
+            match leg_event(item.as_ref(), self.vehicle_local(), |q| self.local(q)) {
+                Some(LegEvent::Start(pos)) => {
+                    self.send(ToIngest::Reached { t, seq: p.seq, pos, takeoff: true })
+                }
+                Some(LegEvent::Waypoint(pos)) => {
+                    self.send(ToIngest::Reached { t, seq: p.seq, pos, takeoff: false })
+                }
+                Some(LegEvent::End) => self.send(ToIngest::LeftMission),
+                None => {}
+            }
+        }
+        self.publish_coverage();
+    }
+}
+
+/// The first sequence number of a real item (ArduPilot's seq 0 is home).
+pub fn first_item(autopilot: Option<Autopilot>) -> u16 {
+    u16::from(autopilot != Some(Autopilot::Px4))
+}
+
+/// What a passed navigation item means for the legs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LegEvent {
+    /// The take-off: legs start here (the vehicle's position).
+    Start((f64, f64)),
+    /// A waypoint: a leg ends at its position.
+    Waypoint((f64, f64)),
+    /// RTL, LAND and the rest: no more legs until the next take-off or waypoint.
+    End,
+}
+
+/// Maps a passed item onto the legs; `None` when a position is missing.
+pub fn leg_event(
+    item: Option<&MissionItem>,
+    vehicle: Option<(f64, f64)>,
+    local: impl Fn(LatLon) -> Option<(f64, f64)>,
+) -> Option<LegEvent> {
+    match item.map(|i| i.command) {
+        Some(cmd::NAV_TAKEOFF) => vehicle.map(LegEvent::Start),
+        Some(cmd::NAV_WAYPOINT) => {
+            let i = item?;
+            local(LatLon { lat: i.lat, lon: i.lon }).map(LegEvent::Waypoint)
+        }
+        _ => Some(LegEvent::End),
     }
 }

@@ -476,16 +476,20 @@ impl Policy {
         }
     }
 
-    /// The GCS may upload a new mission in flight: notice it by the item count.
+    /// The GCS may upload a new mission in flight: notice it by the item
+    /// count MISSION_CURRENT implies (see [`Telemetry::mission_items`]).
     async fn check_mission_total(&mut self) {
         let t = self.telemetry();
-        let Some(total) = t.mission_total else { return };
+        let Some(count) = t.mission_items() else { return };
         // MISSION_CURRENT may still carry the old count just after our own upload.
         if self.uploaded_at.is_some_and(|u| u.elapsed() < Duration::from_secs(3)) {
             return;
         }
-        if t.armed && usize::from(total) != self.p.mission.borrow().items.len() {
-            tracing::info!("the vehicle's mission changed ({total} items): downloading it");
+        let known = self.p.mission.borrow().items.len();
+        if t.armed && count != known {
+            tracing::info!(
+                "the vehicle's mission changed ({count} items, {known} known): downloading it"
+            );
             self.fetch_mission().await;
             let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
         }
@@ -650,13 +654,23 @@ impl Policy {
         }
     }
 
+    /// The item being flown: the newer of MISSION_CURRENT and the
+    /// progress the monitor pieced together from every REACHED.
+    fn current_item(&self, t: &Telemetry) -> Option<u16> {
+        let progress = self.p.coverage.borrow().mission_next;
+        match (t.mission_seq, progress) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
     /// Where the vehicle is and what it is flying to, checked for a replan.
     fn situation(&self, a: &Assignment) -> Result<(Anchor, (f64, f64), Autopilot), String> {
         let t = self.telemetry();
         if !t.armed {
             return Err("the vehicle is not armed".into());
         }
-        if !(t.mode == "AUTO" || t.mode == "AUTO.MISSION") {
+        if !t.in_mission_mode() {
             return Err(format!("the vehicle is in {}, not flying its mission", t.mode));
         }
         let p = t.position.ok_or("no position from the autopilot yet")?;
@@ -666,23 +680,23 @@ impl Policy {
         let vehicle = a.local(LatLon { lat: p.lat, lon: p.lon });
         let km = self.p.mission.borrow().clone();
         let autopilot = km.autopilot.ok_or("the vehicle's mission is not known yet")?;
-        let cur = t.mission_seq.ok_or("the vehicle has not reported its current item")?;
+        let cur = self.current_item(&t).ok_or("the vehicle has not reported its current item")?;
         let anchor = continuation::anchor(a, &km.items, cur, vehicle)?;
         Ok((anchor, vehicle, autopilot))
     }
 
-    /// Plans the rest of the flight over `targets` from the anchor; returns the checked mission.
+    /// Plans the rest of the flight over `targets` from the anchor; returns
+    /// the checked items to upload and the predicted energy to finish.
     async fn plan(
         &self,
         a: &Arc<Assignment>,
         anchor: &Anchor,
         vehicle: (f64, f64),
         targets: Vec<CellId>,
-        autopilot: Autopilot,
-    ) -> Result<(crate::mission::Mission, f64, f64), String> {
+    ) -> Result<(Vec<MissionItem>, f64, f64), String> {
         let opts = self.solve_options(targets.len());
         let model = self.st.model;
-        let (a2, an) = (a.clone(), *anchor);
+        let (a2, an) = (a.clone(), anchor.clone());
         let t0 = Instant::now();
         let tg = targets.clone();
         // Start from the rest of the mission being flown: never worse than flying on.
@@ -696,19 +710,40 @@ impl Policy {
         .map_err(|e| format!("the planner stopped: {e}"))?
         .map_err(|e| format!("no plan: {e}"))?;
         let plan_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let home = self.home.unwrap_or_else(|| {
-            let (e, n) = a.grid.centre_m(a.home);
-            a.frame.to_geo(e, n)
-        });
-        let m = continuation::mission_for(a, &sol.path, home, anchor.seq, autopilot);
-        continuation::check(a, &m, anchor.cell, &targets)
+        let t = self.telemetry();
+        let armed_at = t.home.map(|h| LatLon { lat: h.lat, lon: h.lon });
+        let end = continuation::ending(a, armed_at);
+        if end == crate::mission::MissionEnd::Land {
+            tracing::warn!(
+                "RTL from the home cell to where the copter was armed would cross a cell it may not fly over: the continuation lands on the home cell"
+            );
+        }
+        let new = continuation::mission_for(a, &items, anchor.seq, &sol.path, end);
+        continuation::check(a, &items, &new, anchor, &targets)
             .map_err(|e| format!("the new mission failed its check and was not uploaded: {e}"))?;
-        let wps: Vec<(f64, f64)> = m.waypoints().iter().map(|&p| a.local(p)).collect();
-        let home_local = a.local(home);
-        let alt = self.telemetry().position.map_or(a.file.alt_m, |p| p.rel_alt_m);
-        let predicted =
-            reserve::predict_kj(&model, Some(anchor.from), vehicle, &wps, home_local, alt);
-        Ok((m, predicted, plan_ms))
+        // The energy to finish: on through the kept waypoints, then the new path.
+        let mut wps: Vec<(f64, f64)> = anchor.ahead.clone();
+        wps.extend(
+            new.iter()
+                .skip(usize::from(anchor.seq) + 1)
+                .filter(|i| i.command == cmd::NAV_WAYPOINT)
+                .map(|i| a.local(LatLon { lat: i.lat, lon: i.lon })),
+        );
+        let home_local = armed_at.map_or_else(|| a.grid.centre_m(a.home), |h| a.local(h));
+        let alt = t.position.map_or(a.file.alt_m, |p| p.rel_alt_m);
+        let behind = self.behind_vehicle(&items, a);
+        let predicted = reserve::predict_kj(&model, behind, vehicle, &wps, home_local, alt);
+        Ok((new, predicted, plan_ms))
+    }
+
+    /// The waypoint behind the vehicle on its present leg (local), if known.
+    fn behind_vehicle(&self, items: &[MissionItem], a: &Assignment) -> Option<(f64, f64)> {
+        let cur = usize::from(self.current_item(&self.telemetry())?);
+        items[..cur.min(items.len())]
+            .iter()
+            .rev()
+            .find(|i| i.command == cmd::NAV_WAYPOINT)
+            .map(|i| a.local(LatLon { lat: i.lat, lon: i.lon }))
     }
 
     fn targets(&self, a: &Assignment, anchor: &Anchor, vehicle: (f64, f64)) -> Vec<CellId> {
@@ -719,8 +754,12 @@ impl Policy {
         } else {
             vec![false; a.grid.len()]
         };
-        // The rest of the present leg will be flown anyway.
-        cov.sweep(&a.grid, vehicle, anchor.pos);
+        // The kept waypoints will be flown anyway.
+        let mut from = vehicle;
+        for &p in &anchor.ahead {
+            cov.sweep(&a.grid, from, p);
+            from = p;
+        }
         for (c, m) in covered.iter_mut().zip(cov.mask()) {
             *c |= *m;
         }
@@ -758,72 +797,62 @@ impl Policy {
         let a = self.assignment.as_ref().map(|(_, a, _)| a.clone()).ok_or(
             "no assignment: set replan.assignment to the drone's assignment file (eecpp plan --out)",
         )?;
-        let mut attempt = 0;
-        loop {
-            attempt += 1;
-            let (anchor, vehicle, autopilot) = self.situation(&a)?;
-            let targets = self.targets(&a, &anchor, vehicle);
-            let reached_before = self.telemetry().items_reached;
-            let (m, predicted, plan_ms) =
-                self.plan(&a, &anchor, vehicle, targets.clone(), autopilot).await?;
-            if self.telemetry().items_reached != reached_before && attempt < 3 {
-                // The vehicle reached its waypoint while we planned: plan again from the next one.
-                continue;
-            }
-            let report = self
-                .upload(
-                    &a,
-                    &anchor,
-                    m,
-                    predicted,
-                    plan_ms,
-                    trigger,
-                    targets.len(),
-                    autopilot,
-                    reached_before,
-                )
-                .await?;
-            self.check_reserve().await;
-            return Ok(report);
-        }
+        let (anchor, vehicle, autopilot) = self.situation(&a)?;
+        let targets = self.targets(&a, &anchor, vehicle);
+        let (items, predicted, plan_ms) = self.plan(&a, &anchor, vehicle, targets.clone()).await?;
+        let report = self
+            .upload(&a, &anchor, items, predicted, plan_ms, trigger, targets.len(), autopilot)
+            .await?;
+        self.check_reserve().await;
+        Ok(report)
     }
 
+    /// Uploads a checked continuation. The kept items stay current on
+    /// their own; only PX4, which restarts an uploaded mission, is told
+    /// which item it was flying.
     #[allow(clippy::too_many_arguments)]
     async fn upload(
         &mut self,
         a: &Assignment,
         anchor: &Anchor,
-        m: crate::mission::Mission,
+        items: Vec<MissionItem>,
         predicted: f64,
         plan_ms: f64,
         trigger: &str,
         cells: usize,
         autopilot: Autopilot,
-        reached_before: u64,
     ) -> Result<ReplanReport, String> {
-        let items = items_for(&m, autopilot);
         let t0 = Instant::now();
+        let current_before = self.current_item(&self.telemetry());
         let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
         upload(&self.p.link, &items, &self.tcfg)
             .await
             .map_err(|e| format!("upload failed: {e}"))?;
         self.uploaded_at = Some(Instant::now());
-        let passed = self.telemetry().items_reached.saturating_sub(reached_before);
-        if passed >= 2 {
-            // The vehicle is past the anchor and the next old waypoint: no straight
-            // leg back is known to be clear. Hold and let the pilot decide.
+        let current_after = self.current_item(&self.telemetry());
+        if current_after.is_some_and(|c| c > anchor.seq) {
+            // The vehicle flew past every kept waypoint during the upload and
+            // is on a leg that was never checked: hold, let the pilot decide.
             let _ = command::set_mode_hold(&self.p.link, &self.ccfg).await;
             self.set_mission(items, autopilot);
             return Err(format!(
-                "the vehicle flew {passed} waypoints during the upload; holding position (resume from the ground station)"
+                "the vehicle passed the anchor (item {}) during the upload; holding position (resume from the ground station)",
+                anchor.seq
             ));
         }
-        // Past the anchor by one leg at most: going back to it retraces that leg.
-        command::set_current(&self.p.link, anchor.seq, &self.ccfg)
-            .await
-            .map_err(|e| format!("uploaded, but setting the current item failed: {e}"))?;
+        if autopilot == Autopilot::Px4
+            && let Some(c) = current_before
+        {
+            command::set_current(&self.p.link, c, &self.ccfg)
+                .await
+                .map_err(|e| format!("uploaded, but setting the current item failed: {e}"))?;
+        }
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let waypoints = m.waypoints().len();
+        let waypoints = items
+            .iter()
+            .skip(usize::from(anchor.seq))
+            .filter(|i| i.command == cmd::NAV_WAYPOINT)
+            .count();
         let n_items = items.len();
         self.set_mission(items, autopilot);
         self.st.plan_model = Some(self.st.model);
@@ -885,9 +914,9 @@ impl Policy {
         );
         let mut note = "uploaded; arm and switch to AUTO to fly it".to_string();
         if start {
-            command::arm_and_start(&self.p.link, Duration::from_secs(30), &self.ccfg)
+            crate::mav::start::start_mission(&self.p.link, Duration::from_secs(120), &self.ccfg)
                 .await
-                .map_err(|e| format!("uploaded, but {e}"))?;
+                .map_err(|e| format!("uploaded, but the start failed: {e}"))?;
             note = "uploaded and started".into();
         }
         Ok(CalibrationReport { items: items.len(), pattern_legs, started: start, note })
@@ -902,7 +931,7 @@ impl Policy {
         let home = self.home?;
         let frame = crate::area::LocalFrame::new(home);
         let km = self.p.mission.borrow().clone();
-        let cur = usize::from(t.mission_seq?);
+        let cur = usize::from(self.current_item(&t)?);
         let local = |i: &MissionItem| frame.to_local(LatLon { lat: i.lat, lon: i.lon });
         let wps: Vec<(f64, f64)> = km
             .items
@@ -986,7 +1015,7 @@ impl Policy {
         let n = targets.len();
         let fits = |pred: f64, s: &Self| s.reserve_check(pred).ok;
         // Dropping all of them: straight home from the anchor.
-        let (m_all, p_all, _) = self.plan(&a, &anchor, vehicle, Vec::new(), autopilot).await?;
+        let (m_all, p_all, _) = self.plan(&a, &anchor, vehicle, Vec::new()).await?;
         if !fits(p_all, self) {
             return Err("even flying straight home does not keep the reserve".into());
         }
@@ -996,7 +1025,7 @@ impl Policy {
         while lo + 1 < hi {
             let mid = (lo + hi) / 2;
             let keep = targets[mid..].to_vec();
-            match self.plan(&a, &anchor, vehicle, keep, autopilot).await {
+            match self.plan(&a, &anchor, vehicle, keep).await {
                 Ok((m, p, _)) if fits(p, self) => {
                     best = (m, p, mid);
                     hi = mid;
@@ -1006,19 +1035,8 @@ impl Policy {
         }
         let (m, predicted, dropped) = best;
         self.dropped.extend_from_slice(&targets[..dropped]);
-        let r = self
-            .upload(
-                &a,
-                &anchor,
-                m,
-                predicted,
-                0.0,
-                "reserve",
-                n - dropped,
-                autopilot,
-                self.telemetry().items_reached,
-            )
-            .await?;
+        let r =
+            self.upload(&a, &anchor, m, predicted, 0.0, "reserve", n - dropped, autopilot).await?;
         Ok(format!(
             "dropped {dropped} of {n} remaining cells (farthest from home); {} cells left, {:.1} kJ to finish",
             r.cells, r.predicted_kj

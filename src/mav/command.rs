@@ -2,7 +2,7 @@
 //! COMMAND_ACK with a timeout and resends: arm/disarm, AUTO, mission start,
 //! set current item, RTL, and the message-rate request.
 
-use super::link::{Link, LinkError};
+use super::link::{Incoming, Link, LinkError};
 use super::telemetry::Autopilot;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use std::time::Duration;
@@ -38,6 +38,10 @@ fn name(c: apm::MavCmd) -> String {
     format!("{c:?}").trim_start_matches("MAV_CMD_").to_string()
 }
 
+/// How long the STATUSTEXT explaining a refusal may take to follow its
+/// COMMAND_ACK (ArduPilot sends the reason after the answer).
+const REASON_WAIT: Duration = Duration::from_millis(500);
+
 /// Sends a command and waits for its acknowledgement (IN_PROGRESS keeps waiting).
 pub async fn command(
     link: &Link,
@@ -47,7 +51,7 @@ pub async fn command(
 ) -> Result<(), CommandError> {
     let t = link.target().ok_or(CommandError::NoAutopilot)?;
     let mut rx = link.subscribe();
-    let mut text: Option<String> = None;
+    let mut before: Option<String> = None;
     for attempt in 0..=cfg.retries {
         let msg = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
             param1: params[0],
@@ -76,20 +80,19 @@ pub async fn command(
                                 deadline = Instant::now() + cfg.timeout
                             }
                             r => {
+                                let after = reason_after(&mut rx, t.system).await;
                                 return Err(CommandError::Refused {
                                     command: name(cmd),
                                     result: format!("{r:?}")
                                         .trim_start_matches("MAV_RESULT_")
                                         .to_string(),
-                                    reason: text,
+                                    reason: after.or(before),
                                 });
                             }
                         }
                     }
-                    MavMessage::STATUSTEXT(s) => {
-                        if let Ok(x) = s.text.to_str() {
-                            text = Some(x.trim_end_matches('\0').to_string());
-                        }
+                    MavMessage::STATUSTEXT(s) if inc.header.system_id as u8 == t.system => {
+                        before = status_text(&s);
                     }
                     _ => {}
                 },
@@ -99,6 +102,38 @@ pub async fn command(
         }
     }
     Err(CommandError::Timeout { command: name(cmd), tries: cfg.retries + 1 })
+}
+
+fn status_text(s: &apm::STATUSTEXT_DATA) -> Option<String> {
+    let t = s.text.to_str().ok()?.trim_end_matches('\0').trim().to_string();
+    (!t.is_empty()).then_some(t)
+}
+
+/// The STATUSTEXTs that follow a refusal (joined), waiting up to
+/// [`REASON_WAIT`] for the first and a little for any that come with it.
+pub(crate) async fn reason_after(
+    rx: &mut broadcast::Receiver<Incoming>,
+    system: u8,
+) -> Option<String> {
+    let mut texts: Vec<String> = Vec::new();
+    let mut deadline = Instant::now() + REASON_WAIT;
+    while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+        match tokio::time::timeout(left, rx.recv()).await {
+            Ok(Ok(inc)) if inc.header.system_id as u8 == system => {
+                if let MavMessage::STATUSTEXT(s) = &inc.msg
+                    && let Some(t) = status_text(s)
+                {
+                    if !texts.contains(&t) {
+                        texts.push(t);
+                    }
+                    deadline = deadline.min(Instant::now() + Duration::from_millis(150));
+                }
+            }
+            Ok(Ok(_)) | Ok(Err(broadcast::error::RecvError::Lagged(_))) => {}
+            Ok(Err(broadcast::error::RecvError::Closed)) | Err(_) => break,
+        }
+    }
+    (!texts.is_empty()).then(|| texts.join("; "))
 }
 
 pub async fn arm(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError> {
@@ -115,9 +150,16 @@ pub async fn disarm(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError
     command(link, apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7], cfg).await
 }
 
+/// Whether a refusal to arm will not pass by waiting (the mode is not
+/// armable: the caller must change it first).
+fn permanent(e: &CommandError) -> bool {
+    matches!(e, CommandError::Refused { reason: Some(r), .. } if r.contains("not armable"))
+}
+
 /// Arms, retrying while the autopilot refuses for a reason that passes
 /// (no position estimate yet, ~40 s after a cold start); the last refusal
-/// reason is reported.
+/// reason is reported. A refusal that waiting cannot cure ("AUTO mode not
+/// armable") is reported at once.
 pub async fn arm_when_ready(
     link: &Link,
     give_up_after: Duration,
@@ -130,7 +172,9 @@ pub async fn arm_when_ready(
         attempts += 1;
         match arm(link, cfg).await {
             Ok(()) => return Ok(attempts),
-            Err(e @ CommandError::Refused { .. }) if start.elapsed() < give_up_after => {
+            Err(e @ CommandError::Refused { .. })
+                if start.elapsed() < give_up_after && !permanent(&e) =>
+            {
                 tracing::info!("arming refused, retrying: {e}");
                 tokio::time::sleep(wait).await;
                 wait = (wait * 2).min(Duration::from_secs(4));
@@ -138,20 +182,6 @@ pub async fn arm_when_ready(
             Err(e) => return Err(e),
         }
     }
-}
-
-/// Arms (as [`arm_when_ready`]), switches to AUTO and starts the mission;
-/// returns the arming attempts, or which step failed and why.
-pub async fn arm_and_start(
-    link: &Link,
-    give_up_after: Duration,
-    cfg: &CommandConfig,
-) -> Result<u32, String> {
-    let tries =
-        arm_when_ready(link, give_up_after, cfg).await.map_err(|e| format!("arming: {e}"))?;
-    set_mode_auto(link, cfg).await.map_err(|e| format!("AUTO: {e}"))?;
-    mission_start(link, cfg).await.map_err(|e| format!("mission start: {e}"))?;
-    Ok(tries)
 }
 
 /// Switches to the mission mode: ArduCopter AUTO (custom mode 3), PX4 AUTO.MISSION.
@@ -163,6 +193,12 @@ pub async fn set_mode_auto(link: &Link, cfg: &CommandConfig) -> Result<(), Comma
         _ => [custom, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     };
     command(link, apm::MavCmd::MAV_CMD_DO_SET_MODE, params, cfg).await
+}
+
+/// Switches to a mode ArduCopter arms in with a position and leaves for
+/// AUTO on the ground: GUIDED (custom mode 4). PX4 needs none.
+pub async fn set_mode_guided(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError> {
+    command(link, apm::MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0], cfg).await
 }
 
 /// Holds position: ArduCopter LOITER (custom mode 5), PX4 AUTO.LOITER.

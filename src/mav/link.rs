@@ -8,10 +8,12 @@
 
 use super::address::{Address, parse_address};
 use super::telemetry::{LinkState, Target, Telemetry};
+use crate::clock::AutopilotClock;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use mavlink::error::MessageReadError;
 use mavlink::{AsyncMavConnection, MavHeader};
 use serde::Serialize;
+use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
 use std::time::Duration;
@@ -37,6 +39,9 @@ pub struct LinkConfig {
     pub reconnect_max: Duration,
     /// The BATTERY_STATUS id we publish our own energy under (ignored when reading).
     pub our_battery_id: u8,
+    /// Fed with every `time_boot_ms` the autopilot sends, when the daemon
+    /// keeps the autopilot's time (see [`AutopilotClock`]).
+    pub autopilot_clock: Option<Arc<AutopilotClock>>,
 }
 
 impl LinkConfig {
@@ -49,6 +54,7 @@ impl LinkConfig {
             streams: default_streams(),
             reconnect_max: Duration::from_secs(2),
             our_battery_id: 7,
+            autopilot_clock: None,
         }
     }
 }
@@ -57,16 +63,28 @@ impl LinkConfig {
 /// SYS_STATUS carries the battery voltage that turns the motor currents
 /// into power; the pack sags by ~1 V between cruise and a hard turn, so it
 /// is asked for at 10 Hz — at 1 Hz a turn's power would be reckoned with
-/// the cruise voltage.
+/// the cruise voltage. BATTERY_STATUS at 10 Hz is the autopilot energy
+/// source. MISSION_CURRENT is only sent at its stream rate, not on change:
+/// 4 Hz keeps it at most a quarter second old. HOME_POSITION, GPS_RAW_INT
+/// and EKF_STATUS_REPORT tell when the vehicle has a position to fly from.
 pub fn default_streams() -> Vec<(u32, f32)> {
     vec![
-        (33, 10.0), // GLOBAL_POSITION_INT (10 Hz: legs are cut at the closest approach)
-        (74, 4.0),  // VFR_HUD
-        (1, 10.0),  // SYS_STATUS
-        (147, 1.0), // BATTERY_STATUS
-        (42, 1.0),  // MISSION_CURRENT
+        (33, 10.0),  // GLOBAL_POSITION_INT (10 Hz: legs are cut at the closest approach)
+        (74, 4.0),   // VFR_HUD
+        (1, 10.0),   // SYS_STATUS
+        (147, 10.0), // BATTERY_STATUS
+        (42, 4.0),   // MISSION_CURRENT
+        (242, 0.5),  // HOME_POSITION
+        (24, 1.0),   // GPS_RAW_INT
+        (193, 1.0),  // EKF_STATUS_REPORT
     ]
 }
+
+/// A stream silent for this many of its periods (and at least
+/// [`STREAM_SILENCE_MIN`]) is asked for again: an autopilot that rebooted
+/// behind a serial link forgets what was asked.
+const STREAM_SILENCE_PERIODS: f64 = 5.0;
+const STREAM_SILENCE_MIN: Duration = Duration::from_secs(5);
 
 /// Why a message could not be sent.
 #[derive(Debug, thiserror::Error)]
@@ -109,6 +127,14 @@ struct Inner {
     connections: AtomicU64,
     /// Turns of the supervisor and heartbeat loops (proof of life for a watchdog).
     pulse: AtomicU64,
+    /// When each requested stream was last heard, and when it was last asked for.
+    streams: std::sync::Mutex<HashMap<u32, StreamSeen>>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct StreamSeen {
+    heard: Option<Instant>,
+    asked: Instant,
 }
 
 /// A handle on the link; cheap to clone.
@@ -138,6 +164,7 @@ impl Link {
             parse_errors: AtomicU64::new(0),
             connections: AtomicU64::new(0),
             pulse: AtomicU64::new(0),
+            streams: std::sync::Mutex::new(HashMap::new()),
         });
         tokio::spawn(supervise(inner.clone()));
         tokio::spawn(heartbeat(inner.clone()));
@@ -233,6 +260,9 @@ async fn supervise(inner: Arc<Inner>) {
         let conn = match attempt {
             Ok(Ok(c)) => Arc::new(c),
             Ok(Err(e)) => {
+                if backoff == Duration::from_millis(100) {
+                    tracing::warn!("cannot connect to {}: {e}; retrying", inner.cfg.address);
+                }
                 set_state(&inner, LinkState::Down);
                 inner.telemetry.send_modify(|t| {
                     t.status_text = Some(format!("cannot connect to {}: {e}", inner.cfg.address))
@@ -254,6 +284,7 @@ async fn supervise(inner: Arc<Inner>) {
         *inner.conn.write().await = Some(conn.clone());
         let last_heard = Arc::new(std::sync::Mutex::new(Instant::now()));
         let reader = tokio::spawn(read_loop(inner.clone(), conn.clone(), last_heard.clone()));
+        let mut last_restream = Instant::now();
         // Watchdog: the reader ends on a dead transport; silence ends it here.
         loop {
             tokio::select! {
@@ -268,10 +299,28 @@ async fn supervise(inner: Arc<Inner>) {
             if silent > inner.cfg.heartbeat_timeout {
                 let was = inner.telemetry.borrow().link;
                 if was != LinkState::Lost {
+                    tracing::warn!(
+                        "the autopilot has been silent for {:.1} s: link lost",
+                        silent.as_secs_f64()
+                    );
                     set_state(&inner, LinkState::Lost);
                 }
                 if inner.address.reconnects() {
                     break;
+                }
+            } else if let Some(t) = inner.telemetry.borrow().target
+                && last_restream.elapsed() > Duration::from_secs(1)
+            {
+                last_restream = Instant::now();
+                let silent = silent_streams(&inner);
+                if !silent.is_empty() {
+                    tracing::info!("asking again for silent telemetry streams {silent:?}");
+                    tokio::spawn(request_streams(
+                        inner.clone(),
+                        t.system,
+                        t.component,
+                        Some(silent),
+                    ));
                 }
             }
         }
@@ -294,6 +343,17 @@ async fn sleep_or_stop(inner: &Inner, d: Duration) {
     }
 }
 
+/// The `time_boot_ms` a message carries, if any.
+fn boot_ms(msg: &MavMessage) -> Option<u32> {
+    match msg {
+        MavMessage::GLOBAL_POSITION_INT(p) => Some(p.time_boot_ms),
+        MavMessage::ATTITUDE(a) => Some(a.time_boot_ms),
+        MavMessage::SYSTEM_TIME(t) => Some(t.time_boot_ms),
+        MavMessage::LOCAL_POSITION_NED(l) => Some(l.time_boot_ms),
+        _ => None,
+    }
+}
+
 async fn read_loop(inner: Arc<Inner>, conn: Arc<Conn>, last_heard: Arc<std::sync::Mutex<Instant>>) {
     let mut requested_for: Option<u8> = None;
     loop {
@@ -306,19 +366,31 @@ async fn read_loop(inner: Arc<Inner>, conn: Arc<Conn>, last_heard: Arc<std::sync
                 inner.telemetry.send_modify(|t| {
                     is_hb = t.apply(system, component, &msg, inner.cfg.our_battery_id)
                 });
+                let from_target = requested_for == Some(system);
                 // Anything from the autopilot proves the link alive, not only
                 // its 1 Hz heartbeat: at 20 % loss four heartbeats in a row
                 // go missing about once in ten minutes while telemetry flows.
-                if (is_hb || requested_for == Some(system))
+                if (is_hb || from_target)
                     && let Ok(mut t) = last_heard.lock()
                 {
                     *t = Instant::now();
+                }
+                if from_target {
+                    if let (Some(clock), Some(ms)) = (&inner.cfg.autopilot_clock, boot_ms(&msg)) {
+                        clock.observe(ms);
+                    }
+                    if let Ok(mut seen) = inner.streams.lock()
+                        && let Some(s) = seen.get_mut(&mavlink::Message::message_id(&msg))
+                    {
+                        s.heard = Some(Instant::now());
+                    }
                 }
                 if is_hb {
                     inner.system_id.store(system, Ordering::Relaxed);
                     if requested_for != Some(system) {
                         requested_for = Some(system);
-                        tokio::spawn(request_streams(inner.clone(), system, component));
+                        tracing::info!("autopilot {system} (component {component}) on the link");
+                        tokio::spawn(request_streams(inner.clone(), system, component, None));
                     }
                 }
                 let _ = inner.events.send(Incoming { header, msg });
@@ -330,15 +402,22 @@ async fn read_loop(inner: Arc<Inner>, conn: Arc<Conn>, last_heard: Arc<std::sync
                 std::io::ErrorKind::WouldBlock
                 | std::io::ErrorKind::TimedOut
                 | std::io::ErrorKind::Interrupted => {}
-                _ => return,
+                _ => {
+                    tracing::warn!("the link to the autopilot failed: {e}");
+                    return;
+                }
             },
         }
     }
 }
 
-/// Asks the autopilot for the telemetry we need (it streams nothing by default).
-async fn request_streams(inner: Arc<Inner>, system: u8, component: u8) {
+/// Asks the autopilot for the telemetry we need (it streams nothing by
+/// default); `only` limits the request to those message ids.
+async fn request_streams(inner: Arc<Inner>, system: u8, component: u8, only: Option<Vec<u32>>) {
     for &(id, hz) in &inner.cfg.streams {
+        if only.as_ref().is_some_and(|o| !o.contains(&id)) {
+            continue;
+        }
         let interval_us = if hz > 0.0 { 1e6 / hz } else { -1.0 };
         let msg = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
             target_system: system,
@@ -348,8 +427,32 @@ async fn request_streams(inner: Arc<Inner>, system: u8, component: u8) {
             param2: interval_us,
             ..Default::default()
         });
+        if let Ok(mut seen) = inner.streams.lock() {
+            let e = seen.entry(id).or_insert(StreamSeen { heard: None, asked: Instant::now() });
+            e.asked = Instant::now();
+        }
         let _ = send_on(&inner, &msg).await;
     }
+}
+
+/// Streams asked for but silent for too long (an autopilot that rebooted
+/// behind a serial link, or a request that was lost): asked for again.
+fn silent_streams(inner: &Inner) -> Vec<u32> {
+    let Ok(seen) = inner.streams.lock() else { return Vec::new() };
+    inner
+        .cfg
+        .streams
+        .iter()
+        .filter(|(_, hz)| *hz > 0.0)
+        .filter(|&&(id, hz)| {
+            let patience = Duration::from_secs_f64(STREAM_SILENCE_PERIODS / f64::from(hz))
+                .max(STREAM_SILENCE_MIN);
+            seen.get(&id).is_some_and(|s| {
+                s.asked.elapsed() > patience && s.heard.is_none_or(|h| h.elapsed() > patience)
+            })
+        })
+        .map(|&(id, _)| id)
+        .collect()
 }
 
 async fn heartbeat(inner: Arc<Inner>) {

@@ -160,10 +160,43 @@ fn result_name(r: apm::MavMissionResult) -> String {
     format!("{r:?}").trim_start_matches("MAV_MISSION_").to_string()
 }
 
+/// How long an upload refused with MAV_MISSION_NO_SPACE is retried: right
+/// after boot ArduPilot's mission storage is not ready ("Only 0 items are
+/// supported") and the same upload succeeds seconds later.
+const NO_SPACE_RETRY: Duration = Duration::from_secs(30);
+
 /// Uploads `items` (seq 0 first) and waits for the vehicle's acceptance.
-/// Answers the legacy MISSION_REQUEST too (ArduCopter uses it).
-#[allow(deprecated)]
+/// Answers the legacy MISSION_REQUEST too (ArduCopter uses it). A refusal
+/// for want of space is retried once a second for [`NO_SPACE_RETRY`] (the
+/// storage of a vehicle that just booted); every refusal carries the
+/// autopilot's own words when it sends any.
 pub async fn upload(
+    link: &Link,
+    items: &[MissionItem],
+    cfg: &TransferConfig,
+) -> Result<TransferReport, TransferError> {
+    let started = Instant::now();
+    let mut retries = 0;
+    loop {
+        match upload_once(link, items, cfg).await {
+            Err(TransferError::Rejected(why))
+                if why.starts_with("NO_SPACE") && started.elapsed() < NO_SPACE_RETRY =>
+            {
+                tracing::info!("mission upload refused ({why}); retrying in 1 s");
+                retries += 1;
+                tokio::time::sleep(Duration::from_secs(1)).await;
+            }
+            Ok(mut r) => {
+                r.retries += retries;
+                return Ok(r);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+#[allow(deprecated)]
+async fn upload_once(
     link: &Link,
     items: &[MissionItem],
     cfg: &TransferConfig,
@@ -217,7 +250,11 @@ pub async fn upload(
                 if a.mavtype == apm::MavMissionResult::MAV_MISSION_ACCEPTED {
                     return Ok(report);
                 }
-                return Err(TransferError::Rejected(result_name(a.mavtype)));
+                let why = super::command::reason_after(&mut rx, t.system).await;
+                return Err(TransferError::Rejected(match why {
+                    Some(w) => format!("{} ({w})", result_name(a.mavtype)),
+                    None => result_name(a.mavtype),
+                }));
             }
             _ => continue,
         };

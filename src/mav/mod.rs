@@ -5,14 +5,17 @@
 
 mod address;
 pub mod command;
+pub mod follow;
 mod link;
 pub mod mission;
+pub mod progress;
+pub mod start;
 mod telemetry;
 
 pub use address::{Address, Transport, parse_address};
 pub use link::{Incoming, Link, LinkConfig, LinkError, LinkStats, default_streams};
 pub use telemetry::{
-    Autopilot, LinkState, Position, Target, Telemetry, copter_mode_name, is_autopilot,
+    Autopilot, Home, LinkState, Position, Target, Telemetry, copter_mode_name, is_autopilot,
     px4_mode_name,
 };
 

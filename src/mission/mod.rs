@@ -87,6 +87,20 @@ pub struct MissionItem {
 }
 
 impl MissionItem {
+    /// The same item as the autopilot stores it: NaN parameters ("unset")
+    /// equal each other, positions equal to the 1e-7° of MISSION_ITEM_INT
+    /// and altitudes to a millimetre.
+    pub fn same_as(&self, o: &MissionItem) -> bool {
+        let param = |a: f64, b: f64| (a.is_nan() && b.is_nan()) || a == b;
+        self.command == o.command
+            && self.frame == o.frame
+            && self.autocontinue == o.autocontinue
+            && self.params.iter().zip(&o.params).all(|(a, b)| param(*a, *b))
+            && (self.lat - o.lat).abs() < 0.5e-7
+            && (self.lon - o.lon).abs() < 0.5e-7
+            && (self.alt - o.alt).abs() < 1e-3
+    }
+
     fn at(command: u16, frame: u8, params: [f64; 4], p: LatLon, alt: f64) -> Self {
         MissionItem { command, frame, params, lat: p.lat, lon: p.lon, alt, autocontinue: true }
     }
@@ -170,26 +184,6 @@ impl Mission {
         Mission { home, home_alt_m: 0.0, items, speed_m_s: s.speed_m_s }
     }
 
-    /// A survey continued in flight: [`Mission::survey`]'s layout with `pad`
-    /// more DO_CHANGE_SPEED items after the speed item, so that the first
-    /// waypoint sits at the sequence number the vehicle is already flying
-    /// to. An autopilot that keeps its current item across an upload then
-    /// flies on towards the same point, even before it is told which item
-    /// is current; the filler items only ever set the same speed.
-    pub fn continuation(
-        home: LatLon,
-        waypoints: &[LatLon],
-        s: &MissionSettings,
-        pad: usize,
-    ) -> Mission {
-        let mut m = Mission::survey(home, waypoints, s);
-        let filler = m.items[1];
-        for _ in 0..pad {
-            m.items.insert(2, filler);
-        }
-        m
-    }
-
     /// Index in `items` of the first NAV_WAYPOINT.
     pub fn first_waypoint_index(&self) -> Option<usize> {
         self.items.iter().position(|i| i.command == cmd::NAV_WAYPOINT)
@@ -242,6 +236,10 @@ pub fn cell_position(grid: &Grid, frame: &LocalFrame, c: CellId) -> LatLon {
 }
 
 /// A drone's survey mission from its flown path (home first and last).
+/// The first and last turn points — the home cell — are waypoints too: the
+/// copter climbs wherever it was armed and ArduPilot's RTL flies to that
+/// arming point, so only explicit waypoints over the home cell make the
+/// first and last legs the planned ones (and cover their cells).
 pub fn mission_for_path(
     grid: &Grid,
     frame: &LocalFrame,
@@ -250,9 +248,7 @@ pub fn mission_for_path(
 ) -> Mission {
     let pts = turn_points(grid, path);
     let home = cell_position(grid, frame, pts[0]);
-    // The first and last turn points are home itself: takeoff and the end cover them.
-    let inner = if pts.len() > 2 { &pts[1..pts.len() - 1] } else { &[][..] };
-    let wps: Vec<LatLon> = inner.iter().map(|&c| cell_position(grid, frame, c)).collect();
+    let wps: Vec<LatLon> = pts.iter().map(|&c| cell_position(grid, frame, c)).collect();
     Mission::survey(home, &wps, s)
 }
 
@@ -297,11 +293,6 @@ mod tests {
         );
         assert_eq!(land.items.last().unwrap().command, cmd::NAV_LAND);
         assert!(MissionSettings { alt_m: -5.0, ..Default::default() }.check().is_err());
-        let c = Mission::continuation(home, &wps, &MissionSettings::default(), 3);
-        let cmds: Vec<u16> = c.items.iter().map(|i| i.command).collect();
-        assert_eq!(cmds, vec![22, 178, 178, 178, 178, 16, 16, 20]);
-        assert_eq!(c.first_waypoint_index(), Some(5));
-        assert_eq!(c.waypoints(), wps.to_vec());
         assert!(MissionSettings { speed_m_s: 0.0, ..Default::default() }.check().is_err());
     }
 }

@@ -13,7 +13,7 @@
 mod physics;
 mod server;
 
-pub use physics::{Event, Kinematics, Phase, TruthModel, Vehicle};
+pub use physics::{Event, Kinematics, Phase, Severity, TruthModel, Vehicle, copter_mode};
 
 use crate::area::LatLon;
 use crate::clock::{Clock, ScaledClock};
@@ -114,8 +114,9 @@ impl SimAutopilot {
     pub async fn start(cfg: SimConfig) -> std::io::Result<SimAutopilot> {
         let clock = ScaledClock::new(cfg.time_scale);
         let t0 = clock.now().as_nanos() as u64;
-        let vehicle =
+        let mut vehicle =
             Vehicle::new(cfg.home, cfg.home_alt_amsl_m, cfg.kinematics, cfg.truth, cfg.seed);
+        vehicle.px4 = cfg.flavour == Autopilot::Px4;
         let (events, _) = tokio::sync::broadcast::channel(1024);
         let (routes, _) = tokio::sync::broadcast::channel(256);
         let shared = Arc::new(Shared {
@@ -235,6 +236,7 @@ impl Shared {
         let mut events = Vec::new();
         if let Ok(mut v) = self.vehicle.lock() {
             let now = self.clock.now().as_nanos() as u64;
+            v.position_ready = self.clock.now() >= self.cfg.ekf_ready_after;
             let last = self.stepped_to_ns.load(Ordering::SeqCst);
             if now <= last {
                 return;

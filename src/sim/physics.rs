@@ -68,10 +68,30 @@ impl Default for Kinematics {
 /// Events for the protocol side to report.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Event {
+    /// MISSION_ITEM_REACHED, coalesced as ArduPilot sends it: when DO items
+    /// run right after a navigation item, only the last of them is reported.
     ItemReached(u16),
-    Current(u16),
     Disarmed,
-    Text(&'static str),
+    /// A STATUSTEXT to every port.
+    Text(Severity, &'static str),
+}
+
+/// STATUSTEXT severities the simulator uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Severity {
+    Critical,
+    Warning,
+    Info,
+}
+
+/// ArduCopter's flight modes the simulator knows (custom_mode numbers).
+pub mod copter_mode {
+    pub const STABILIZE: u32 = 0;
+    pub const AUTO: u32 = 3;
+    pub const GUIDED: u32 = 4;
+    pub const LOITER: u32 = 5;
+    pub const RTL: u32 = 6;
+    pub const LAND: u32 = 9;
 }
 
 /// The vehicle's physical and mission state.
@@ -85,6 +105,17 @@ pub struct Vehicle {
     pub armed: bool,
     pub auto_mode: bool,
     pub custom_mode: u32,
+    /// Behave like PX4 (arms in any mode with a position; no mission-change alarm).
+    pub px4: bool,
+    /// The position estimate is ready (GPS fix, EKF origin, home set).
+    pub position_ready: bool,
+    /// The next navigation items of the running mission as last checked,
+    /// for ArduCopter's "Auto mission changed" detector.
+    change_watch: Option<(u16, Vec<MissionItem>)>,
+    /// STATUSTEXTs "Auto mission changed, restarted command" raised so far.
+    pub mission_change_alarms: u64,
+    /// The mission's RTL item being flown (reported reached at touchdown).
+    rtl_item: Option<u16>,
     /// Local ENU position (m) and altitude above home (m).
     pub pos: (f64, f64),
     pub alt: f64,
@@ -130,7 +161,12 @@ impl Vehicle {
             phase: Phase::Landed,
             armed: false,
             auto_mode: false,
-            custom_mode: 0,
+            custom_mode: copter_mode::STABILIZE,
+            px4: false,
+            position_ready: false,
+            change_watch: None,
+            mission_change_alarms: 0,
+            rtl_item: None,
             pos: (0.0, 0.0),
             alt: 0.0,
             speed: 0.0,
@@ -148,6 +184,19 @@ impl Vehicle {
             leg_factor: 1.0,
             rng: ChaCha8Rng::seed_from_u64(seed),
             t: 0.0,
+        }
+    }
+
+    /// Seq 0 of an ArduPilot mission: the vehicle's own home.
+    pub fn home_item(&self) -> MissionItem {
+        MissionItem {
+            command: cmd::NAV_WAYPOINT,
+            frame: crate::mission::frame::GLOBAL,
+            params: [0.0; 4],
+            lat: self.home.lat,
+            lon: self.home.lon,
+            alt: self.home_alt_amsl,
+            autocontinue: true,
         }
     }
 
@@ -186,21 +235,98 @@ impl Vehicle {
             self.target_alt = to.alt.max(1.0);
         }
         self.new_leg();
-        events.push(Event::Current(self.current));
+        events.push(Event::Text(Severity::Info, "Mission: 1 Takeoff"));
         true
     }
 
-    fn apply_do_commands(&mut self) {
+    /// Runs the DO items at the current position of the mission (they act
+    /// at once); returns the last one run.
+    fn apply_do_commands(&mut self) -> Option<u16> {
+        let mut last = None;
         while let Some(it) = self.items.get(self.current as usize) {
-            if it.command == cmd::DO_CHANGE_SPEED {
-                if it.params[1] > 0.0 {
-                    self.kin.cruise_m_s = it.params[1];
-                }
-                self.current += 1;
-            } else {
+            if crate::mav::progress::is_nav(it.command) {
                 break;
             }
+            if it.command == cmd::DO_CHANGE_SPEED && it.params[1] > 0.0 {
+                self.kin.cruise_m_s = it.params[1];
+            }
+            last = Some(self.current);
+            self.current += 1;
         }
+        last
+    }
+
+    /// A navigation item `seq` is done: the DO items after it run at once
+    /// and, as on ArduPilot, only the last item of that burst is reported.
+    fn item_done(&mut self, seq: u16, events: &mut Vec<Event>) {
+        self.current = seq + 1;
+        let last = self.apply_do_commands().unwrap_or(seq);
+        events.push(Event::ItemReached(last));
+    }
+
+    /// ArduCopter's mission change detector: when the next three navigation
+    /// items change while the current one stays, it restarts the current
+    /// command and says so, CRITICAL, on every port.
+    fn watch_mission_changes(&mut self, events: &mut Vec<Event>) {
+        if self.px4 || !(self.auto_mode && self.phase == Phase::Cruising) {
+            self.change_watch = None;
+            return;
+        }
+        let Some(cur) = self.next_nav(self.current) else { return };
+        let mut ahead = Vec::with_capacity(3);
+        let mut k = cur;
+        while ahead.len() < 3 {
+            let Some(n) = self.next_nav(k) else { break };
+            ahead.push(self.items[n as usize]);
+            k = n + 1;
+        }
+        match &self.change_watch {
+            Some((c, seen)) if *c == cur && *seen != ahead => {
+                self.mission_change_alarms += 1;
+                events.push(Event::Text(
+                    Severity::Critical,
+                    "Auto mission changed, restarted command",
+                ));
+            }
+            _ => {}
+        }
+        self.change_watch = Some((cur, ahead));
+    }
+
+    /// An item was written while the vehicle may be flying the mission
+    /// (ArduPilot writes each uploaded item as it arrives).
+    pub fn item_written(&mut self, events: &mut Vec<Event>) {
+        self.watch_mission_changes(events);
+    }
+
+    /// A mode change; the reasons ArduCopter refuses one with.
+    pub fn set_mode(&mut self, custom: u32, auto: bool, rtl: bool) -> Result<(), &'static str> {
+        if !self.px4 {
+            let needs_position = matches!(
+                custom,
+                copter_mode::AUTO | copter_mode::GUIDED | copter_mode::LOITER | copter_mode::RTL
+            );
+            if needs_position && !self.position_ready {
+                return Err(match custom {
+                    copter_mode::AUTO => "Mode change to AUTO failed: requires position",
+                    copter_mode::GUIDED => "Mode change to GUIDED failed: requires position",
+                    copter_mode::LOITER => "Mode change to LOITER failed: requires position",
+                    _ => "Mode change to RTL failed: requires position",
+                });
+            }
+            let starts_with_takeoff =
+                self.items.get(1).is_some_and(|i| i.command == cmd::NAV_TAKEOFF);
+            if auto && self.armed && self.alt < 0.5 && !starts_with_takeoff {
+                return Err("Auto: Missing Takeoff Cmd");
+            }
+        }
+        self.custom_mode = custom;
+        self.auto_mode = auto;
+        if rtl && self.alt > 0.5 {
+            self.phase = Phase::Returning;
+            self.rtl_item = None;
+        }
+        Ok(())
     }
 
     fn waypoint_local(&self, seq: u16) -> (f64, f64) {
@@ -234,7 +360,7 @@ impl Vehicle {
                 if self.armed_on_ground_s > 10.0 {
                     self.armed = false;
                     self.phase = Phase::Landed;
-                    events.push(Event::Text("Disarming: no takeoff"));
+                    events.push(Event::Text(Severity::Info, "Disarming motors"));
                     events.push(Event::Disarmed);
                 }
             }
@@ -247,11 +373,8 @@ impl Vehicle {
                     // The takeoff item is reached; move on.
                     if let Some(to) = self.items.iter().position(|i| i.command == cmd::NAV_TAKEOFF)
                     {
-                        events.push(Event::ItemReached(to as u16));
-                        self.current = to as u16 + 1;
+                        self.item_done(to as u16, events);
                     }
-                    self.apply_do_commands();
-                    events.push(Event::Current(self.current));
                     self.phase = Phase::Cruising;
                     self.new_leg();
                 }
@@ -271,14 +394,17 @@ impl Vehicle {
             }
             Phase::Cruising => {
                 self.apply_do_commands();
+                self.watch_mission_changes(events);
                 let Some(seq) = self.next_nav(self.current) else {
                     self.phase = Phase::Returning;
                     return;
                 };
+                self.current = seq;
                 let it = self.items[seq as usize];
                 match it.command {
                     cmd::NAV_RETURN_TO_LAUNCH => {
                         self.phase = Phase::Returning;
+                        self.rtl_item = Some(seq);
                     }
                     cmd::NAV_LAND => {
                         let target = self.waypoint_local(seq);
@@ -298,10 +424,7 @@ impl Vehicle {
                                 * (1.0 - (1.0 - self.kin.u_turn_share) * turn / 180.0)
                         };
                         if self.fly_towards(target, corner, dt, &mut p_motion) {
-                            events.push(Event::ItemReached(seq));
-                            self.current = seq + 1;
-                            self.apply_do_commands();
-                            events.push(Event::Current(self.current));
+                            self.item_done(seq, events);
                             // The turn costs energy as the drone pulls out of it.
                             self.new_leg();
                             let turn_j =
@@ -327,9 +450,13 @@ impl Vehicle {
                     self.speed = 0.0;
                     self.armed = false;
                     self.phase = Phase::Landed;
-                    // ArduCopter resets the current item to 1 after landing.
-                    self.current = 1;
-                    events.push(Event::Current(1));
+                    // ArduCopter reports a mission's RTL item at touchdown
+                    // (a final LAND is not reported) and then item 0.
+                    if let Some(rtl) = self.rtl_item.take() {
+                        events.push(Event::ItemReached(rtl));
+                    }
+                    self.current = 0;
+                    events.push(Event::Text(Severity::Info, "Disarming motors"));
                     events.push(Event::Disarmed);
                 }
             }
@@ -373,10 +500,17 @@ impl Vehicle {
         dist - step <= self.kin.accept_m
     }
 
-    /// Arms if the position estimate is ready.
-    pub fn arm(&mut self, ekf_ready: bool) -> Result<(), &'static str> {
-        if !ekf_ready {
-            return Err("PreArm: Need Position Estimate");
+    /// Arms as ArduCopter does: STABILIZE without a position (it boots in
+    /// it), GUIDED and LOITER only with one, AUTO not at all (PX4: any mode
+    /// once the position is ready).
+    pub fn arm(&mut self) -> Result<(), &'static str> {
+        if self.px4 || self.custom_mode != copter_mode::STABILIZE {
+            if !self.px4 && self.auto_mode {
+                return Err("Arm: AUTO mode not armable");
+            }
+            if !self.position_ready {
+                return Err("PreArm: Need Position Estimate");
+            }
         }
         if self.phase == Phase::Landed {
             self.armed = true;

@@ -6,10 +6,10 @@
 //! the requested rates, and forwards a client's telemetry to the other ports.
 
 use super::Shared;
-use super::physics::{Event, Phase};
+use super::physics::{Event, Severity, copter_mode};
 use crate::clock::Clock;
 use crate::mav::Autopilot;
-use crate::mission::{MissionItem, cmd, frame};
+use crate::mission::MissionItem;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use mavlink::{AsyncMavlinkReader, MavHeader, MavlinkVersion};
 use rand::{RngExt, SeedableRng};
@@ -247,9 +247,9 @@ impl Session {
         }));
     }
 
-    fn text(&self, t: &str) {
+    fn text_at(&self, severity: apm::MavSeverity, t: &str) {
         self.send(MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
-            severity: apm::MavSeverity::MAV_SEVERITY_WARNING,
+            severity,
             text: t.into(),
             id: 0,
             chunk_seq: 0,
@@ -311,6 +311,16 @@ impl Session {
                     return;
                 }
                 self.accepted_count = None;
+                if self.shared.cfg.flavour == Autopilot::ArduPilot
+                    && let Ok(mut v) = self.shared.vehicle.lock()
+                {
+                    // ArduPilot cuts its mission to the new length at once
+                    // and then writes each item as it arrives.
+                    let n = usize::from(c.count);
+                    if v.items.len() > n {
+                        v.items.truncate(n);
+                    }
+                }
                 self.receiving = Some(Receiving {
                     count: c.count,
                     next: 0,
@@ -334,31 +344,43 @@ impl Session {
                     self.request(next);
                     return;
                 }
-                r.items.push(crate::mav::mission::from_item_int(m));
+                let item = crate::mav::mission::from_item_int(m);
+                let seq = usize::from(r.next);
                 r.next += 1;
                 r.asks = 1;
                 r.asked_at = Instant::now();
-                if r.next < r.count {
+                let done = r.next >= r.count;
+                let count = r.count;
+                if self.shared.cfg.flavour == Autopilot::ArduPilot {
+                    let mut events = Vec::new();
+                    if let Ok(mut v) = self.shared.vehicle.lock() {
+                        // Item 0 is home: the vehicle keeps its own.
+                        let item = if seq == 0 { v.home_item() } else { item };
+                        if seq < v.items.len() {
+                            v.items[seq] = item;
+                        } else {
+                            v.items.push(item);
+                        }
+                        v.item_written(&mut events);
+                    }
+                    for e in events {
+                        let _ = self.shared.events.send(e);
+                    }
+                } else {
+                    r.items.push(item);
+                }
+                if !done {
                     let next = r.next;
                     self.request(next);
                     return;
                 }
-                let mut items = std::mem::take(&mut r.items);
-                self.accepted_count = Some(r.count);
+                let items = std::mem::take(&mut r.items);
+                self.accepted_count = Some(count);
                 self.receiving = None;
-                if let Ok(mut v) = self.shared.vehicle.lock() {
-                    if self.shared.cfg.flavour == Autopilot::ArduPilot {
-                        // Item 0 is home: the vehicle keeps its own.
-                        items[0] = MissionItem {
-                            command: cmd::NAV_WAYPOINT,
-                            frame: frame::GLOBAL,
-                            params: [0.0; 4],
-                            lat: v.home.lat,
-                            lon: v.home.lon,
-                            alt: v.home_alt_amsl,
-                            autocontinue: true,
-                        };
-                    }
+                if self.shared.cfg.flavour != Autopilot::ArduPilot
+                    && let Ok(mut v) = self.shared.vehicle.lock()
+                {
+                    // PX4 switches to the new mission once it is complete.
                     v.items = items;
                 }
                 self.shared.stats.uploads_accepted.fetch_add(1, Ordering::Relaxed);
@@ -429,22 +451,15 @@ impl Session {
     fn command(&mut self, c: &apm::COMMAND_LONG_DATA) {
         use apm::MavCmd as C;
         use apm::MavResult as R;
-        let ekf_ready = self.shared.clock.now() >= self.shared.cfg.ekf_ready_after;
+        self.shared.advance();
         match c.command {
             C::MAV_CMD_COMPONENT_ARM_DISARM => {
                 let r = self
                     .shared
                     .vehicle
                     .lock()
-                    .map(|mut v| if c.param1 > 0.5 { v.arm(ekf_ready) } else { v.disarm() });
-                match r {
-                    Ok(Ok(())) => self.ack(c.command, R::MAV_RESULT_ACCEPTED),
-                    Ok(Err(why)) => {
-                        self.text(why);
-                        self.ack(c.command, R::MAV_RESULT_FAILED);
-                    }
-                    Err(_) => self.ack(c.command, R::MAV_RESULT_FAILED),
-                }
+                    .map(|mut v| if c.param1 > 0.5 { v.arm() } else { v.disarm() });
+                self.answer(c.command, r.unwrap_or(Err("internal error")));
             }
             C::MAV_CMD_DO_SET_MODE => {
                 let px4 = self.shared.cfg.flavour == Autopilot::Px4;
@@ -456,14 +471,8 @@ impl Session {
                     let m = c.param2 as u32;
                     (m, m == 3, m == 6)
                 };
-                if let Ok(mut v) = self.shared.vehicle.lock() {
-                    v.custom_mode = custom;
-                    v.auto_mode = auto;
-                    if rtl && v.alt > 0.5 {
-                        v.phase = Phase::Returning;
-                    }
-                }
-                self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+                let r = self.shared.vehicle.lock().map(|mut v| v.set_mode(custom, auto, rtl));
+                self.answer(c.command, r.unwrap_or(Err("internal error")));
             }
             C::MAV_CMD_MISSION_START => {
                 let mut events = Vec::new();
@@ -497,13 +506,10 @@ impl Session {
                 self.current();
             }
             C::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
-                if let Ok(mut v) = self.shared.vehicle.lock() {
-                    if v.alt > 0.5 {
-                        v.phase = Phase::Returning;
-                    }
-                    v.custom_mode = 6;
-                }
-                self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+                let px4 = self.shared.cfg.flavour == Autopilot::Px4;
+                let custom = if px4 { (4 << 16) | (5 << 24) } else { copter_mode::RTL };
+                let r = self.shared.vehicle.lock().map(|mut v| v.set_mode(custom, false, true));
+                self.answer(c.command, r.unwrap_or(Err("internal error")));
             }
             C::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 let id = c.param1 as u32;
@@ -519,14 +525,31 @@ impl Session {
         }
     }
 
+    /// COMMAND_ACK, and when refused the reason after it (as ArduPilot sends them).
+    fn answer(&self, command: apm::MavCmd, r: Result<(), &'static str>) {
+        match r {
+            Ok(()) => self.ack(command, apm::MavResult::MAV_RESULT_ACCEPTED),
+            Err(why) => {
+                self.ack(command, apm::MavResult::MAV_RESULT_FAILED);
+                self.text_at(apm::MavSeverity::MAV_SEVERITY_CRITICAL, why);
+            }
+        }
+    }
+
+    fn mission_current(&self) -> MavMessage {
+        let (seq, items) =
+            self.shared.vehicle.lock().map(|v| (v.current, v.items.len())).unwrap_or((0, 0));
+        // ArduPilot's total is the last sequence number (home excluded from
+        // the count); PX4 sends the count.
+        let total = match self.shared.cfg.flavour {
+            Autopilot::Px4 => items,
+            _ => items.saturating_sub(1),
+        } as u16;
+        MavMessage::MISSION_CURRENT(apm::MISSION_CURRENT_DATA { seq, total, ..Default::default() })
+    }
+
     fn current(&self) {
-        let (seq, total) =
-            self.shared.vehicle.lock().map(|v| (v.current, v.items.len() as u16)).unwrap_or((0, 0));
-        self.send(MavMessage::MISSION_CURRENT(apm::MISSION_CURRENT_DATA {
-            seq,
-            total,
-            ..Default::default()
-        }));
+        self.send(self.mission_current());
     }
 
     fn event(&self, e: Event) {
@@ -534,9 +557,16 @@ impl Session {
             Event::ItemReached(seq) => {
                 self.send(MavMessage::MISSION_ITEM_REACHED(apm::MISSION_ITEM_REACHED_DATA { seq }))
             }
-            Event::Current(_) => self.current(),
-            Event::Disarmed => self.send(self.heartbeat()),
-            Event::Text(t) => self.text(t),
+            // The heartbeat says so within a second, as on ArduPilot.
+            Event::Disarmed => {}
+            Event::Text(severity, t) => self.text_at(
+                match severity {
+                    Severity::Critical => apm::MavSeverity::MAV_SEVERITY_CRITICAL,
+                    Severity::Warning => apm::MavSeverity::MAV_SEVERITY_WARNING,
+                    Severity::Info => apm::MavSeverity::MAV_SEVERITY_INFO,
+                },
+                t,
+            ),
         }
     }
 
@@ -564,6 +594,7 @@ impl Session {
         // Report the state of this instant, as an autopilot's main loop does.
         self.shared.advance();
         let v = self.shared.vehicle.lock().ok()?;
+        let ready = v.position_ready;
         let boot_ms = now.as_millis() as u32;
         let p = v.position();
         let amps = v.power_w / v.battery_v.max(1.0);
@@ -572,10 +603,11 @@ impl Session {
             (v.speed * h.cos(), v.speed * h.sin())
         };
         Some(match id {
+            // 0,0 until the GPS has a fix, as ArduPilot reports it.
             33 => MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
                 time_boot_ms: boot_ms,
-                lat: (p.lat * 1e7).round() as i32,
-                lon: (p.lon * 1e7).round() as i32,
+                lat: if ready { (p.lat * 1e7).round() as i32 } else { 0 },
+                lon: if ready { (p.lon * 1e7).round() as i32 } else { 0 },
                 alt: ((v.home_alt_amsl + v.alt) * 1000.0) as i32,
                 relative_alt: (v.alt * 1000.0) as i32,
                 vx: (vn * 100.0) as i16,
@@ -612,9 +644,38 @@ impl Session {
                     .clamp(0.0, 100.0) as i8,
                 ..Default::default()
             }),
-            42 => MavMessage::MISSION_CURRENT(apm::MISSION_CURRENT_DATA {
-                seq: v.current,
-                total: v.items.len() as u16,
+            42 => {
+                drop(v);
+                self.mission_current()
+            }
+            242 if ready => MavMessage::HOME_POSITION(apm::HOME_POSITION_DATA {
+                latitude: (v.home.lat * 1e7).round() as i32,
+                longitude: (v.home.lon * 1e7).round() as i32,
+                altitude: (v.home_alt_amsl * 1000.0) as i32,
+                ..Default::default()
+            }),
+            24 => MavMessage::GPS_RAW_INT(apm::GPS_RAW_INT_DATA {
+                time_usec: now.as_micros() as u64,
+                fix_type: if ready {
+                    apm::GpsFixType::GPS_FIX_TYPE_3D_FIX
+                } else {
+                    apm::GpsFixType::GPS_FIX_TYPE_NO_FIX
+                },
+                lat: if ready { (p.lat * 1e7).round() as i32 } else { 0 },
+                lon: if ready { (p.lon * 1e7).round() as i32 } else { 0 },
+                satellites_visible: if ready { 12 } else { 0 },
+                ..Default::default()
+            }),
+            193 => MavMessage::EKF_STATUS_REPORT(apm::EKF_STATUS_REPORT_DATA {
+                flags: if ready {
+                    apm::EkfStatusFlags::EKF_ATTITUDE
+                        | apm::EkfStatusFlags::EKF_VELOCITY_HORIZ
+                        | apm::EkfStatusFlags::EKF_POS_HORIZ_REL
+                        | apm::EkfStatusFlags::EKF_POS_HORIZ_ABS
+                        | apm::EkfStatusFlags::EKF_POS_VERT_ABS
+                } else {
+                    apm::EkfStatusFlags::EKF_ATTITUDE
+                },
                 ..Default::default()
             }),
             _ => return None,

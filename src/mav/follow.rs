@@ -1,0 +1,126 @@
+//! Following a started mission until the vehicle is back on the ground, and
+//! telling a landing from the things that only look like one: an autopilot
+//! that rebooted (it comes back disarmed with a fresh boot clock), a link
+//! that dropped and came back, a vehicle that disarmed on the ground
+//! without flying, or one that landed before its last waypoint.
+
+use super::dialect::MavMessage;
+use super::link::Link;
+use super::progress::{MissionProgress, Passed};
+use super::telemetry::LinkState;
+use crate::mission::MissionItem;
+use std::time::Duration;
+use tokio::sync::broadcast;
+use tokio::time::Instant;
+
+/// A flight that ended on the ground with every item flown.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Landed {
+    pub items_passed: usize,
+    /// Navigation items whose MISSION_ITEM_REACHED never came (inferred).
+    pub inferred: usize,
+    pub seconds: f64,
+    pub max_alt_m: f64,
+}
+
+/// How a followed flight went wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum FlightError {
+    #[error(
+        "the autopilot rebooted during the flight (its clock went back{}): not a landing",
+        .after.map(|s| format!(" after item {s}")).unwrap_or_default()
+    )]
+    Rebooted { after: Option<u16> },
+    #[error("lost the link to the autopilot for {0:.0} s during the flight")]
+    LinkLost(f64),
+    #[error("the vehicle disarmed without taking off{}", .reason.as_ref().map(|r| format!(" ({r})")).unwrap_or_default())]
+    NeverFlew { reason: Option<String> },
+    #[error(
+        "the vehicle landed and disarmed after item {after} of {last}, before the end of its mission"
+    )]
+    Incomplete { after: u16, last: u16 },
+    #[error("the flight did not end within {0:.0} s")]
+    Timeout(f64),
+}
+
+/// Follows the vehicle from a started mission (`items` as the autopilot
+/// numbers them, real items from `first`) until it is disarmed on the
+/// ground; `on_pass` sees each navigation item as it is passed.
+pub async fn follow(
+    link: &Link,
+    items: &[MissionItem],
+    first: u16,
+    limit: Duration,
+    mut on_pass: impl FnMut(&Passed),
+) -> Result<Landed, FlightError> {
+    let started = Instant::now();
+    let mut events = link.subscribe();
+    let mut telemetry = link.telemetry();
+    let t0 = telemetry.borrow().clone();
+    let (reboots0, connections0) = (t0.reboots, t0.connections);
+    let mut progress = MissionProgress::new(items, first);
+    let (mut passed, mut inferred, mut max_alt) = (0usize, 0usize, 0.0f64);
+    let mut last_passed: Option<u16> = None;
+    let mut lost_since: Option<Instant> = None;
+    let mut tick = tokio::time::interval(Duration::from_millis(200));
+    loop {
+        let mut newly = Vec::new();
+        tokio::select! {
+            e = events.recv() => match e {
+                Ok(inc) => match inc.msg {
+                    MavMessage::MISSION_ITEM_REACHED(r) => newly = progress.reached(r.seq),
+                    MavMessage::MISSION_CURRENT(c) => newly = progress.current(c.seq),
+                    _ => {}
+                },
+                Err(broadcast::error::RecvError::Lagged(_)) => {}
+                Err(broadcast::error::RecvError::Closed) => return Err(FlightError::LinkLost(0.0)),
+            },
+            _ = telemetry.changed() => {}
+            _ = tick.tick() => {}
+        }
+        for p in &newly {
+            passed += 1;
+            inferred += usize::from(!p.reported);
+            last_passed = Some(p.seq);
+            on_pass(p);
+        }
+        let t = telemetry.borrow().clone();
+        if t.reboots > reboots0 {
+            return Err(FlightError::Rebooted { after: last_passed });
+        }
+        if let Some(p) = t.position {
+            max_alt = max_alt.max(p.rel_alt_m);
+        }
+        if t.link != LinkState::Up {
+            let since = *lost_since.get_or_insert_with(Instant::now);
+            if since.elapsed() > Duration::from_secs(30) {
+                return Err(FlightError::LinkLost(since.elapsed().as_secs_f64()));
+            }
+            continue;
+        }
+        lost_since = None;
+        if t.connections > connections0 && !t.armed {
+            // The link came back to a disarmed vehicle: it rebooted (maybe
+            // before any stamped message proved it), it did not land.
+            return Err(FlightError::Rebooted { after: last_passed });
+        }
+        if !t.armed {
+            if max_alt < 1.0 {
+                return Err(FlightError::NeverFlew { reason: t.status_text.clone() });
+            }
+            if !progress.complete_on_landing() {
+                let last = progress.nav_items().last().copied().unwrap_or(0);
+                return Err(FlightError::Incomplete { after: last_passed.unwrap_or(0), last });
+            }
+            return Ok(Landed {
+                items_passed: passed,
+                inferred,
+                seconds: started.elapsed().as_secs_f64(),
+                max_alt_m: max_alt,
+            });
+        }
+        if started.elapsed() > limit {
+            return Err(FlightError::Timeout(limit.as_secs_f64()));
+        }
+    }
+}
