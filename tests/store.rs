@@ -54,6 +54,7 @@ fn thirty_minute_flight_round_trips_exactly() {
         turn_deg: 90.0,
         speed_m_s: 5.0,
         tag: Some("turn-90".into()),
+        source: None,
     };
     w.push_segment(&seg).unwrap();
     let live = *w.totals();

@@ -298,6 +298,7 @@ mod tests {
             turn_deg: t,
             speed_m_s: 5.0,
             tag: Some(tag.into()),
+            source: None,
         }
     }
 

@@ -32,6 +32,19 @@ pub struct LinkSection {
     pub heartbeat_timeout_s: f64,
     /// Our MAVLink component id (191 = onboard computer).
     pub component_id: u8,
+    /// The daemon's time base: "system" (this computer's monotonic clock)
+    /// or "autopilot" (the autopilot's boot clock, for SITL run faster than
+    /// real time; on a real vehicle the two agree).
+    pub clock: ClockSource,
+}
+
+/// Which clock times samples, positions and legs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockSource {
+    #[default]
+    System,
+    Autopilot,
 }
 
 impl Default for LinkSection {
@@ -40,6 +53,7 @@ impl Default for LinkSection {
             address: "tcpout:127.0.0.1:5760".into(),
             heartbeat_timeout_s: 4.0,
             component_id: 191,
+            clock: ClockSource::System,
         }
     }
 }

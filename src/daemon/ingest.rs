@@ -1,15 +1,23 @@
 //! The ingest thread: the only writer of the energy log. It turns sampler
-//! scans into amps and samples, opens a flight at arming and closes it at
-//! disarm (or shutdown), runs zero calibration while disarmed, feeds the
-//! segmenter and stores its legs, and publishes a live [`EnergyStatus`].
+//! scans into amps and samples, takes the autopilot's battery samples from
+//! the flight monitor, lets [`SourceSwitch`] choose which of the two the
+//! flight's energy is integrated from (the autopilot's series is logged
+//! beside it either way), opens a flight at arming and closes it at disarm
+//! (or shutdown), runs zero calibration while disarmed, feeds the segmenter
+//! and stores its legs, and publishes a live [`EnergyStatus`] — the source
+//! in use and the ADC's health included, with each change in the journal.
 //! Blocking disk I/O (fdatasync every flush interval) stays on this thread,
 //! away from the async tasks.
 
+use super::energy_source::{SourceSwitch, Switch, Used};
 use super::segmenter::Segmenter;
+use crate::clock::Clock;
 use crate::energy::EnergyModel;
 use crate::mav::Telemetry;
-use crate::sense::{Converter, RawScan, SenseConfig, ZeroCalibrator, ZeroOffsets};
-use crate::store::{FlightMeta, SegmentRecord, Store};
+use crate::sense::{
+    Converter, RawScan, SamplerStats, SenseConfig, SourceMode, ZeroCalibrator, ZeroOffsets,
+};
+use crate::store::{EnergySource, FlightMeta, SampleRecord, SegmentRecord, Store};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -28,6 +36,14 @@ pub enum ToIngest {
     },
     Disarmed {
         t: Duration,
+        /// How the flight ended (e.g. "disarmed", "autopilot rebooted").
+        ended: String,
+    },
+    /// A sample of the autopilot's battery monitor: pack current and voltage.
+    Battery {
+        t: Duration,
+        amps: f64,
+        volts: f64,
     },
     Position {
         t: Duration,
@@ -58,12 +74,46 @@ pub enum ToIngest {
 pub enum FromIngest {
     FlightOpened { id: u64 },
     Segment { flight: u64, segment: SegmentRecord },
-    FlightClosed { meta: FlightMeta },
+    FlightClosed { meta: Box<FlightMeta> },
+}
+
+/// How the ADC is doing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AdcState {
+    /// Not used (`source = "autopilot"`).
+    #[default]
+    Off,
+    /// Delivering.
+    Ok,
+    /// Never delivered since the daemon started.
+    Missing,
+    /// Delivered, then stopped.
+    Failed,
+}
+
+/// The ADC's health as shown by the status, the API and the ground station.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct AdcHealth {
+    pub state: AdcState,
+    /// Daemon-clock seconds when this state began.
+    pub since_s: f64,
+    /// The sampler's last fault, when not delivering.
+    pub reason: Option<String>,
+    /// Times the source in use changed.
+    pub switches: u64,
 }
 
 /// The live energy picture.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct EnergyStatus {
+    /// The source the flight's energy is integrated from now.
+    pub source: Option<EnergySource>,
+    pub adc: AdcHealth,
+    /// The autopilot battery monitor's energy over the open flight, kJ.
+    pub autopilot_flight_kj: Option<f64>,
+    /// Autopilot battery samples received.
+    pub autopilot_samples: u64,
     pub flight: Option<u64>,
     /// Energy of the open flight so far, kJ.
     pub flight_kj: f64,
@@ -86,7 +136,14 @@ pub struct IngestParts {
     pub store: Arc<Store>,
     pub sense: SenseConfig,
     pub zero_path: PathBuf,
-    pub scans: Receiver<Vec<RawScan>>,
+    /// The ADC's scans (none without a sampler: `source = "autopilot"`).
+    pub scans: Option<Receiver<Vec<RawScan>>>,
+    /// The sampler's counters, for the ADC's fault message.
+    pub sampler: Option<Arc<SamplerStats>>,
+    /// The daemon clock (times the switch between sources).
+    pub clock: Arc<dyn Clock>,
+    /// The mode the sources are chosen by (after `missing_adc` was applied).
+    pub mode: SourceMode,
     pub control: Receiver<ToIngest>,
     pub out: mpsc::UnboundedSender<FromIngest>,
     pub status: watch::Sender<EnergyStatus>,
@@ -95,6 +152,10 @@ pub struct IngestParts {
     pub volts: Arc<super::voltage::VoltageTrack>,
     /// Counts loop turns (the watchdog's proof of life).
     pub pulse: Arc<AtomicU64>,
+    /// Counts samples of the source in use (the watchdog's proof that
+    /// energy is being measured), and whether a source is in use.
+    pub energy_pulse: Arc<AtomicU64>,
+    pub energy_active: Arc<std::sync::atomic::AtomicBool>,
 }
 
 struct Ingest {
@@ -105,13 +166,25 @@ struct Ingest {
     segmenter: Segmenter,
     status: EnergyStatus,
     last_publish_us: u64,
-    /// The last seconds of scans while disarmed: arming is seen up to a
-    /// heartbeat late, so a new flight starts with these.
-    prearm: std::collections::VecDeque<RawScan>,
+    switch: SourceSwitch,
+    /// The last seconds of samples while disarmed (of the source in use,
+    /// and of the autopilot's series): arming is seen up to a heartbeat
+    /// late, so a new flight starts with these.
+    prearm: std::collections::VecDeque<SampleRecord>,
+    prearm_autopilot: std::collections::VecDeque<SampleRecord>,
+    /// When the journal last heard of a source change (rate limit), and how
+    /// many it did not hear of since.
+    last_switch_log: Option<Duration>,
+    unlogged_switches: u64,
+    /// The sampler's fault count as last seen, and when the last batch came (real time).
+    faults_seen: u64,
+    last_batch: std::time::Instant,
+    adc_silence: Duration,
 }
 
 /// How much before the arming heartbeat a flight's samples begin.
 const PREARM: Duration = Duration::from_millis(1500);
+const PREARM_US: u64 = 1_500_000;
 
 /// Runs until told to shut down (or the control channel closes).
 pub fn run(p: IngestParts) {
@@ -124,7 +197,13 @@ pub fn run(p: IngestParts) {
     };
     let converter = Converter::new(&p.sense, previous.clone());
     let zero = ZeroCalibrator::new(p.sense.zero.clone(), p.sense.sensor(), previous.as_ref());
-    let status = EnergyStatus { zero: previous, ..Default::default() };
+    let adc_state = if p.scans.is_some() { AdcState::Missing } else { AdcState::Off };
+    let status = EnergyStatus {
+        zero: previous,
+        adc: AdcHealth { state: adc_state, ..Default::default() },
+        ..Default::default()
+    };
+    let switch = SourceSwitch::new(p.mode);
     let mut ing = Ingest {
         p,
         converter,
@@ -133,10 +212,31 @@ pub fn run(p: IngestParts) {
         segmenter: Segmenter::new(),
         status,
         last_publish_us: 0,
+        switch,
         prearm: std::collections::VecDeque::new(),
+        prearm_autopilot: std::collections::VecDeque::new(),
+        last_switch_log: None,
+        unlogged_switches: 0,
+        faults_seen: 0,
+        last_batch: std::time::Instant::now(),
+        adc_silence: Duration::ZERO,
     };
+    ing.adc_silence = adc_silence(&ing.p.sense);
     ing.main_loop();
 }
+
+/// How long the ADC may deliver nothing (real time) before it counts as
+/// failed, in batch periods (four conversions per scan at the data rate,
+/// `batch_scans` scans per batch), and at least [`ADC_SILENCE_MIN`]. A read
+/// error counts at once.
+fn adc_silence(s: &SenseConfig) -> Duration {
+    let scans_per_s = f64::from(s.data_rate_sps) / 4.0;
+    Duration::from_secs_f64(3.0 * s.batch_scans as f64 / scans_per_s).max(ADC_SILENCE_MIN)
+}
+const ADC_SILENCE_MIN: Duration = Duration::from_secs(1);
+
+/// Journal lines about the energy source: at most one per this long.
+const SWITCH_LOG_EVERY: Duration = Duration::from_secs(10);
 
 fn unix_ms() -> u64 {
     std::time::SystemTime::now()
@@ -146,19 +246,33 @@ fn unix_ms() -> u64 {
 
 impl Ingest {
     fn main_loop(&mut self) {
-        let mut scans_open = true;
+        let mut scans_open = self.p.scans.is_some();
         loop {
             self.p.pulse.fetch_add(1, Ordering::Relaxed);
             if scans_open {
-                match self.p.scans.recv_timeout(Duration::from_millis(10)) {
-                    Ok(batch) => self.on_scans(&batch),
+                let got = match &self.p.scans {
+                    Some(rx) => rx.recv_timeout(Duration::from_millis(10)),
+                    None => Err(RecvTimeoutError::Disconnected),
+                };
+                match got {
+                    Ok(batch) => {
+                        self.last_batch = std::time::Instant::now();
+                        self.on_scans(&batch);
+                    }
                     Err(RecvTimeoutError::Timeout) => {}
                     Err(RecvTimeoutError::Disconnected) => {
-                        tracing::error!("the sampler thread ended; no more samples");
+                        tracing::error!("the sampler thread ended; no more ADC samples");
                         scans_open = false;
                     }
                 }
             }
+            self.watch_adc_faults();
+            let now_us = self.p.clock.now().as_micros() as u64;
+            let (used, switch) = self.switch.tick(now_us);
+            if let Some(sw) = switch {
+                self.on_switch(&sw, now_us);
+            }
+            self.use_samples(used);
             loop {
                 let msg = if scans_open {
                     match self.p.control.try_recv() {
@@ -178,6 +292,7 @@ impl Ingest {
                 }
                 self.on_control(msg);
             }
+            self.adc_health();
             self.emit_segments();
         }
     }
@@ -198,39 +313,169 @@ impl Ingest {
             let volts = self.p.volts.at(t_us).or(latest);
             if self.flight.is_none() {
                 self.calibrate(s);
-                self.prearm.push_back(*s);
-                while self.prearm.front().is_some_and(|f| f.t + PREARM * 2 < s.t) {
-                    self.prearm.pop_front();
-                }
-                continue;
             }
             let rec = self.converter.record(t_us, s.raw, s.supply_v, volts, s.gap_before);
-            if s.gap_before {
-                self.segmenter.gap(t_us);
-            }
-            let (id, result, kj, dropped) = {
-                let Some(w) = self.flight.as_mut() else { continue };
-                let r = w.push(rec);
-                (w.id(), r, w.totals().energy_kj, w.dropped())
-            };
-            self.status.flight_kj = kj;
-            self.status.dropped_samples = dropped;
-            if let Err(e) = result {
-                self.store_error(&format!("logging flight {id}"), e);
-            }
-            self.segmenter.energy(t_us, self.status.flight_kj);
-            self.status.samples += 1;
-            self.status.last_sample_us = t_us;
-            self.status.current_a = rec.total_amps();
-            self.status.battery_v = rec.volts();
-            self.status.power_w = rec.power_w();
+            let used = self.switch.adc(rec);
+            self.use_samples(used);
         }
+        self.adc_health();
         if let Some(last) = batch.last() {
-            let t_us = last.t.as_micros() as u64;
-            if t_us.saturating_sub(self.last_publish_us) >= 50_000 || self.last_publish_us > t_us {
-                self.last_publish_us = t_us;
-                self.publish();
+            self.maybe_publish(last.t.as_micros() as u64);
+        }
+    }
+
+    fn maybe_publish(&mut self, t_us: u64) {
+        if t_us.saturating_sub(self.last_publish_us) >= 50_000 || self.last_publish_us > t_us {
+            self.last_publish_us = t_us;
+            self.publish();
+        }
+    }
+
+    /// A sample of the autopilot's battery monitor.
+    fn on_battery(&mut self, t: Duration, amps: f64, volts: f64) {
+        let rec = SampleRecord::autopilot(t.as_micros() as u64, amps, volts, 0);
+        self.status.autopilot_samples += 1;
+        match self.flight.as_mut() {
+            Some(w) => w.push_autopilot(rec),
+            None => {
+                self.prearm_autopilot.push_back(rec);
+                while self
+                    .prearm_autopilot
+                    .front()
+                    .is_some_and(|f| f.t_us + 2 * PREARM_US < rec.t_us)
+                {
+                    self.prearm_autopilot.pop_front();
+                }
             }
+        }
+        let used = self.switch.autopilot(rec);
+        self.use_samples(used);
+        self.maybe_publish(rec.t_us);
+    }
+
+    /// Logs samples of the source in use (or keeps them for a flight about to open).
+    fn use_samples(&mut self, used: Vec<Used>) {
+        for u in used {
+            self.use_sample(u);
+        }
+    }
+
+    fn use_sample(&mut self, u: Used) {
+        let rec = u.sample;
+        let t_us = rec.t_us;
+        self.p.energy_pulse.fetch_add(1, Ordering::Relaxed);
+        if self.flight.is_none() {
+            self.prearm.push_back(rec);
+            while self.prearm.front().is_some_and(|f| f.t_us + 2 * PREARM_US < t_us) {
+                self.prearm.pop_front();
+            }
+            self.note_sample(&rec);
+            return;
+        }
+        if rec.gap_before() {
+            self.segmenter.gap(t_us);
+        }
+        self.segmenter.source(t_us, rec.source());
+        let (id, result, kj, dropped) = {
+            let Some(w) = self.flight.as_mut() else { return };
+            let mut r = Ok(());
+            if let Some(why) = &u.gap {
+                r = w.mark_gap(t_us, why);
+            }
+            let r = r.and(w.push(rec));
+            (w.id(), r, w.totals().energy_kj, w.dropped())
+        };
+        self.status.flight_kj = kj;
+        self.status.dropped_samples = dropped;
+        if let Err(e) = result {
+            self.store_error(&format!("logging flight {id}"), e);
+        }
+        self.segmenter.energy(t_us, self.status.flight_kj);
+        self.status.samples += 1;
+        self.note_sample(&rec);
+    }
+
+    fn note_sample(&mut self, rec: &SampleRecord) {
+        self.status.last_sample_us = rec.t_us;
+        self.status.current_a = rec.total_amps();
+        self.status.battery_v = rec.volts();
+        self.status.power_w = rec.power_w();
+    }
+
+    /// The source in use changed: the journal hears of it (at most once per
+    /// [`SWITCH_LOG_EVERY`], counting what it missed), the status shows it.
+    fn on_switch(&mut self, sw: &Switch, now_us: u64) {
+        self.status.source = sw.to;
+        self.status.adc.switches += 1;
+        self.p.energy_active.store(sw.to.is_some(), Ordering::Relaxed);
+        let now = Duration::from_micros(now_us);
+        let due = self.last_switch_log.is_none_or(|t| now.saturating_sub(t) >= SWITCH_LOG_EVERY);
+        if due {
+            let missed = std::mem::take(&mut self.unlogged_switches);
+            let more = if missed > 0 {
+                format!(" ({missed} more changes since the last note)")
+            } else {
+                String::new()
+            };
+            let fault = self.sampler_fault();
+            match sw.to {
+                Some(EnergySource::Autopilot) if sw.from.is_some() => tracing::warn!(
+                    "energy from the autopilot's battery monitor: {}{}{more}",
+                    sw.why,
+                    fault.map(|f| format!(": {f}")).unwrap_or_default()
+                ),
+                Some(s) => tracing::info!("energy from {}: {}{more}", s.name(), sw.why),
+                None => tracing::warn!(
+                    "no energy source: {}{}{more}",
+                    sw.why,
+                    fault.map(|f| format!(" ({f})")).unwrap_or_default()
+                ),
+            }
+            self.last_switch_log = Some(now);
+        } else {
+            self.unlogged_switches += 1;
+        }
+        self.adc_health();
+        self.publish();
+    }
+
+    /// A read error the sampler counted, or a silent ADC, fails it for the switch.
+    fn watch_adc_faults(&mut self) {
+        let Some(stats) = &self.p.sampler else { return };
+        let faults =
+            stats.faults.load(Ordering::Relaxed) + stats.reconnects.load(Ordering::Relaxed);
+        if faults != self.faults_seen {
+            self.faults_seen = faults;
+            self.switch.adc_fault();
+        } else if self.switch.adc_ok() && self.last_batch.elapsed() > self.adc_silence {
+            self.switch.adc_fault();
+        }
+    }
+
+    fn sampler_fault(&self) -> Option<String> {
+        self.p.sampler.as_ref().and_then(|s| s.report().last_fault)
+    }
+
+    /// Keeps the ADC's health up to date; the first report of a missing ADC goes to the journal.
+    fn adc_health(&mut self) {
+        if self.p.scans.is_none() {
+            return;
+        }
+        let now_s = self.p.clock.now().as_secs_f64();
+        let state = match (self.switch.adc_ok(), self.switch.adc_seen()) {
+            (true, _) => AdcState::Ok,
+            (false, true) => AdcState::Failed,
+            (false, false) => AdcState::Missing,
+        };
+        if state != self.status.adc.state
+            || (state != AdcState::Ok && self.status.adc.reason.is_none())
+        {
+            if state != self.status.adc.state {
+                self.status.adc.since_s = now_s;
+            }
+            self.status.adc.state = state;
+            self.status.adc.reason =
+                if state == AdcState::Ok { None } else { self.sampler_fault() };
         }
     }
 
@@ -292,10 +537,18 @@ impl Ingest {
                 fresh.tag = self.segmenter.tag.take();
                 fresh.leg_tags = self.segmenter.leg_tags.take();
                 self.segmenter = fresh;
-                let start = t.saturating_sub(PREARM);
-                let early: Vec<RawScan> = self.prearm.drain(..).filter(|s| s.t >= start).collect();
-                if self.flight.is_some() && !early.is_empty() {
-                    self.on_scans(&early);
+                let start = t.saturating_sub(PREARM).as_micros() as u64;
+                let early: Vec<SampleRecord> =
+                    self.prearm.drain(..).filter(|s| s.t_us >= start).collect();
+                let early_ap: Vec<SampleRecord> =
+                    self.prearm_autopilot.drain(..).filter(|s| s.t_us >= start).collect();
+                if let Some(w) = self.flight.as_mut() {
+                    for s in early_ap {
+                        w.push_autopilot(s);
+                    }
+                }
+                for s in early {
+                    self.use_sample(Used { sample: s, gap: None });
                 }
                 // The window that was filling may hold the arming moment.
                 self.zero = ZeroCalibrator::new(
@@ -305,10 +558,11 @@ impl Ingest {
                 );
                 self.publish();
             }
-            ToIngest::Disarmed { t: _ } => {
+            ToIngest::Disarmed { t: _, ended } => {
                 self.emit_segments();
-                self.close_flight("disarmed");
+                self.close_flight(&ended);
             }
+            ToIngest::Battery { t, amps, volts } => self.on_battery(t, amps, volts),
             ToIngest::Position { t, pos } => self.segmenter.position(t.as_micros() as u64, pos),
             ToIngest::Reached { t, seq, pos, takeoff } => {
                 self.segmenter.reached_item(t.as_micros() as u64, Some(seq), pos, takeoff);
@@ -344,15 +598,27 @@ impl Ingest {
     fn close_flight(&mut self, why: &str) -> Option<FlightMeta> {
         let w = self.flight.take()?;
         let id = w.id();
-        let out = match w.close(&self.p.store) {
+        let out = match w.close_as(&self.p.store, Some(why)) {
             Ok(meta) => {
+                let autopilot = match (meta.autopilot_totals, meta.comparison) {
+                    (Some(a), Some(c)) => format!(
+                        "; the autopilot's battery monitor: {:.2} kJ, {:+.1} % against the ADC over {:.0} s",
+                        a.energy_kj,
+                        (c.ratio().unwrap_or(1.0) - 1.0) * 100.0,
+                        c.overlap_s
+                    ),
+                    (Some(a), None) => {
+                        format!("; the autopilot's battery monitor: {:.2} kJ", a.energy_kj)
+                    }
+                    _ => String::new(),
+                };
                 tracing::info!(
-                    "flight {id} closed ({why}): {:.2} kJ over {:.1} s, {} samples",
+                    "flight {id} closed ({why}): {:.2} kJ over {:.1} s, {} samples{autopilot}",
                     meta.totals.map_or(0.0, |t| t.energy_kj),
                     meta.totals.map_or(0.0, |t| t.duration_s),
                     meta.totals.map_or(0, |t| t.samples)
                 );
-                let _ = self.p.out.send(FromIngest::FlightClosed { meta: meta.clone() });
+                let _ = self.p.out.send(FromIngest::FlightClosed { meta: Box::new(meta.clone()) });
                 Some(meta)
             }
             Err(e) => {
@@ -368,7 +634,13 @@ impl Ingest {
 
     fn shutdown(&mut self, reply: Option<std::sync::mpsc::Sender<Option<FlightMeta>>>) {
         // Take what the sampler still holds, then close.
-        while let Ok(batch) = self.p.scans.try_recv() {
+        let mut left = Vec::new();
+        if let Some(rx) = &self.p.scans {
+            while let Ok(batch) = rx.try_recv() {
+                left.push(batch);
+            }
+        }
+        for batch in left {
             self.on_scans(&batch);
         }
         self.emit_segments();

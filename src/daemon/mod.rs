@@ -19,6 +19,7 @@ pub mod boot_clock;
 pub mod config;
 pub mod continuation;
 pub mod coverage;
+pub mod energy_source;
 mod gcs;
 pub mod ingest;
 pub mod monitor;
@@ -28,7 +29,11 @@ pub mod segmenter;
 pub mod voltage;
 pub mod watchdog;
 
-pub use config::{DaemonConfig, ReserveAction};
+use crate::sense::{MissingAdc, SourceMode};
+pub use config::{ClockSource, DaemonConfig, ReserveAction};
+
+/// How long a daemon with `source = "ads1115"` waits for the ADC's first scan.
+const ADC_START_WAIT: Duration = Duration::from_secs(2);
 pub use ingest::EnergyStatus;
 pub use policy::PolicyStatus;
 
@@ -165,10 +170,66 @@ impl Daemon {
             history.len()
         );
 
+        // With `link.clock = "autopilot"` everything is timed by the autopilot's clock.
+        let (clock, autopilot_clock): (Arc<dyn Clock>, _) = match cfg.link.clock {
+            ClockSource::System => (clock, None),
+            ClockSource::Autopilot => {
+                let c = crate::clock::AutopilotClock::new();
+                (c.clone(), Some(c))
+            }
+        };
+
+        // The ADC first: with `source = "ads1115"` and `missing_adc = "refuse"`
+        // a daemon without it does not start.
+        let mut mode = cfg.sense.source;
+        let mut sampler = match mode {
+            SourceMode::Autopilot => None,
+            _ => Some(
+                Sampler::spawn(open_bus, cfg.sense.clone(), clock.clone(), poll)
+                    .map_err(|e| format!("cannot start the sampler thread: {e}"))?,
+            ),
+        };
+        if mode == SourceMode::Ads1115
+            && let Some(s) = &sampler
+        {
+            let t0 = Instant::now();
+            while s.stats.scans.load(std::sync::atomic::Ordering::Relaxed) == 0
+                && t0.elapsed() < ADC_START_WAIT
+            {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+            if s.stats.scans.load(std::sync::atomic::Ordering::Relaxed) == 0 {
+                let fault = s.stats.report().last_fault.unwrap_or_else(|| "no answer".into());
+                let what = format!(
+                    "sense.source = \"ads1115\" but the ADS1115 at {:#04x} on {} does not answer: {fault}",
+                    cfg.sense.address, cfg.sense.bus
+                );
+                match cfg.sense.missing_adc {
+                    MissingAdc::Refuse => {
+                        if let Some(s) = sampler.take() {
+                            let _ = tokio::task::spawn_blocking(move || s.stop()).await;
+                        }
+                        return Err(format!(
+                            "{what}; not starting (set sense.missing_adc = \"fallback\" or sense.source = \"auto\" to use the autopilot's battery monitor instead)"
+                        ));
+                    }
+                    MissingAdc::Fallback => {
+                        tracing::warn!(
+                            "{what}; using the autopilot's battery monitor until it does"
+                        );
+                        mode = SourceMode::Auto;
+                    }
+                }
+            }
+        }
+        let scans = sampler.as_mut().map(|s| s.take_receiver());
+        let sampler_stats = sampler.as_ref().map_or_else(Default::default, |s| s.stats.clone());
+
         let mut lc = LinkConfig::new(&cfg.link.address);
         lc.heartbeat_timeout = Duration::from_secs_f64(cfg.link.heartbeat_timeout_s);
         lc.component_id = cfg.link.component_id;
         lc.our_battery_id = cfg.gcs.battery_id;
+        lc.autopilot_clock = autopilot_clock;
         let link = Link::start(lc).map_err(|m| format!("link.address: {m}"))?;
 
         let api_listener = if cfg.api.enabled {
@@ -181,11 +242,6 @@ impl Daemon {
         };
         let api_addr = api_listener.as_ref().and_then(|l| l.local_addr().ok());
 
-        let mut sampler = Sampler::spawn(open_bus, cfg.sense.clone(), clock.clone(), poll)
-            .map_err(|e| format!("cannot start the sampler thread: {e}"))?;
-        let scans = sampler.take_receiver();
-        let sampler_stats = sampler.stats.clone();
-
         let (stop, stop_rx) = watch::channel(false);
         let shutdown = Shutdown(stop_rx);
         let (to_ingest, control) = std::sync::mpsc::channel();
@@ -197,6 +253,8 @@ impl Daemon {
         let (coverage_tx, coverage_rx) = watch::channel(monitor::CoverageView::default());
         let (req_tx, req_rx) = mpsc::channel(8);
         let ingest_pulse = Arc::new(AtomicU64::new(0));
+        let energy_pulse = Arc::new(AtomicU64::new(0));
+        let energy_active = Arc::new(std::sync::atomic::AtomicBool::new(false));
         let volts = Arc::new(voltage::VoltageTrack::new());
 
         let parts = ingest::IngestParts {
@@ -204,12 +262,17 @@ impl Daemon {
             sense: cfg.sense.clone(),
             zero_path: cfg.store.dir.join("zero.json"),
             scans,
+            sampler: sampler.as_ref().map(|s| s.stats.clone()),
+            clock: clock.clone(),
+            mode,
             control,
             out: from_tx,
             status: energy_tx,
             telemetry: link.telemetry(),
             volts: volts.clone(),
             pulse: ingest_pulse.clone(),
+            energy_pulse: energy_pulse.clone(),
+            energy_active: energy_active.clone(),
         };
         let ingest = std::thread::Builder::new()
             .name("eecpp-ingest".into())
@@ -283,7 +346,8 @@ impl Daemon {
             "watchdog",
             tokio::spawn(watchdog::run(
                 watchdog::Pulses {
-                    sampler: sampler_stats.clone(),
+                    energy: energy_pulse,
+                    energy_active,
                     ingest: ingest_pulse,
                     link: link.clone(),
                 },
@@ -301,7 +365,7 @@ impl Daemon {
             tasks,
             ingest: Some(ingest),
             to_ingest,
-            sampler: Some(sampler),
+            sampler,
         })
     }
 

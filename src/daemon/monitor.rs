@@ -63,6 +63,25 @@ struct Monitor {
     /// Progress through the known mission, from arming on.
     progress: Option<MissionProgress>,
     mission_version: u64,
+    /// When the autopilot's primary BATTERY_STATUS was last seen.
+    battery_status_at: Option<std::time::Duration>,
+}
+
+/// While BATTERY_STATUS comes, SYS_STATUS's current is not used as well.
+const BATTERY_STATUS_PREFERRED: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// The pack voltage a BATTERY_STATUS carries: the sum of its cell fields
+/// that are not "unknown" (ArduPilot puts the whole pack in the first when
+/// it has no cell voltages, and the rest of a pack above 65.5 V in the next).
+pub fn pack_volts(b: &apm::BATTERY_STATUS_DATA) -> Option<f64> {
+    let mv: u64 = b
+        .voltages
+        .iter()
+        .filter(|&&v| v != u16::MAX)
+        .chain(b.voltages_ext.iter().filter(|&&v| v != 0 && v != u16::MAX))
+        .map(|&v| u64::from(v))
+        .sum();
+    (mv > 0).then(|| mv as f64 / 1000.0)
 }
 
 pub async fn run(p: MonitorParts) {
@@ -77,6 +96,7 @@ pub async fn run(p: MonitorParts) {
         boot_clock: BootClock::new(),
         progress: None,
         mission_version: 0,
+        battery_status_at: None,
     };
     let mut rx = m.p.link.subscribe();
     let mut shutdown = m.p.shutdown.clone();
@@ -84,7 +104,7 @@ pub async fn run(p: MonitorParts) {
         tokio::select! {
             _ = shutdown.wait() => break,
             r = rx.recv() => match r {
-                Ok(inc) => m.on_message(inc.header.system_id as u8, &inc.msg),
+                Ok(inc) => m.on_message(inc.header.system_id as u8, inc.header.component_id, &inc.msg),
                 Err(broadcast::error::RecvError::Lagged(n)) => {
                     tracing::warn!("flight monitor fell {n} messages behind; legs restart at the next waypoint");
                     let _ = m.p.to_ingest.send(ToIngest::LeftMission);
@@ -113,7 +133,12 @@ impl Monitor {
         self.frame.map(|f| f.to_local(p))
     }
 
-    fn on_message(&mut self, system: u8, msg: &MavMessage) {
+    /// The autopilot's component id (1 until its heartbeat says otherwise).
+    fn autopilot_component(&self) -> u8 {
+        self.p.link.target().map_or(1, |t| t.component)
+    }
+
+    fn on_message(&mut self, system: u8, component: u8, msg: &MavMessage) {
         if self.p.link.target().is_some_and(|t| t.system != system) {
             return;
         }
@@ -129,8 +154,29 @@ impl Monitor {
                 }
             }
             MavMessage::SYS_STATUS(s) if s.voltage_battery != u16::MAX => {
-                let t = self.now().as_micros() as u64;
-                self.p.volts.push(t, f64::from(s.voltage_battery) / 1000.0);
+                let t = self.now();
+                let volts = f64::from(s.voltage_battery) / 1000.0;
+                self.p.volts.push(t.as_micros() as u64, volts);
+                // The battery current when the autopilot sends no BATTERY_STATUS.
+                let recent = self
+                    .battery_status_at
+                    .is_some_and(|b| t.saturating_sub(b) < BATTERY_STATUS_PREFERRED);
+                if s.current_battery >= 0 && !recent && component == self.autopilot_component() {
+                    let amps = f64::from(s.current_battery) / 100.0;
+                    self.send(ToIngest::Battery { t, amps, volts });
+                }
+            }
+            MavMessage::BATTERY_STATUS(b)
+                if b.id == 0
+                    && b.current_battery >= 0
+                    && component == self.autopilot_component() =>
+            {
+                if let Some(volts) = pack_volts(b) {
+                    let t = self.now();
+                    self.battery_status_at = Some(t);
+                    let amps = f64::from(b.current_battery) / 100.0;
+                    self.send(ToIngest::Battery { t, amps, volts });
+                }
             }
             _ => {}
         }
@@ -160,7 +206,7 @@ impl Monitor {
                 self.publish_coverage();
             }
             (Some(true), false) => {
-                self.send(ToIngest::Disarmed { t });
+                self.send(ToIngest::Disarmed { t, ended: "disarmed".into() });
                 self.progress = None;
                 self.publish_coverage();
             }

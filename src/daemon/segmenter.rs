@@ -22,7 +22,7 @@
 //! altitude and the return home are not legs.
 
 use crate::energy::exterior_angle_deg;
-use crate::store::SegmentRecord;
+use crate::store::{EnergySource, SegmentRecord};
 use std::collections::VecDeque;
 
 /// Whether a stored segment may be used to fit λ and γ.
@@ -81,6 +81,8 @@ pub struct Segmenter {
     last: Option<Mark>,
     changes: Vec<u64>,
     gaps: Vec<u64>,
+    /// Energy source changes (time, source), oldest first.
+    sources: VecDeque<(u64, EnergySource)>,
     next_seq: u32,
     /// Tag for the legs flown (e.g. a calibration pattern name).
     pub tag: Option<String>,
@@ -219,6 +221,29 @@ impl Segmenter {
         self.gaps.push(t_us);
     }
 
+    /// The energy from `t_us` on comes from `source` (a switch is also a gap).
+    pub fn source(&mut self, t_us: u64, source: EnergySource) {
+        if self.sources.back().is_some_and(|&(_, s)| s == source) {
+            return;
+        }
+        if !self.sources.is_empty() {
+            self.gaps.push(t_us);
+        }
+        self.sources.push_back((t_us, source));
+        while self.sources.len() > 64 {
+            self.sources.pop_front();
+        }
+    }
+
+    fn source_at(&self, t_us: u64) -> Option<EnergySource> {
+        self.sources
+            .iter()
+            .rev()
+            .find(|&&(t, _)| t <= t_us)
+            .or(self.sources.front())
+            .map(|&(_, s)| s)
+    }
+
     /// The vehicle left the mission (mode change, landing): the next event starts a new chain.
     pub fn break_chain(&mut self) {
         self.last = None;
@@ -307,6 +332,7 @@ impl Segmenter {
             turn_deg: turn,
             speed_m_s: if dt > 0.0 { distance / dt } else { 0.0 },
             tag,
+            source: self.source_at(b.t_us),
         }
     }
 }

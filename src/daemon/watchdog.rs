@@ -1,15 +1,15 @@
 //! systemd notification: READY once every task runs, STATUS lines, and the
-//! watchdog ping — sent only while the sampler thread, the ingest thread and
-//! the MAVLink link all show progress, so a wedged task stops the pings and
-//! systemd restarts the service. Without `NOTIFY_SOCKET` (not under
-//! systemd) these are no-ops.
+//! watchdog ping — sent only while the ingest thread and the MAVLink link
+//! show progress and, when an energy source is in use, its samples keep
+//! coming (sensor faults are not progress), so a wedged task stops the
+//! pings and systemd restarts the service. Without `NOTIFY_SOCKET` (not
+//! under systemd) these are no-ops.
 
 use super::Shutdown;
 use crate::mav::Link;
-use crate::sense::SamplerStats;
 use sd_notify::NotifyState;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 /// Tells systemd the service is up.
@@ -26,18 +26,23 @@ pub fn stopping() {
 
 /// Progress counters of the watched tasks.
 pub struct Pulses {
-    pub sampler: Arc<SamplerStats>,
+    /// Samples of the energy source in use, and whether one is in use.
+    pub energy: Arc<AtomicU64>,
+    pub energy_active: Arc<AtomicBool>,
     pub ingest: Arc<AtomicU64>,
     pub link: Link,
 }
 
 impl Pulses {
     fn read(&self) -> [u64; 3] {
-        let s = &self.sampler;
-        let sampler = s.scans.load(Ordering::Relaxed)
-            + s.faults.load(Ordering::Relaxed)
-            + s.reconnects.load(Ordering::Relaxed);
-        [sampler, self.ingest.load(Ordering::Relaxed), self.link.pulse()]
+        // With no source in use (no ADC, autopilot silent) there is nothing
+        // to measure: that is shown in the status, not cured by a restart.
+        let energy = if self.energy_active.load(Ordering::Relaxed) {
+            self.energy.load(Ordering::Relaxed)
+        } else {
+            u64::MAX - self.ingest.load(Ordering::Relaxed)
+        };
+        [energy, self.ingest.load(Ordering::Relaxed), self.link.pulse()]
     }
 }
 
@@ -61,7 +66,7 @@ pub async fn run(pulses: Pulses, mut shutdown: Shutdown) {
             _ = shutdown.wait() => break,
             _ = tick.tick() => {
                 let now = pulses.read();
-                let stuck: Vec<&str> = ["sampler", "ingest", "link"]
+                let stuck: Vec<&str> = ["energy source", "ingest", "link"]
                     .iter()
                     .zip(now.iter().zip(last.iter()))
                     .filter(|(_, (a, b))| a == b)

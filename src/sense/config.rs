@@ -4,10 +4,39 @@
 use super::acs712::{Acs712, SensorModel};
 use serde::{Deserialize, Serialize};
 
+/// Where a flight's energy comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SourceMode {
+    /// The ADS1115 and its four ACS712s only.
+    Ads1115,
+    /// The autopilot's battery monitor only (BATTERY_STATUS / SYS_STATUS).
+    Autopilot,
+    /// The ADC while it answers, the autopilot within a second when it does
+    /// not, and the ADC again once it is back.
+    #[default]
+    Auto,
+}
+
+/// With `source = "ads1115"`: what to do when the ADC does not answer at start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MissingAdc {
+    /// Refuse to start, saying why (systemd shows it and retries).
+    #[default]
+    Refuse,
+    /// Start and use the autopilot's battery monitor as `auto` would.
+    Fallback,
+}
+
 /// Where and how the four motor currents are read.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SenseConfig {
+    /// "ads1115", "autopilot" or "auto".
+    pub source: SourceMode,
+    /// With source = "ads1115": "refuse" to start without the ADC, or "fallback".
+    pub missing_adc: MissingAdc,
     /// I²C bus device.
     pub bus: String,
     /// ADS1115 address: 0x48 (ADDR to GND), 0x49 (VDD), 0x4A (SDA), 0x4B (SCL).
@@ -90,6 +119,8 @@ impl Default for ZeroConfig {
 impl Default for SenseConfig {
     fn default() -> Self {
         SenseConfig {
+            source: SourceMode::Auto,
+            missing_adc: MissingAdc::Refuse,
             bus: "/dev/i2c-1".into(),
             address: 0x48,
             data_rate_sps: 860,

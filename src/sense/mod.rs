@@ -19,7 +19,10 @@ mod zero;
 
 pub use acs712::{Acs712, SensorModel};
 pub use adc::{AdcError, CurrentAdc};
-pub use config::{ConfigError, DATA_RATES, FULL_SCALES, SenseConfig, SupplyAdcConfig, ZeroConfig};
+pub use config::{
+    ConfigError, DATA_RATES, FULL_SCALES, MissingAdc, SenseConfig, SourceMode, SupplyAdcConfig,
+    ZeroConfig,
+};
 pub use convert::Converter;
 #[cfg(feature = "rpi")]
 pub use rpi::open_bus;

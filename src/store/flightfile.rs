@@ -1,18 +1,27 @@
 //! One flight's log file: an 12-byte header (`EECPPLOG`, format version)
-//! then CRC frames — the flight's opening metadata, sample batches, segments,
+//! then CRC frames — the flight's opening metadata, sample batches (the
+//! samples the flight's energy is integrated from, whichever source they
+//! came from), the autopilot's own battery samples beside them, segments,
 //! gap notes and, when it ended cleanly, its closing totals. Only ever
 //! appended to; the file alone is enough to rebuild the flight.
+//!
+//! Format 2 added autopilot-sourced samples (flag `AUTOPILOT`, another
+//! current scale) and the autopilot series: format 1 readers would misread
+//! them, so they refuse the file instead.
 
 use super::frame;
-use super::record::{FlightMeta, SampleRecord, SegmentRecord, Totals, decode_samples};
+use super::record::{
+    FlightMeta, SampleRecord, SegmentRecord, SourceComparison, Totals, compare_sources,
+    decode_samples,
+};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::Write;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"EECPPLOG";
-/// Version of the file layout this build writes and reads.
-pub const FORMAT: u32 = 1;
+/// Version of the file layout this build writes (and the newest it reads).
+pub const FORMAT: u32 = 2;
 pub const HEADER: usize = 12;
 
 pub mod kind {
@@ -21,6 +30,8 @@ pub mod kind {
     pub const SEGMENT: u8 = 3;
     pub const GAP: u8 = 4;
     pub const CLOSE: u8 = 5;
+    /// The autopilot's battery samples, recorded beside the samples used.
+    pub const AUTOPILOT_SAMPLES: u8 = 6;
 }
 
 /// A stretch without samples and why.
@@ -36,6 +47,35 @@ pub struct CloseRecord {
     pub ended_unix_ms: u64,
     pub totals: Totals,
     pub recovered: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub autopilot_totals: Option<Totals>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub comparison: Option<SourceComparison>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ended: Option<String>,
+}
+
+impl CloseRecord {
+    /// The closing record of a flight's contents: totals of the samples
+    /// used and of the autopilot's series, and both sources compared.
+    pub fn from_samples(
+        samples: &[SampleRecord],
+        autopilot: &[SampleRecord],
+        ended_unix_ms: u64,
+        recovered: bool,
+        ended: Option<String>,
+    ) -> CloseRecord {
+        let totals = Totals::of(samples);
+        let autopilot_totals = (!autopilot.is_empty()).then(|| Totals::of(autopilot));
+        CloseRecord {
+            ended_unix_ms,
+            totals,
+            recovered,
+            autopilot_totals,
+            comparison: compare_sources(samples, autopilot),
+            ended,
+        }
+    }
 }
 
 /// Everything intact in a flight file.
@@ -43,6 +83,8 @@ pub struct CloseRecord {
 pub struct Contents {
     pub meta: Option<FlightMeta>,
     pub samples: Vec<SampleRecord>,
+    /// The autopilot's battery series (format 2).
+    pub autopilot_samples: Vec<SampleRecord>,
     pub segments: Vec<SegmentRecord>,
     pub gaps: Vec<GapRecord>,
     pub close: Option<CloseRecord>,
@@ -118,6 +160,9 @@ pub fn parse(buf: &[u8]) -> Result<Contents, FileError> {
         let ok = match f.kind {
             kind::OPEN => serde_json::from_slice(f.payload).map(|m| c.meta = Some(m)).is_ok(),
             kind::SAMPLES => decode_samples(f.payload, &mut c.samples).is_some(),
+            kind::AUTOPILOT_SAMPLES => {
+                decode_samples(f.payload, &mut c.autopilot_samples).is_some()
+            }
             kind::SEGMENT => serde_json::from_slice(f.payload).map(|s| c.segments.push(s)).is_ok(),
             kind::GAP => serde_json::from_slice(f.payload).map(|g| c.gaps.push(g)).is_ok(),
             kind::CLOSE => serde_json::from_slice(f.payload).map(|x| c.close = Some(x)).is_ok(),

@@ -19,7 +19,10 @@ mod index;
 mod record;
 
 pub use flightfile::{CloseRecord, Contents, GapRecord};
-pub use record::{FitRecord, FlightMeta, SAMPLE_BYTES, SampleRecord, SegmentRecord, Totals, flag};
+pub use record::{
+    EnergySource, FitRecord, FlightMeta, SAMPLE_BYTES, SampleRecord, SegmentRecord,
+    SourceComparison, Totals, compare_sources, flag,
+};
 
 use crate::energy::EnergyModel;
 use flightfile::kind;
@@ -132,6 +135,8 @@ struct StoreFile {
 pub struct FlightData {
     pub meta: FlightMeta,
     pub samples: Vec<SampleRecord>,
+    /// The autopilot's battery series recorded beside the samples.
+    pub autopilot_samples: Vec<SampleRecord>,
     pub segments: Vec<SegmentRecord>,
     pub gaps: Vec<GapRecord>,
 }
@@ -292,11 +297,16 @@ impl Store {
         let close = match c.close {
             Some(close) => close,
             None => {
-                let mut totals = Totals::default();
-                for s in &c.samples {
-                    totals.add(s);
-                }
-                let close = CloseRecord { ended_unix_ms: unix_ms(), totals, recovered: true };
+                let close = CloseRecord::from_samples(
+                    &c.samples,
+                    &c.autopilot_samples,
+                    unix_ms(),
+                    true,
+                    Some(
+                        "interrupted (closed from its samples when the store was next opened)"
+                            .into(),
+                    ),
+                );
                 let mut buf = Vec::new();
                 frame::encode(
                     kind::CLOSE,
@@ -311,9 +321,7 @@ impl Store {
             }
         };
         meta.id = id;
-        meta.ended_unix_ms = Some(close.ended_unix_ms);
-        meta.totals = Some(close.totals);
-        meta.recovered = close.recovered;
+        meta.apply_close(&close);
         meta.bytes = std::fs::metadata(path).map_err(io(path))?.len();
         Ok(Some(meta))
     }
@@ -381,7 +389,13 @@ impl Store {
         let path = self.flight_path(id);
         let c = flightfile::read(&path)
             .map_err(|e| StoreError::Corrupt { path: path.clone(), msg: e.to_string() })?;
-        Ok(FlightData { meta, samples: c.samples, segments: c.segments, gaps: c.gaps })
+        Ok(FlightData {
+            meta,
+            samples: c.samples,
+            autopilot_samples: c.autopilot_samples,
+            segments: c.segments,
+            gaps: c.gaps,
+        })
     }
 
     /// Bytes of flight logs and index on disk.
@@ -429,6 +443,9 @@ impl Store {
             recovered: false,
             bytes: 0,
             note: note.to_string(),
+            autopilot_totals: None,
+            comparison: None,
+            ended: None,
         };
         let path = self.flight_path(id);
         let file = flightfile::create(&path, &meta).map_err(io(&path))?;
@@ -442,6 +459,7 @@ impl Store {
             file,
             good_len,
             buf: Vec::with_capacity(1024),
+            autopilot_buf: Vec::new(),
             pending: Vec::new(),
             totals: Totals::default(),
             last_flush_us: 0,
@@ -496,6 +514,8 @@ pub struct FlightWriter {
     good_len: u64,
     buf: Vec<SampleRecord>,
     pending: Vec<u8>,
+    /// The autopilot's battery samples not yet written.
+    autopilot_buf: Vec<SampleRecord>,
     totals: Totals,
     last_flush_us: u64,
     flush_us: u64,
@@ -536,6 +556,15 @@ impl FlightWriter {
         Ok(())
     }
 
+    /// Adds a sample of the autopilot's battery monitor to the series kept
+    /// beside the samples used (written with the next batch).
+    pub fn push_autopilot(&mut self, s: SampleRecord) {
+        if self.autopilot_buf.last().is_some_and(|l| s.t_us <= l.t_us) {
+            return;
+        }
+        self.autopilot_buf.push(s);
+    }
+
     /// Records a segment (written at once).
     pub fn push_segment(&mut self, seg: &SegmentRecord) -> Result<(), StoreError> {
         self.stage_samples();
@@ -554,13 +583,18 @@ impl FlightWriter {
     }
 
     fn stage_samples(&mut self) {
-        if self.buf.is_empty() {
-            return;
+        if !self.buf.is_empty() {
+            let mut payload = Vec::with_capacity(12 + self.buf.len() * SAMPLE_BYTES);
+            record::encode_samples(&self.buf, &mut payload);
+            frame::encode(kind::SAMPLES, &payload, &mut self.pending);
+            self.buf.clear();
         }
-        let mut payload = Vec::with_capacity(12 + self.buf.len() * SAMPLE_BYTES);
-        record::encode_samples(&self.buf, &mut payload);
-        frame::encode(kind::SAMPLES, &payload, &mut self.pending);
-        self.buf.clear();
+        if !self.autopilot_buf.is_empty() {
+            let mut payload = Vec::with_capacity(12 + self.autopilot_buf.len() * SAMPLE_BYTES);
+            record::encode_samples(&self.autopilot_buf, &mut payload);
+            frame::encode(kind::AUTOPILOT_SAMPLES, &payload, &mut self.pending);
+            self.autopilot_buf.clear();
+        }
     }
 
     /// Writes buffered samples and makes them durable.
@@ -593,15 +627,35 @@ impl FlightWriter {
     }
 
     /// Writes the remaining samples and the closing totals; updates the index.
-    pub fn close(mut self, store: &Store) -> Result<FlightMeta, StoreError> {
-        self.stage_samples();
-        let close = CloseRecord { ended_unix_ms: unix_ms(), totals: self.totals, recovered: false };
+    pub fn close(self, store: &Store) -> Result<FlightMeta, StoreError> {
+        self.close_as(store, None)
+    }
+
+    /// [`FlightWriter::close`], saying how the flight ended. The autopilot's
+    /// totals and the comparison of both sources are worked out from the
+    /// file itself, as a recovery would.
+    pub fn close_as(
+        mut self,
+        store: &Store,
+        ended: Option<&str>,
+    ) -> Result<FlightMeta, StoreError> {
+        self.flush()?;
+        let c = flightfile::read(&self.path)
+            .map_err(|e| StoreError::Corrupt { path: self.path.clone(), msg: e.to_string() })?;
+        let mut close = CloseRecord::from_samples(
+            &c.samples,
+            &c.autopilot_samples,
+            unix_ms(),
+            false,
+            ended.map(str::to_string),
+        );
+        // The live integral is the one reported: the same arithmetic, one definition.
+        close.totals = self.totals;
         let json = serde_json::to_vec(&close).map_err(|e| StoreError::Index(e.to_string()))?;
         frame::encode(kind::CLOSE, &json, &mut self.pending);
         self.write_pending()?;
         let mut meta = self.meta.clone();
-        meta.ended_unix_ms = Some(close.ended_unix_ms);
-        meta.totals = Some(close.totals);
+        meta.apply_close(&close);
         meta.bytes = self.good_len;
         store.index.put_flight(&meta)?;
         store.index.flush()?;

@@ -24,8 +24,32 @@ pub mod flag {
     pub const SATURATED_MASK: u8 = 0x0f;
     /// The voltage came from the autopilot (else the configured nominal).
     pub const VOLTS_MEASURED: u8 = 0x10;
-    /// Samples are missing just before this one (a sensor fault).
+    /// Samples are missing just before this one (a sensor fault, or a
+    /// change of energy source: the energy in between is not bridged).
     pub const GAP_BEFORE: u8 = 0x20;
+    /// The autopilot's battery monitor measured this sample (BATTERY_STATUS
+    /// or SYS_STATUS), not the motor-current ADC: channel 1 holds the pack
+    /// current in 10 mA units (±327 A), the other channels are zero.
+    pub const AUTOPILOT: u8 = 0x40;
+}
+
+/// Where a sample's current came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EnergySource {
+    /// The four ACS712 motor-current sensors read by the ADS1115.
+    Ads1115,
+    /// The autopilot's battery monitor (power module).
+    Autopilot,
+}
+
+impl EnergySource {
+    pub fn name(self) -> &'static str {
+        match self {
+            EnergySource::Ads1115 => "ads1115",
+            EnergySource::Autopilot => "autopilot",
+        }
+    }
 }
 
 /// Bytes per stored sample inside a samples frame.
@@ -52,10 +76,44 @@ impl SampleRecord {
         SampleRecord { t_us, current_ma, volts_cv, flags }
     }
 
+    /// A sample of the autopilot's battery monitor: the pack current and
+    /// voltage (flagged [`flag::AUTOPILOT`] and [`flag::VOLTS_MEASURED`]).
+    pub fn autopilot(t_us: u64, amps: f64, volts: f64, mut flags: u8) -> Self {
+        flags |= flag::AUTOPILOT | flag::VOLTS_MEASURED;
+        let ca = (amps * 100.0).round();
+        if !(f64::from(i16::MIN)..=f64::from(i16::MAX)).contains(&ca) || !ca.is_finite() {
+            flags |= 1;
+        }
+        let c0 = if ca.is_finite() {
+            ca.clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
+        } else {
+            0
+        };
+        let mut s = SampleRecord::new(t_us, [0.0; 4], volts, flags);
+        s.current_ma = [c0, 0, 0, 0];
+        s
+    }
+
+    pub fn source(&self) -> EnergySource {
+        if self.flags & flag::AUTOPILOT != 0 {
+            EnergySource::Autopilot
+        } else {
+            EnergySource::Ads1115
+        }
+    }
+
+    /// The currents, amps: the four motor leads, or the pack current in
+    /// the first place for an autopilot sample.
     pub fn amps(&self) -> [f64; 4] {
+        if self.flags & flag::AUTOPILOT != 0 {
+            return [f64::from(self.current_ma[0]) / 100.0, 0.0, 0.0, 0.0];
+        }
         self.current_ma.map(|m| f64::from(m) / 1000.0)
     }
     pub fn total_amps(&self) -> f64 {
+        if self.flags & flag::AUTOPILOT != 0 {
+            return f64::from(self.current_ma[0]) / 100.0;
+        }
         self.current_ma.iter().map(|&m| f64::from(m)).sum::<f64>() / 1000.0
     }
     pub fn volts(&self) -> f64 {
@@ -144,6 +202,15 @@ impl PartialEq for Totals {
 }
 
 impl Totals {
+    /// The totals of a series of samples.
+    pub fn of(samples: &[SampleRecord]) -> Totals {
+        let mut t = Totals::default();
+        for s in samples {
+            t.add(s);
+        }
+        t
+    }
+
     pub fn add(&mut self, s: &SampleRecord) {
         let p = s.power_w();
         match self.last {
@@ -191,6 +258,91 @@ pub struct FlightMeta {
     /// Free text (e.g. "calibration", mission name).
     #[serde(default)]
     pub note: String,
+    /// The autopilot's battery monitor over the whole flight, when it
+    /// reported one (kept beside the samples used, whichever source they are).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub autopilot_totals: Option<Totals>,
+    /// Both sources over the stretches the ADC was used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub comparison: Option<SourceComparison>,
+    /// How the flight ended ("disarmed", "autopilot rebooted", …).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ended: Option<String>,
+}
+
+impl FlightMeta {
+    /// Takes what a closing record says.
+    pub fn apply_close(&mut self, c: &crate::store::CloseRecord) {
+        self.ended_unix_ms = Some(c.ended_unix_ms);
+        self.totals = Some(c.totals);
+        self.recovered = c.recovered;
+        self.autopilot_totals = c.autopilot_totals;
+        self.comparison = c.comparison;
+        self.ended = c.ended.clone();
+    }
+}
+
+/// The ADC and the autopilot's battery monitor measured over the same time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SourceComparison {
+    /// Seconds both measured.
+    pub overlap_s: f64,
+    pub adc_kj: f64,
+    pub autopilot_kj: f64,
+}
+
+impl SourceComparison {
+    /// The autopilot's energy per ADC energy (a power module reading 3 %
+    /// high gives 1.03).
+    pub fn ratio(&self) -> Option<f64> {
+        (self.adc_kj > 0.0).then(|| self.autopilot_kj / self.adc_kj)
+    }
+}
+
+/// Compares the ADC stretches of a flight's samples with the autopilot's
+/// series over the same time: ADC energy by the trapezoid rule between
+/// consecutive ADC samples, the autopilot's power interpolated linearly
+/// between its own samples (never across its gaps) over exactly those
+/// intervals. `None` without any overlap.
+pub fn compare_sources(
+    used: &[SampleRecord],
+    autopilot: &[SampleRecord],
+) -> Option<SourceComparison> {
+    if autopilot.len() < 2 {
+        return None;
+    }
+    let power_at = |t: u64| -> Option<f64> {
+        let k = autopilot.partition_point(|s| s.t_us <= t);
+        if k == 0 || k == autopilot.len() {
+            return None;
+        }
+        let (a, b) = (&autopilot[k - 1], &autopilot[k]);
+        if b.gap_before() {
+            return None;
+        }
+        let f = (t - a.t_us) as f64 / (b.t_us - a.t_us).max(1) as f64;
+        Some(a.power_w() + f * (b.power_w() - a.power_w()))
+    };
+    let (mut adc_j, mut ap_j, mut overlap) = (0.0, 0.0, 0.0);
+    for w in used.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        if a.source() != EnergySource::Ads1115
+            || b.source() != EnergySource::Ads1115
+            || b.gap_before()
+        {
+            continue;
+        }
+        let (Some(pa), Some(pb)) = (power_at(a.t_us), power_at(b.t_us)) else { continue };
+        let dt = b.t_us.saturating_sub(a.t_us) as f64 / 1e6;
+        adc_j += 0.5 * (a.power_w() + b.power_w()) * dt;
+        ap_j += 0.5 * (pa + pb) * dt;
+        overlap += dt;
+    }
+    (overlap > 0.0).then_some(SourceComparison {
+        overlap_s: overlap,
+        adc_kj: adc_j / 1000.0,
+        autopilot_kj: ap_j / 1000.0,
+    })
 }
 
 /// One leg of a flight between two mission waypoints (filled by the daemon).
@@ -207,6 +359,10 @@ pub struct SegmentRecord {
     /// Calibration pattern or other label.
     #[serde(default)]
     pub tag: Option<String>,
+    /// The energy source of the leg's samples (none: the ADS1115, as
+    /// before sources were recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<EnergySource>,
 }
 
 /// One refit of λ and γ.
@@ -256,6 +412,39 @@ mod tests {
         decode_samples(&buf, &mut back).unwrap();
         assert_eq!(back, v);
         assert!(decode_samples(&buf[..buf.len() - 1], &mut Vec::new()).is_none());
+    }
+
+    #[test]
+    fn autopilot_samples_carry_the_pack_current() {
+        let s = SampleRecord::autopilot(7, 28.12, 12.6, 0);
+        assert_eq!(s.source(), EnergySource::Autopilot);
+        assert!((s.total_amps() - 28.12).abs() < 1e-9);
+        assert!((s.power_w() - 12.6 * 28.12).abs() < 1e-9);
+        assert_eq!(s.amps()[1..], [0.0; 3]);
+        assert!(
+            SampleRecord::autopilot(7, 400.0, 50.0, 0).flags & 1 != 0,
+            "beyond ±327 A is flagged"
+        );
+    }
+
+    #[test]
+    fn sources_are_compared_over_the_adc_stretches_only() {
+        // ADC: 100 W from 0 to 10 s, then gone; autopilot: 103 W throughout to 20 s.
+        let adc: Vec<SampleRecord> = (0..=100)
+            .map(|k| SampleRecord::new(k * 100_000, [100.0 / 10.0 / 4.0; 4], 10.0, 0))
+            .collect();
+        let ap: Vec<SampleRecord> =
+            (0..=20).map(|k| SampleRecord::autopilot(k * 1_000_000, 10.3, 10.0, 0)).collect();
+        let mut used = adc.clone();
+        used.extend(ap.iter().skip(11).map(|s| {
+            let mut s = *s;
+            s.flags |= flag::GAP_BEFORE * u8::from(s.t_us == 11_000_000);
+            s
+        }));
+        let c = compare_sources(&used, &ap).unwrap();
+        assert!((c.overlap_s - 10.0).abs() < 1e-9, "{c:?}");
+        assert!((c.adc_kj - 1.0).abs() < 1e-9);
+        assert!((c.ratio().unwrap() - 1.03).abs() < 1e-9);
     }
 
     #[test]
