@@ -18,7 +18,8 @@
 //! Legs that cannot be trusted are kept but tagged and left out of fits:
 //! `replan` (the mission changed during the leg), `gap` (samples were lost),
 //! `short` (start and end coincide), `takeoff` (the first leg after the
-//! take-off item: it starts from a hover and carries the end of the climb). The climb to the first waypoint's
+//! take-off item, or after a waypoint right above the take-off point: it
+//! starts from a hover and carries the end of the climb). The climb to the first waypoint's
 //! altitude and the return home are not legs.
 
 use crate::energy::exterior_angle_deg;
@@ -59,6 +60,9 @@ struct Mark {
     /// The waypoint reached before this one (for the turn), if it belongs to the same chain.
     prev: Option<(f64, f64)>,
     takeoff: bool,
+    /// Still hovering where the take-off ended (a waypoint right above the
+    /// take-off point): the leg from here starts from a standstill too.
+    at_takeoff: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -181,7 +185,9 @@ impl Segmenter {
         if newest_pos < p.t_us {
             return (newest_energy >= p.t_us + POSITION_WAIT_US).then_some(fallback);
         }
-        let from = p.t_us.saturating_sub(LOOKBACK_US);
+        // Not before the previous waypoint: a waypoint straight above the
+        // take-off point is passed by the whole climb, but reached after it.
+        let from = p.t_us.saturating_sub(LOOKBACK_US).max(self.last.map_or(0, |m| m.t_us));
         let mut best: Option<(f64, usize, f64)> = None; // (distance, index, fraction)
         for k in 0..self.track.len().saturating_sub(1) {
             let (a, b) = (self.track[k], self.track[k + 1]);
@@ -197,7 +203,9 @@ impl Segmenter {
             };
             let q = (a.pos.0 + f * dx, a.pos.1 + f * dy);
             let d = (p.pos.0 - q.0).hypot(p.pos.1 - q.1);
-            if best.is_none_or(|(bd, _, _)| d < bd) {
+            // Of equally close points the last: a vehicle hovering over a
+            // waypoint reaches it when it leaves.
+            if best.is_none_or(|(bd, _, _)| d <= bd) {
                 best = Some((d, k, f));
             }
         }
@@ -265,7 +273,9 @@ impl Segmenter {
     pub fn poll(&mut self) -> Vec<SegmentRecord> {
         let mut out = Vec::new();
         while let Some(&p) = self.pending.front() {
-            let Some(fix) = self.locate(&p) else { break };
+            let Some(mut fix) = self.locate(&p) else { break };
+            // Legs never run backwards in time.
+            fix.t_us = fix.t_us.max(self.last.map_or(0, |m| m.t_us));
             let Some(e) = self.energy_at(fix.t_us) else {
                 // Either no sample after the event yet (wait), or none before it (lost).
                 if self.energy.front().is_some_and(|&(t, _)| t > fix.t_us) {
@@ -276,6 +286,10 @@ impl Segmenter {
                 break;
             };
             self.pending.pop_front();
+            let at_takeoff = self.last.is_some_and(|m| {
+                (m.takeoff || m.at_takeoff)
+                    && (m.pos.0 - p.pos.0).hypot(m.pos.1 - p.pos.1) <= MATCH_M
+            });
             let mark = Mark {
                 seq: p.seq,
                 t_us: fix.t_us,
@@ -284,6 +298,7 @@ impl Segmenter {
                 pos: p.pos,
                 prev: self.last.map(|m| m.pos),
                 takeoff: p.takeoff,
+                at_takeoff,
             };
             if let Some(a) = self.last {
                 out.push(self.leg(&a, &mark));
@@ -316,12 +331,12 @@ impl Segmenter {
             a.seq.zip(b.seq).and_then(|k| self.leg_tags.as_ref().and_then(|m| m.get(&k)))
         {
             Some(t.clone())
-        } else if a.takeoff {
+        } else if a.takeoff || a.at_takeoff {
             Some("takeoff".to_string())
         } else {
             self.tag.clone()
         };
-        let dt = (b.t_us - a.t_us) as f64 / 1e6;
+        let dt = b.t_us.saturating_sub(a.t_us) as f64 / 1e6;
         self.next_seq += 1;
         SegmentRecord {
             seq: self.next_seq,
@@ -448,6 +463,37 @@ mod tests {
         assert_eq!(legs[0].tag.as_deref(), Some("takeoff"));
         assert_eq!(legs[1].tag.as_deref(), Some("replan"));
         assert!(!usable_for_fit(&legs[1]));
+    }
+
+    #[test]
+    fn a_waypoint_above_the_takeoff_point_is_reached_after_the_climb() {
+        // Climb at (0,0) from 0 to 4 s, take-off reported at 4 s, a waypoint
+        // right above it reported at 4.2 s, then 30 m east at 5 m/s.
+        let mut s = Segmenter::new();
+        let mut e = 0.0;
+        for k in 0..=120 {
+            let t = k as f64 * 0.1;
+            let x = if t <= 4.2 { 0.0 } else { (t - 4.2) * 5.0 };
+            e += 0.05;
+            s.energy(us(t), e);
+            s.position(us(t), (x.min(30.0), 0.0));
+            if k == 40 {
+                s.reached(us(t), (0.0, 0.0), true);
+            }
+            if k == 42 {
+                s.reached(us(t), (0.0, 0.0), false);
+            }
+            if k == 103 {
+                s.reached(us(t), (30.0, 0.0), false);
+            }
+        }
+        let legs = s.poll();
+        assert_eq!(legs.len(), 2, "{legs:?}");
+        assert_eq!(legs[0].tag.as_deref(), Some("short"));
+        assert!(legs[0].t_end_us >= legs[0].t_start_us);
+        // The first real leg starts from a hover: kept, not fitted.
+        assert_eq!(legs[1].tag.as_deref(), Some("takeoff"));
+        assert!((legs[1].distance_m - 30.0).abs() < 1e-6, "{:?}", legs[1]);
     }
 
     #[test]
