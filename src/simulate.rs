@@ -192,7 +192,7 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
     let energy = daemon.energy.borrow().clone();
     let policy = daemon.policy.borrow().clone();
     let scans = daemon.sampler_stats.scans.load(Ordering::Relaxed);
-    let closed = daemon.shutdown().await;
+    let closed = daemon.shutdown_closing_flight().await;
     counter.abort();
     gcs.shutdown();
     let sim_seconds = clock.now().as_secs_f64();

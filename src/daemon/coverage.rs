@@ -32,6 +32,17 @@ impl Coverage {
         self.count
     }
 
+    /// Marks cells covered already (by an earlier process in the same flight).
+    pub fn mark(&mut self, cells: &[CellId]) {
+        for &c in cells {
+            let i = c as usize;
+            if i < self.covered.len() && self.region[i] && !self.covered[i] {
+                self.covered[i] = true;
+                self.count += 1;
+            }
+        }
+    }
+
     /// Forgets the last position (the drone left survey height): the next
     /// report does not draw a line from it.
     pub fn lift(&mut self) {

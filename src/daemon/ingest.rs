@@ -64,17 +64,40 @@ pub enum ToIngest {
     Tag(Option<String>),
     /// Tags of particular legs by (from seq, to seq); `None` clears them.
     LegTags(Option<Arc<std::collections::HashMap<(u16, u16), String>>>),
+    /// Carry on with flight `id`, left open by the daemon before this one;
+    /// `gap_us` of flight time passed without samples.
+    Resume {
+        id: u64,
+        gap_us: u64,
+    },
+    /// Close flight `id`, left open, from its samples: it will not be carried on.
+    CloseInterrupted {
+        id: u64,
+        why: String,
+    },
+    /// Stop; with `keep_open` the open flight is flushed but left open for
+    /// the next daemon to carry on (the vehicle is flying).
     Shutdown {
         reply: std::sync::mpsc::Sender<Option<FlightMeta>>,
+        keep_open: bool,
     },
 }
 
 /// What the ingest thread reports.
 #[derive(Debug, Clone)]
 pub enum FromIngest {
-    FlightOpened { id: u64 },
-    Segment { flight: u64, segment: SegmentRecord },
-    FlightClosed { meta: Box<FlightMeta> },
+    /// A flight opened at arming, or (`resumed`) carried on after a restart.
+    FlightOpened {
+        id: u64,
+        resumed: bool,
+    },
+    Segment {
+        flight: u64,
+        segment: SegmentRecord,
+    },
+    FlightClosed {
+        meta: Box<FlightMeta>,
+    },
 }
 
 /// How the ADC is doing.
@@ -180,6 +203,8 @@ struct Ingest {
     faults_seen: u64,
     last_batch: std::time::Instant,
     adc_silence: Duration,
+    /// The first sample after carrying on with a flight starts a new stretch.
+    pending_gap_after_resume: bool,
 }
 
 /// How much before the arming heartbeat a flight's samples begin.
@@ -220,6 +245,7 @@ pub fn run(p: IngestParts) {
         faults_seen: 0,
         last_batch: std::time::Instant::now(),
         adc_silence: Duration::ZERO,
+        pending_gap_after_resume: false,
     };
     ing.adc_silence = adc_silence(&ing.p.sense);
     ing.main_loop();
@@ -278,17 +304,17 @@ impl Ingest {
                     match self.p.control.try_recv() {
                         Ok(m) => m,
                         Err(TryRecvError::Empty) => break,
-                        Err(TryRecvError::Disconnected) => return self.shutdown(None),
+                        Err(TryRecvError::Disconnected) => return self.shutdown(None, false),
                     }
                 } else {
                     match self.p.control.recv_timeout(Duration::from_millis(50)) {
                         Ok(m) => m,
                         Err(RecvTimeoutError::Timeout) => break,
-                        Err(RecvTimeoutError::Disconnected) => return self.shutdown(None),
+                        Err(RecvTimeoutError::Disconnected) => return self.shutdown(None, false),
                     }
                 };
-                if let ToIngest::Shutdown { reply } = msg {
-                    return self.shutdown(Some(reply));
+                if let ToIngest::Shutdown { reply, keep_open } = msg {
+                    return self.shutdown(Some(reply), keep_open);
                 }
                 self.on_control(msg);
             }
@@ -371,6 +397,10 @@ impl Ingest {
             }
             self.note_sample(&rec);
             return;
+        }
+        let mut rec = rec;
+        if std::mem::take(&mut self.pending_gap_after_resume) {
+            rec.flags |= crate::store::flag::GAP_BEFORE;
         }
         if rec.gap_before() {
             self.segmenter.gap(t_us);
@@ -524,7 +554,10 @@ impl Ingest {
                 match self.p.store.begin_flight(model, &note) {
                     Ok(w) => {
                         tracing::info!("flight {} opened at arming", w.id());
-                        let _ = self.p.out.send(FromIngest::FlightOpened { id: w.id() });
+                        let _ = self
+                            .p
+                            .out
+                            .send(FromIngest::FlightOpened { id: w.id(), resumed: false });
                         self.status.flight = Some(w.id());
                         self.flight = Some(w);
                     }
@@ -563,6 +596,16 @@ impl Ingest {
                 self.close_flight(&ended);
             }
             ToIngest::Battery { t, amps, volts } => self.on_battery(t, amps, volts),
+            ToIngest::Resume { id, gap_us } => self.resume(id, gap_us),
+            ToIngest::CloseInterrupted { id, why } => {
+                match self.p.store.close_interrupted(id, &why) {
+                    Ok(meta) => {
+                        tracing::info!("flight {id} closed: {why}");
+                        let _ = self.p.out.send(FromIngest::FlightClosed { meta: Box::new(meta) });
+                    }
+                    Err(e) => self.store_error(&format!("closing flight {id}"), e),
+                }
+            }
             ToIngest::Position { t, pos } => self.segmenter.position(t.as_micros() as u64, pos),
             ToIngest::Reached { t, seq, pos, takeoff } => {
                 self.segmenter.reached_item(t.as_micros() as u64, Some(seq), pos, takeoff);
@@ -632,7 +675,51 @@ impl Ingest {
         out
     }
 
-    fn shutdown(&mut self, reply: Option<std::sync::mpsc::Sender<Option<FlightMeta>>>) {
+    /// Carries on with a flight the previous daemon left open.
+    fn resume(&mut self, id: u64, gap_us: u64) {
+        if self.flight.is_some() {
+            return;
+        }
+        let now_us = self.p.clock.now().as_micros() as u64;
+        let last = match self.p.store.last_sample_us(id) {
+            Ok(l) => l.unwrap_or(0),
+            Err(e) => return self.store_error(&format!("carrying on with flight {id}"), e),
+        };
+        // The flight's time goes on: its last sample, the gap, then ours.
+        let shift = (last + gap_us) as i64 - now_us as i64;
+        match self.p.store.resume_flight(id, shift) {
+            Ok(mut w) => {
+                let why = format!(
+                    "the daemon restarted during the flight: {:.1} s without samples",
+                    gap_us as f64 / 1e6
+                );
+                if let Err(e) = w.mark_gap(now_us, &why) {
+                    self.store_error(&format!("flight {id}"), e);
+                }
+                tracing::info!("carrying on with flight {id} ({why})");
+                self.status.flight_kj = w.totals().energy_kj;
+                self.status.flight = Some(id);
+                self.status.segments = 0;
+                let mut fresh = Segmenter::new();
+                fresh.tag = self.segmenter.tag.take();
+                fresh.leg_tags = self.segmenter.leg_tags.take();
+                // Nothing is integrated across the restart.
+                fresh.gap(now_us);
+                self.segmenter = fresh;
+                self.flight = Some(w);
+                self.pending_gap_after_resume = true;
+                let _ = self.p.out.send(FromIngest::FlightOpened { id, resumed: true });
+                self.publish();
+            }
+            Err(e) => self.store_error(&format!("carrying on with flight {id}"), e),
+        }
+    }
+
+    fn shutdown(
+        &mut self,
+        reply: Option<std::sync::mpsc::Sender<Option<FlightMeta>>>,
+        keep_open: bool,
+    ) {
         // Take what the sampler still holds, then close.
         let mut left = Vec::new();
         if let Some(rx) = &self.p.scans {
@@ -644,7 +731,21 @@ impl Ingest {
             self.on_scans(&batch);
         }
         self.emit_segments();
-        let meta = self.close_flight("daemon stopping");
+        let meta = if keep_open {
+            if let Some(w) = self.flight.as_mut() {
+                let id = w.id();
+                match w.flush() {
+                    Ok(()) => tracing::info!(
+                        "flight {id} left open: the vehicle is flying, the next daemon carries on with it"
+                    ),
+                    Err(e) => self.store_error(&format!("flushing flight {id}"), e),
+                }
+            }
+            self.flight = None;
+            None
+        } else {
+            self.close_flight("daemon stopping")
+        };
         if let Err(e) = self.p.store.flush_index() {
             self.store_error("flushing the index", e);
         }

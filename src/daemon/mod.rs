@@ -25,6 +25,7 @@ pub mod ingest;
 pub mod monitor;
 pub mod policy;
 pub mod reserve;
+pub mod resume;
 pub mod segmenter;
 pub mod voltage;
 pub mod watchdog;
@@ -146,8 +147,26 @@ impl Daemon {
         sc.max_flights = (cfg.store.max_flights > 0).then_some(cfg.store.max_flights);
         sc.max_bytes = (cfg.store.max_mib > 0).then_some(cfg.store.max_mib << 20);
         sc.flush_interval = Duration::from_millis(cfg.store.flush_interval_ms);
+        // A flight the last daemon left open while the vehicle flew.
+        let state_path = resume::path_for(&cfg.store.dir);
+        let kept = match resume::FlightState::load(&state_path) {
+            Ok(s) => s,
+            Err(e) => {
+                tracing::warn!("{e}");
+                None
+            }
+        };
+        sc.keep_open = kept.as_ref().map(|s| s.flight);
         let (store, report) = Store::open(sc)
             .map_err(|e| format!("the energy store {}: {e}", cfg.store.dir.display()))?;
+        let resume = kept.filter(|s| report.kept_open == Some(s.flight));
+        match &resume {
+            Some(s) => tracing::info!(
+                "flight {} was left open by the last daemon: carrying on with it if the vehicle still flies it",
+                s.flight
+            ),
+            None => resume::forget(&state_path),
+        }
         if !report.recovered.is_empty() {
             tracing::warn!(
                 "closed interrupted flight(s) {:?} from their samples",
@@ -299,6 +318,7 @@ impl Daemon {
                 history,
                 model,
                 model_source,
+                resume: resume.clone(),
             })),
         ));
         tasks.push((
@@ -314,6 +334,7 @@ impl Daemon {
                 coverage: coverage_tx,
                 min_alt_m: cfg.replan.coverage_min_alt_m,
                 shutdown: shutdown.clone(),
+                resume,
             })),
         ));
         if cfg.gcs.enabled {
@@ -394,9 +415,21 @@ impl Daemon {
         self.stop.send_replace(true);
     }
 
-    /// Stops (if not yet asked), closes the open flight, flushes the store and
-    /// waits for every task; returns the flight it closed, if one was open.
-    pub async fn shutdown(mut self) -> Option<FlightMeta> {
+    /// Stops (if not yet asked), closes the open flight — unless the vehicle
+    /// is still armed: then the flight stays open for the next daemon to
+    /// carry on with (see [`resume`]) — flushes the store and waits for
+    /// every task; returns the flight it closed, if one was.
+    pub async fn shutdown(self) -> Option<FlightMeta> {
+        self.stop_all(true).await
+    }
+
+    /// [`Daemon::shutdown`] that closes the open flight whatever the vehicle
+    /// does (the whole simulated system stops with it).
+    pub async fn shutdown_closing_flight(self) -> Option<FlightMeta> {
+        self.stop_all(false).await
+    }
+
+    async fn stop_all(mut self, may_keep_open: bool) -> Option<FlightMeta> {
         self.stop();
         for (name, t) in self.tasks.drain(..) {
             if tokio::time::timeout(Duration::from_secs(5), t).await.is_err() {
@@ -404,16 +437,21 @@ impl Daemon {
             }
         }
         let (tx, rx) = std::sync::mpsc::channel();
-        let closed = if self.to_ingest.send(ingest::ToIngest::Shutdown { reply: tx }).is_ok() {
-            tokio::task::spawn_blocking(move || {
-                rx.recv_timeout(Duration::from_secs(10)).ok().flatten()
-            })
-            .await
-            .ok()
-            .flatten()
-        } else {
-            None
-        };
+        // A flight the vehicle is still flying stays open for the next daemon.
+        let keep_open = may_keep_open
+            && self.link.telemetry().borrow().armed
+            && self.energy.borrow().flight.is_some();
+        let closed =
+            if self.to_ingest.send(ingest::ToIngest::Shutdown { reply: tx, keep_open }).is_ok() {
+                tokio::task::spawn_blocking(move || {
+                    rx.recv_timeout(Duration::from_secs(10)).ok().flatten()
+                })
+                .await
+                .ok()
+                .flatten()
+            } else {
+                None
+            };
         if let Some(h) = self.ingest.take() {
             let _ = tokio::task::spawn_blocking(move || h.join()).await;
         }

@@ -49,6 +49,8 @@ pub struct MonitorParts {
     pub coverage: watch::Sender<CoverageView>,
     pub min_alt_m: f64,
     pub shutdown: Shutdown,
+    /// A flight the last daemon left open: carried on if the vehicle still flies it.
+    pub resume: Option<super::resume::FlightState>,
 }
 
 struct Monitor {
@@ -65,7 +67,26 @@ struct Monitor {
     mission_version: u64,
     /// When the autopilot's primary BATTERY_STATUS was last seen.
     battery_status_at: Option<std::time::Duration>,
+    /// A flight the last daemon left open, until it is decided.
+    resume: Option<super::resume::FlightState>,
+    started: std::time::Instant,
+    /// The link's reboot and connection counts at arming, and whether the
+    /// heartbeat stopped for a while since: a disarm after any of these may
+    /// be an autopilot that restarted, not a landing.
+    reboots_at_arm: u64,
+    connections_at_arm: u64,
+    link_trouble: bool,
+    last_heartbeat: Option<std::time::Instant>,
+    /// A disarm waiting for the autopilot's clock to tell reboot from landing.
+    pending_disarm: Option<(std::time::Duration, std::time::Instant)>,
 }
+
+/// A heartbeat this much later than the last one is a link interruption.
+const HEARTBEAT_GAP: std::time::Duration = std::time::Duration::from_secs(3);
+/// How long a disarm after a link interruption waits for the autopilot's clock.
+const DISARM_VERDICT_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
+/// How long a left-open flight waits for the autopilot's clock to be known.
+const RESUME_WAIT: std::time::Duration = std::time::Duration::from_secs(15);
 
 /// While BATTERY_STATUS comes, SYS_STATUS's current is not used as well.
 const BATTERY_STATUS_PREFERRED: std::time::Duration = std::time::Duration::from_secs(3);
@@ -97,7 +118,15 @@ pub async fn run(p: MonitorParts) {
         progress: None,
         mission_version: 0,
         battery_status_at: None,
+        resume: None,
+        started: std::time::Instant::now(),
+        reboots_at_arm: 0,
+        connections_at_arm: 0,
+        link_trouble: false,
+        last_heartbeat: None,
+        pending_disarm: None,
     };
+    m.resume = m.p.resume.take();
     let mut rx = m.p.link.subscribe();
     let mut shutdown = m.p.shutdown.clone();
     loop {
@@ -143,6 +172,7 @@ impl Monitor {
             return;
         }
         self.sync_mission();
+        self.decide_pending_disarm();
         match msg {
             MavMessage::HEARTBEAT(hb) if is_autopilot(hb) => self.on_heartbeat(hb),
             MavMessage::GLOBAL_POSITION_INT(g) => self.on_position(g),
@@ -182,14 +212,97 @@ impl Monitor {
         }
     }
 
+    /// A disarm seen after a link interruption: once the autopilot's clock
+    /// is known again, a clock that went back is a reboot, not a landing.
+    fn decide_pending_disarm(&mut self) {
+        let Some((t, since)) = self.pending_disarm else { return };
+        let tel = self.p.link.telemetry().borrow().clone();
+        let ended = if tel.reboots > self.reboots_at_arm {
+            "the autopilot restarted during the flight (not a landing)"
+        } else if tel.boot_ms.is_some() && tel.connections == self.connections_at_arm {
+            "disarmed (landing not seen: the link was interrupted)"
+        } else if since.elapsed() > DISARM_VERDICT_WAIT {
+            "disarmed after the link was interrupted (landing not seen)"
+        } else {
+            return;
+        };
+        self.pending_disarm = None;
+        tracing::warn!("flight closed: {ended}");
+        self.send(ToIngest::Disarmed { t, ended: ended.into() });
+    }
+
+    /// A flight the last daemon left open: carries on with it when the
+    /// vehicle still flies it (same autopilot, armed, its clock not
+    /// restarted), else closes it. `false` while the autopilot's clock is
+    /// not known yet (the heartbeat is then not acted on).
+    fn decide_resume(&mut self, armed: bool) -> bool {
+        let Some(state) = self.resume.clone() else { return true };
+        let tel = self.p.link.telemetry().borrow().clone();
+        let (Some(target), Some(boot_ms)) = (tel.target, tel.boot_ms) else {
+            return self.started.elapsed() > RESUME_WAIT && {
+                self.resume = None;
+                self.send(ToIngest::CloseInterrupted {
+                    id: state.flight,
+                    why: "the daemon restarted and the autopilot's clock could not be read".into(),
+                });
+                true
+            };
+        };
+        self.resume = None;
+        if !state.same_flight(target.system, armed, boot_ms, tel.reboots) {
+            let why = if !armed {
+                "the daemon restarted during the flight; the vehicle had landed when it came back"
+            } else {
+                "the daemon restarted during the flight; the autopilot had restarted too"
+            };
+            self.send(ToIngest::CloseInterrupted { id: state.flight, why: why.into() });
+            return true;
+        }
+        let gap_us = u64::from(boot_ms.saturating_sub(state.boot_ms)) * 1000;
+        self.send(ToIngest::Resume { id: state.flight, gap_us });
+        let km = self.p.mission.borrow().clone();
+        self.mission_version = km.version;
+        let mut progress = MissionProgress::new(&km.items, first_item(km.autopilot));
+        if let Some(next) = state.mission_next {
+            progress.skip_to(next);
+        }
+        self.progress = Some(progress);
+        self.armed = Some(true);
+        self.reboots_at_arm = tel.reboots;
+        self.connections_at_arm = tel.connections;
+        self.link_trouble = false;
+        self.frame = state.home.map(LocalFrame::new);
+        if let Some((version, a)) = self.p.assignment.borrow().clone() {
+            let mut c = Coverage::new(&a.grid, &a.region);
+            c.mark(&state.covered);
+            self.coverage = Some((version, c));
+        }
+        self.publish_coverage();
+        false
+    }
+
     fn on_heartbeat(&mut self, hb: &apm::HEARTBEAT_DATA) {
         let armed = hb.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+        if self.resume.is_some() && !self.decide_resume(armed) {
+            return;
+        }
         let t = self.now();
-        let mode = self.p.link.telemetry().borrow().mode.clone();
+        let tel = self.p.link.telemetry().borrow().clone();
+        let mode = tel.mode.clone();
         let auto = mode == "AUTO" || mode == "AUTO.MISSION";
+        let now = std::time::Instant::now();
+        if self.armed == Some(true) && self.last_heartbeat.is_some_and(|h| now - h > HEARTBEAT_GAP)
+        {
+            self.link_trouble = true;
+        }
+        self.last_heartbeat = Some(now);
         match (self.armed, armed) {
             (Some(false) | None, true) => {
                 let model = self.p.policy.borrow().model;
+                self.reboots_at_arm = tel.reboots;
+                self.connections_at_arm = tel.connections;
+                self.link_trouble = false;
+                self.pending_disarm = None;
                 self.send(ToIngest::Armed { t, model, note: format!("armed in {mode}") });
                 self.reached_this_flight = 0;
                 let km = self.p.mission.borrow().clone();
@@ -206,7 +319,17 @@ impl Monitor {
                 self.publish_coverage();
             }
             (Some(true), false) => {
-                self.send(ToIngest::Disarmed { t, ended: "disarmed".into() });
+                let interrupted = self.link_trouble || tel.connections != self.connections_at_arm;
+                if tel.reboots > self.reboots_at_arm {
+                    let ended = "the autopilot restarted during the flight (not a landing)";
+                    tracing::warn!("flight closed: {ended}");
+                    self.send(ToIngest::Disarmed { t, ended: ended.into() });
+                } else if interrupted {
+                    // Reboot or landing? The autopilot's clock tells, shortly.
+                    self.pending_disarm = Some((t, now));
+                } else {
+                    self.send(ToIngest::Disarmed { t, ended: "disarmed".into() });
+                }
                 self.progress = None;
                 self.publish_coverage();
             }

@@ -99,7 +99,7 @@ pub struct FitReport {
     pub unix_ms: u64,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct ReplanReport {
     pub trigger: String,
     /// Daemon clock, seconds.
@@ -182,6 +182,8 @@ pub struct PolicyParts {
     pub history: Vec<(u64, SegmentRecord)>,
     pub model: EnergyModel,
     pub model_source: String,
+    /// What the previous daemon knew of a flight it left open.
+    pub resume: Option<super::resume::FlightState>,
 }
 
 struct Policy {
@@ -201,7 +203,12 @@ struct Policy {
     calibration_seen: Option<SystemTime>,
     /// The assignment file last read and its modification time.
     assignment_seen: Option<(PathBuf, Option<SystemTime>)>,
+    /// When the open flight's state was last kept for a restart.
+    state_saved: Option<Instant>,
 }
+
+/// How often the open flight's state is kept for a restart of the daemon.
+const STATE_EVERY: Duration = Duration::from_secs(2);
 
 fn unix_ms() -> u64 {
     SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
@@ -233,6 +240,7 @@ pub async fn run(p: PolicyParts) {
         uploaded_at: None,
         calibration_seen: None,
         assignment_seen: None,
+        state_saved: None,
     };
     // The starting model already weighed the calibration file as it is now.
     pol.calibration_seen = pol.calibration_mtime();
@@ -243,10 +251,14 @@ pub async fn run(p: PolicyParts) {
     let mut shutdown = pol.p.shutdown.clone();
     loop {
         tokio::select! {
-            _ = shutdown.wait() => break,
+            _ = shutdown.wait() => {
+                // The next daemon may carry on with the flight from here.
+                pol.keep_flight_state();
+                break;
+            }
             m = pol.p.from_ingest.recv() => match m {
                 Some(FromIngest::Segment { flight, segment }) => pol.on_segment(flight, segment).await,
-                Some(FromIngest::FlightOpened { id }) => pol.on_flight_opened(id),
+                Some(FromIngest::FlightOpened { id, resumed }) => pol.on_flight_opened(id, resumed),
                 Some(FromIngest::FlightClosed { meta }) => pol.on_flight_closed(&meta),
                 None => break,
             },
@@ -286,6 +298,9 @@ pub async fn run(p: PolicyParts) {
                     }
                 }
                 pol.check_mission_total().await;
+                if pol.state_saved.is_none_or(|t| t.elapsed() >= STATE_EVERY) {
+                    pol.keep_flight_state();
+                }
                 pol.publish();
             }
         }
@@ -496,7 +511,12 @@ impl Policy {
     }
 
     async fn on_telemetry(&mut self, t: &Telemetry) {
-        if t.armed && !self.was_armed {
+        if t.armed && !self.was_armed && self.p.resume.is_some() {
+            // Armed already when this daemon started: a flight the last one
+            // left open, about to be carried on (or closed); nothing to reset.
+            self.was_armed = true;
+            self.fetch_mission().await;
+        } else if t.armed && !self.was_armed {
             self.was_armed = true;
             self.home = t.position.map(|p| LatLon { lat: p.lat, lon: p.lon });
             self.dropped.clear();
@@ -511,10 +531,60 @@ impl Policy {
         }
     }
 
-    fn on_flight_opened(&mut self, id: u64) {
+    fn on_flight_opened(&mut self, id: u64, resumed: bool) {
         self.st.flight = Some(id);
         self.segments_this_flight = 0;
+        let kept = self.p.resume.take();
+        if resumed && let Some(s) = kept.filter(|s| s.flight == id) {
+            self.was_armed = true;
+            tracing::info!(
+                "flight {id} goes on: {} cells covered, {} replans, {} cells dropped before the restart",
+                s.covered.len(),
+                s.replans.len(),
+                s.dropped.len()
+            );
+            self.st.replans = s.replans;
+            self.dropped = s.dropped;
+            self.st.plan_model = s.plan_model.or(self.st.plan_model);
+            self.home = s.home.or(self.home);
+            self.reserve_acted = s.reserve_acted;
+            self.segments_this_flight = s.segments;
+        }
         self.publish();
+    }
+
+    /// Keeps what this daemon knows of the open flight next to the store,
+    /// while the vehicle flies; forgets it otherwise.
+    fn keep_flight_state(&mut self) {
+        let path = super::resume::path_for(&self.p.cfg.store.dir);
+        let t = self.telemetry();
+        let energy = self.p.energy.borrow().clone();
+        let (Some(flight), Some(target), Some(boot_ms)) = (energy.flight, t.target, t.boot_ms)
+        else {
+            return;
+        };
+        if !t.armed {
+            return;
+        }
+        let view = self.p.coverage.borrow().clone();
+        let state = super::resume::FlightState {
+            flight,
+            system: target.system,
+            boot_ms,
+            last_sample_us: energy.last_sample_us,
+            covered: (0..view.mask.len() as u32).filter(|&c| view.mask[c as usize]).collect(),
+            mission_next: view.mission_next,
+            replans: self.st.replans.clone(),
+            dropped: self.dropped.clone(),
+            plan_model: self.st.plan_model,
+            home: self.home,
+            reserve_acted: self.reserve_acted,
+            segments: self.segments_this_flight,
+        };
+        if let Err(e) = state.save(&path) {
+            tracing::warn!("cannot keep the flight's state for a restart: {e}");
+        }
+        self.state_saved = Some(Instant::now());
     }
 
     fn on_flight_closed(&mut self, meta: &FlightMeta) {
@@ -548,6 +618,7 @@ impl Policy {
         }
         self.st.last_flight = Some(report);
         self.st.flight = None;
+        super::resume::forget(&super::resume::path_for(&self.p.cfg.store.dir));
         self.publish();
     }
 

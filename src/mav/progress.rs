@@ -76,6 +76,11 @@ impl MissionProgress {
         }
     }
 
+    /// Carries on from item `next` (what an earlier process had seen passed).
+    pub fn skip_to(&mut self, next: u16) {
+        self.next = self.next.max(next);
+    }
+
     /// The next item not yet passed.
     pub fn next_item(&self) -> u16 {
         self.next

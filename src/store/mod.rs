@@ -95,6 +95,9 @@ pub struct StoreConfig {
     pub max_bytes: Option<u64>,
     /// Samples are made durable at least this often (flight time).
     pub flush_interval: Duration,
+    /// A flight left open (the daemon stopped while the vehicle flew) that
+    /// is not to be closed on opening: the daemon may carry on with it.
+    pub keep_open: Option<u64>,
 }
 
 impl StoreConfig {
@@ -105,6 +108,7 @@ impl StoreConfig {
             max_flights: None,
             max_bytes: None,
             flush_interval: Duration::from_millis(500),
+            keep_open: None,
         }
     }
 }
@@ -123,6 +127,8 @@ pub struct OpenReport {
     pub skipped: Vec<String>,
     /// Repairs that could not be written (e.g. a full disk); the data is intact and indexed.
     pub warnings: Vec<String>,
+    /// The flight asked for by `keep_open`, left open (torn tail cut).
+    pub kept_open: Option<u64>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -296,6 +302,12 @@ impl Store {
         }
         let close = match c.close {
             Some(close) => close,
+            None if self.cfg.keep_open == Some(id) => {
+                report.kept_open = Some(id);
+                meta.id = id;
+                meta.bytes = std::fs::metadata(path).map_err(io(path))?.len();
+                return Ok(Some(meta));
+            }
             None => {
                 let close = CloseRecord::from_samples(
                     &c.samples,
@@ -418,6 +430,10 @@ impl Store {
                 break;
             }
             let old = flights.remove(0);
+            if old.totals.is_none() {
+                // Never the flight being carried on.
+                continue;
+            }
             let path = self.flight_path(old.id);
             match std::fs::remove_file(&path) {
                 Ok(()) => {}
@@ -465,11 +481,95 @@ impl Store {
             last_flush_us: 0,
             flush_us: self.cfg.flush_interval.as_micros().max(1) as u64,
             dropped: 0,
+            shift_us: 0,
+            last_written_us: 0,
         })
     }
 
     pub fn flush_index(&self) -> Result<(), StoreError> {
         self.index.flush()
+    }
+
+    /// Carries on with a flight that was left open: appends to its file,
+    /// totals rebuilt from its samples. Times written from now on are
+    /// shifted by `shift_us` (the new process's clock started again), so the
+    /// flight's time goes on from where it was.
+    pub fn resume_flight(&self, id: u64, shift_us: i64) -> Result<FlightWriter, StoreError> {
+        let path = self.flight_path(id);
+        let c = flightfile::read(&path)
+            .map_err(|e| StoreError::Corrupt { path: path.clone(), msg: e.to_string() })?;
+        if c.close.is_some() {
+            return Err(StoreError::Corrupt { path, msg: "the flight is already closed".into() });
+        }
+        let meta = c.meta.clone().ok_or_else(|| StoreError::Corrupt {
+            path: path.clone(),
+            msg: "no opening record".into(),
+        })?;
+        let file = File::options().append(true).open(&path).map_err(io(&path))?;
+        let good_len = file.metadata().map_err(io(&path))?.len();
+        let last = c.samples.last().map_or(0, |s| s.t_us);
+        Ok(FlightWriter {
+            meta,
+            path,
+            file,
+            good_len,
+            buf: Vec::with_capacity(1024),
+            autopilot_buf: Vec::new(),
+            pending: Vec::new(),
+            totals: Totals::of(&c.samples),
+            last_flush_us: last,
+            flush_us: self.cfg.flush_interval.as_micros().max(1) as u64,
+            dropped: 0,
+            shift_us,
+            last_written_us: last,
+        })
+    }
+
+    /// The time (µs, as written) of a flight's last sample.
+    pub fn last_sample_us(&self, id: u64) -> Result<Option<u64>, StoreError> {
+        let path = self.flight_path(id);
+        let c = flightfile::read(&path)
+            .map_err(|e| StoreError::Corrupt { path: path.clone(), msg: e.to_string() })?;
+        Ok(c.samples.last().map(|s| s.t_us))
+    }
+
+    /// Closes a flight left open that will not be carried on, from its samples.
+    pub fn close_interrupted(&self, id: u64, ended: &str) -> Result<FlightMeta, StoreError> {
+        let path = self.flight_path(id);
+        let c = flightfile::read(&path)
+            .map_err(|e| StoreError::Corrupt { path: path.clone(), msg: e.to_string() })?;
+        let mut meta = c.meta.clone().ok_or_else(|| StoreError::Corrupt {
+            path: path.clone(),
+            msg: "no opening record".into(),
+        })?;
+        let close = match c.close {
+            Some(close) => close,
+            None => {
+                let close = CloseRecord::from_samples(
+                    &c.samples,
+                    &c.autopilot_samples,
+                    unix_ms(),
+                    true,
+                    Some(ended.to_string()),
+                );
+                let mut buf = Vec::new();
+                frame::encode(
+                    kind::CLOSE,
+                    &serde_json::to_vec(&close).map_err(|e| StoreError::Index(e.to_string()))?,
+                    &mut buf,
+                );
+                let mut f = File::options().append(true).open(&path).map_err(io(&path))?;
+                f.write_all(&buf).map_err(io(&path))?;
+                f.sync_data().map_err(io(&path))?;
+                close
+            }
+        };
+        meta.id = id;
+        meta.apply_close(&close);
+        meta.bytes = std::fs::metadata(&path).map_err(io(&path))?.len();
+        self.index.put_flight(&meta)?;
+        self.index.flush()?;
+        Ok(meta)
     }
 }
 
@@ -520,6 +620,10 @@ pub struct FlightWriter {
     last_flush_us: u64,
     flush_us: u64,
     dropped: u64,
+    /// Added to every time written (a flight carried on by a new process).
+    shift_us: i64,
+    /// The newest sample time written (shifted).
+    last_written_us: u64,
 }
 
 /// Most bytes kept in memory while the disk refuses writes (≈ 9 min at 860 Hz).
@@ -540,8 +644,18 @@ impl FlightWriter {
         self.dropped
     }
 
+    /// This process's time `t_us` as the flight's time (shifted).
+    fn shifted(&self, t_us: u64) -> u64 {
+        (t_us as i64).saturating_add(self.shift_us).max(0) as u64
+    }
+
     /// Adds a sample (time-ordered); writes a batch when one is due.
-    pub fn push(&mut self, s: SampleRecord) -> Result<(), StoreError> {
+    pub fn push(&mut self, mut s: SampleRecord) -> Result<(), StoreError> {
+        s.t_us = self.shifted(s.t_us);
+        if s.t_us <= self.last_written_us && self.totals.samples > 0 {
+            return Ok(());
+        }
+        self.last_written_us = s.t_us;
         if let Some(last) = self.buf.last()
             && (s.t_us < last.t_us || s.t_us - last.t_us > u64::from(u32::MAX))
         {
@@ -558,7 +672,8 @@ impl FlightWriter {
 
     /// Adds a sample of the autopilot's battery monitor to the series kept
     /// beside the samples used (written with the next batch).
-    pub fn push_autopilot(&mut self, s: SampleRecord) {
+    pub fn push_autopilot(&mut self, mut s: SampleRecord) {
+        s.t_us = self.shifted(s.t_us);
         if self.autopilot_buf.last().is_some_and(|l| s.t_us <= l.t_us) {
             return;
         }
@@ -568,7 +683,10 @@ impl FlightWriter {
     /// Records a segment (written at once).
     pub fn push_segment(&mut self, seg: &SegmentRecord) -> Result<(), StoreError> {
         self.stage_samples();
-        let json = serde_json::to_vec(seg).map_err(|e| StoreError::Index(e.to_string()))?;
+        let mut seg = seg.clone();
+        seg.t_start_us = self.shifted(seg.t_start_us);
+        seg.t_end_us = self.shifted(seg.t_end_us);
+        let json = serde_json::to_vec(&seg).map_err(|e| StoreError::Index(e.to_string()))?;
         frame::encode(kind::SEGMENT, &json, &mut self.pending);
         self.write_pending()
     }
@@ -576,6 +694,7 @@ impl FlightWriter {
     /// Notes a stretch without samples (sensor fault).
     pub fn mark_gap(&mut self, t_us: u64, reason: &str) -> Result<(), StoreError> {
         self.stage_samples();
+        let t_us = self.shifted(t_us);
         let json = serde_json::to_vec(&GapRecord { t_us, reason: reason.to_string() })
             .map_err(|e| StoreError::Index(e.to_string()))?;
         frame::encode(kind::GAP, &json, &mut self.pending);
