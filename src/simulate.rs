@@ -66,6 +66,9 @@ pub struct SimulationReport {
     pub flight: Option<u64>,
     pub sim_seconds: f64,
     pub real_seconds: f64,
+    /// "Auto mission changed, restarted command" alarms the vehicle raised
+    /// (ArduCopter raises one per item written while it flies AUTO).
+    pub mission_change_alarms: u64,
     /// The last mission the vehicle held, as downloaded by the ground station.
     pub final_mission_items: usize,
     pub final_mission_check: Option<String>,
@@ -218,6 +221,7 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
         policy,
         sim_seconds,
         real_seconds: started.elapsed().as_secs_f64(),
+        mission_change_alarms: sim.with_vehicle(|v| v.mission_change_alarms).unwrap_or(0),
         final_mission_items: final_items.len(),
         final_mission_check: final_check,
         api,

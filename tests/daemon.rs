@@ -97,6 +97,8 @@ fn a_simulated_flight_refits_replans_and_predicts_its_remainder() {
     // It replanned in flight and uploaded a mission that passes an independent check.
     assert!(!p.replans.is_empty(), "no replan: {:?}", p.last_replan_error);
     assert_eq!(p.replans[0].trigger, "refit");
+    // Uploaded while holding in LOITER: no "Auto mission changed" alarm.
+    assert_eq!(r.mission_change_alarms, 0);
     let check = r.final_mission_check.as_deref().unwrap_or("none");
     assert!(check.starts_with("ok"), "final mission: {check}");
     // The whole area was covered.

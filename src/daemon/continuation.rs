@@ -1,17 +1,14 @@
-//! The mission that continues a survey after an onboard replan, laid out
-//! so that a real ArduCopter takes it quietly in AUTO.
+//! The mission that continues a survey after an onboard replan.
 //!
-//! ArduCopter watches the next three navigation items of a running mission
-//! and, when any of them changes while the current one stays, restarts the
-//! current command and says so, CRITICAL, on the ground station ("Auto
-//! mission changed, restarted command") — once per item written. So the
-//! continuation keeps the vehicle's own items up to [`FIXED_WAYPOINTS`]
-//! waypoints from the one being flown unchanged, at their sequence numbers,
-//! and replaces only what follows: the new path starts at the last kept
-//! waypoint (the *anchor*). The one extra kept waypoint absorbs a vehicle
-//! that moved on while the plan was made. Nothing is sent to make an item
-//! current: the vehicle flies on exactly as before until it reaches the new
-//! part, so it can never be sent back to a waypoint it has passed.
+//! The continuation keeps the vehicle's own items up to the waypoint it is
+//! flying to (the *anchor*) unchanged, at their sequence numbers, and
+//! replaces only what follows: the new path starts at the anchor. Nothing
+//! is sent to make an item current: the vehicle flies on to the same
+//! waypoint as before, so it can never be sent back to one it has passed.
+//! (ArduCopter 4.5 raises a CRITICAL "Auto mission changed, restarted
+//! command" for every item written while it flies AUTO, whatever the item —
+//! measured on SITL — so the policy uploads while the vehicle holds in
+//! LOITER; see `policy`.)
 //!
 //! The new path ends with a waypoint over the plan's home cell before the
 //! RTL (RTL flies to where the copter was armed, not to the home cell), or
@@ -28,9 +25,8 @@ use crate::mav::progress::is_nav;
 use crate::mission::{MissionEnd, MissionItem, cmd, turn_points};
 use crate::plan::Assignment;
 
-/// Waypoints kept unchanged from the one being flown (it included): the
-/// three ArduCopter watches, plus one for a vehicle that moved on meanwhile.
-pub const FIXED_WAYPOINTS: usize = 4;
+/// Waypoints kept unchanged from the one being flown (it included).
+pub const FIXED_WAYPOINTS: usize = 1;
 
 /// Where the new path starts.
 #[derive(Clone, Debug, PartialEq)]
@@ -284,12 +280,12 @@ mod tests {
         let vehicle = (13.0, 35.0);
         let an = anchor(&a, &items, 5, vehicle).unwrap();
         assert_eq!(an.seq, 5 + FIXED_WAYPOINTS as u16 - 1);
-        assert_eq!(an.cell, 5);
+        assert_eq!(an.cell, 2 + FIXED_WAYPOINTS as u32 - 1);
         assert_eq!(an.heading, Some(Dir::E));
         assert_eq!(an.ahead.len(), FIXED_WAYPOINTS);
         let targets: Vec<CellId> = a.region.iter().copied().filter(|&c| c > 6).collect();
         let old_rest = remaining_path(&a, &items, an.seq).unwrap();
-        assert_eq!(old_rest.first(), Some(&5));
+        assert_eq!(old_rest.first(), Some(&an.cell));
         let sol = plan_remaining(
             &a,
             &targets,
@@ -303,23 +299,24 @@ mod tests {
         let new = mission_for(&a, &items, an.seq, &sol.path, MissionEnd::Rtl);
         assert!(new.iter().zip(&items).take(usize::from(an.seq) + 1).all(|(x, y)| x.same_as(y)));
         let walked = check(&a, &items, &new, &an, &targets).unwrap();
-        assert_eq!(walked.first(), Some(&5));
+        assert_eq!(walked.first(), Some(&an.cell));
         assert_eq!(walked.last(), Some(&a.home));
         assert_eq!(new[new.len() - 2].command, cmd::NAV_WAYPOINT, "home cell before RTL");
         assert_eq!(new.last().map(|i| i.command), Some(cmd::NAV_RETURN_TO_LAUNCH));
         // Changing a kept item is refused.
         let mut moved = new.clone();
-        moved[4].lat += 1e-4;
+        moved[usize::from(an.seq)].lat += 1e-4;
         assert!(check(&a, &items, &moved, &an, &targets).is_err());
-        // Near the end of the mission there is nothing to replan.
-        assert!(anchor(&a, &items, items.len() as u16 - 3, vehicle).is_err());
+        // Flying to the RTL there is nothing to replan.
+        assert!(anchor(&a, &items, items.len() as u16 - 1, vehicle).is_err());
     }
 
     #[test]
     fn a_mission_through_an_obstacle_or_missing_a_cell_is_refused() {
         let a = assignment();
         let items = along_top_row(&a);
-        let an = anchor(&a, &items, 3, (5.0, 35.0)).unwrap();
+        let an = anchor(&a, &items, 6, (25.0, 35.0)).unwrap();
+        assert_eq!(an.cell, 3);
         // Straight from the anchor (cell 3, row 0) to cell 27 (row 3, col 3) crosses the block.
         let mut through = items[..=usize::from(an.seq)].to_vec();
         for c in [27, a.home] {

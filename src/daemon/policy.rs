@@ -735,13 +735,18 @@ impl Policy {
         }
     }
 
-    /// Where the vehicle is and what it is flying to, checked for a replan.
-    fn situation(&self, a: &Assignment) -> Result<(Anchor, (f64, f64), Autopilot), String> {
+    /// Where the vehicle is and what it is flying to, checked for a replan
+    /// (`held`: the daemon itself has it holding position for an upload).
+    fn situation(
+        &self,
+        a: &Assignment,
+        held: bool,
+    ) -> Result<(Anchor, (f64, f64), Autopilot), String> {
         let t = self.telemetry();
         if !t.armed {
             return Err("the vehicle is not armed".into());
         }
-        if !t.in_mission_mode() {
+        if !t.in_mission_mode() && !held {
             return Err(format!("the vehicle is in {}, not flying its mission", t.mode));
         }
         let p = t.position.ok_or("no position from the autopilot yet")?;
@@ -868,19 +873,93 @@ impl Policy {
         let a = self.assignment.as_ref().map(|(_, a, _)| a.clone()).ok_or(
             "no assignment: set replan.assignment to the drone's assignment file (eecpp plan --out)",
         )?;
-        let (anchor, vehicle, autopilot) = self.situation(&a)?;
-        let targets = self.targets(&a, &anchor, vehicle);
-        let (items, predicted, plan_ms) = self.plan(&a, &anchor, vehicle, targets.clone()).await?;
-        let report = self
-            .upload(&a, &anchor, items, predicted, plan_ms, trigger, targets.len(), autopilot)
-            .await?;
+        // ArduCopter raises a CRITICAL "Auto mission changed, restarted
+        // command" for every item written while it flies AUTO, whatever the
+        // item: so the upload happens while it holds position in LOITER
+        // (a stop of a second or so), and AUTO resumes the same waypoint.
+        let mut held = false;
+        let mut outcome = Err("the vehicle kept moving past the planned start".to_string());
+        for _ in 0..3 {
+            let (anchor, vehicle, autopilot) = match self.situation(&a, held) {
+                Ok(s) => s,
+                Err(e) => {
+                    outcome = Err(e);
+                    break;
+                }
+            };
+            let targets = self.targets(&a, &anchor, vehicle);
+            let (items, predicted, plan_ms) =
+                match self.plan(&a, &anchor, vehicle, targets.clone()).await {
+                    Ok(p) => p,
+                    Err(e) => {
+                        outcome = Err(e);
+                        break;
+                    }
+                };
+            if autopilot == Autopilot::ArduPilot && !held {
+                if let Err(e) = command::set_mode_hold(&self.p.link, &self.ccfg).await {
+                    outcome = Err(format!("cannot hold position for the upload: {e}"));
+                    break;
+                }
+                held = true;
+                // Where it stopped: if it passed the anchor meanwhile, plan again from there.
+                if self.fresh_current_item().await.is_some_and(|c| c > anchor.seq) {
+                    continue;
+                }
+            }
+            outcome = self
+                .upload(&a, &anchor, items, predicted, plan_ms, trigger, targets.len(), autopilot)
+                .await;
+            break;
+        }
+        if held {
+            match &outcome {
+                Ok(_) => {
+                    if let Err(e) = command::set_mode_auto(&self.p.link, &self.ccfg).await {
+                        return Err(format!(
+                            "uploaded, but AUTO was refused after the upload ({e}): the vehicle holds position, switch to AUTO from the ground station"
+                        ));
+                    }
+                }
+                Err(e) => {
+                    return Err(format!(
+                        "{e}; the vehicle holds position in LOITER (its mission may be partly replaced): check it and resume from the ground station"
+                    ));
+                }
+            }
+        }
+        let report = outcome?;
         self.check_reserve().await;
         Ok(report)
     }
 
-    /// Uploads a checked continuation. The kept items stay current on
-    /// their own; only PX4, which restarts an uploaded mission, is told
-    /// which item it was flying.
+    /// The item being flown, from the next MISSION_CURRENT the vehicle sends.
+    async fn fresh_current_item(&self) -> Option<u16> {
+        let mut rx = self.p.link.subscribe();
+        let seen = tokio::time::timeout(Duration::from_millis(1500), async {
+            loop {
+                match rx.recv().await {
+                    Ok(inc) => {
+                        if let crate::mav::dialect::MavMessage::MISSION_CURRENT(c) = inc.msg {
+                            return Some(c.seq);
+                        }
+                    }
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                    Err(_) => return None,
+                }
+            }
+        })
+        .await;
+        let progress = self.p.coverage.borrow().mission_next;
+        match (seen.ok().flatten(), progress) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    /// Uploads a checked continuation (tried three times). The kept items
+    /// stay current on their own; only PX4, which restarts an uploaded
+    /// mission, is told which item it was flying.
     #[allow(clippy::too_many_arguments)]
     async fn upload(
         &mut self,
@@ -896,12 +975,17 @@ impl Policy {
         let t0 = Instant::now();
         let current_before = self.current_item(&self.telemetry());
         let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
-        upload(&self.p.link, &items, &self.tcfg)
-            .await
-            .map_err(|e| format!("upload failed: {e}"))?;
+        let mut sent = upload(&self.p.link, &items, &self.tcfg).await;
+        for _ in 0..2 {
+            if sent.is_ok() {
+                break;
+            }
+            sent = upload(&self.p.link, &items, &self.tcfg).await;
+        }
+        sent.map_err(|e| format!("upload failed: {e}"))?;
         self.uploaded_at = Some(Instant::now());
         let current_after = self.current_item(&self.telemetry());
-        if current_after.is_some_and(|c| c > anchor.seq) {
+        if autopilot == Autopilot::Px4 && current_after.is_some_and(|c| c > anchor.seq) {
             // The vehicle flew past every kept waypoint during the upload and
             // is on a leg that was never checked: hold, let the pilot decide.
             let _ = command::set_mode_hold(&self.p.link, &self.ccfg).await;
@@ -1073,7 +1157,7 @@ impl Policy {
             .as_ref()
             .map(|(_, a, _)| a.clone())
             .ok_or("no assignment to drop cells from")?;
-        let (anchor, vehicle, autopilot) = self.situation(&a)?;
+        let (anchor, vehicle, autopilot) = self.situation(&a, false)?;
         let mut targets = self.targets(&a, &anchor, vehicle);
         let home = a.grid.centre_m(a.home);
         targets.sort_by(|&x, &y| {

@@ -2,10 +2,13 @@
 //! telling a landing from the things that only look like one: an autopilot
 //! that rebooted (it comes back disarmed with a fresh boot clock), a link
 //! that dropped and came back, a vehicle that disarmed on the ground
-//! without flying, or one that landed before its last waypoint.
+//! without flying, or one that landed before its last waypoint. A mission
+//! changed in flight (the onboard daemon replanned it) is downloaded and
+//! followed as it now stands.
 
 use super::dialect::MavMessage;
 use super::link::Link;
+use super::mission::{TransferConfig, download};
 use super::progress::{MissionProgress, Passed};
 use super::telemetry::LinkState;
 use crate::mission::MissionItem;
@@ -59,6 +62,8 @@ pub async fn follow(
     let t0 = telemetry.borrow().clone();
     let (reboots0, connections0) = (t0.reboots, t0.connections);
     let mut progress = MissionProgress::new(items, first);
+    let mut held = items.len();
+    let mut last_fetch: Option<Instant> = None;
     let (mut passed, mut inferred, mut max_alt) = (0usize, 0usize, 0.0f64);
     let mut last_passed: Option<u16> = None;
     let mut lost_since: Option<Instant> = None;
@@ -85,6 +90,18 @@ pub async fn follow(
             on_pass(p);
         }
         let t = telemetry.borrow().clone();
+        // The mission changed in flight: follow it as it now stands.
+        if t.armed
+            && t.mission_items().is_some_and(|n| n != held)
+            && last_fetch.is_none_or(|f| f.elapsed() > Duration::from_secs(2))
+        {
+            last_fetch = Some(Instant::now());
+            if let Ok((now_items, _)) = download(link, &TransferConfig::default()).await {
+                tracing::info!("the mission changed in flight: {} items now", now_items.len());
+                held = now_items.len();
+                progress.replace_items(&now_items);
+            }
+        }
         if t.reboots > reboots0 {
             return Err(FlightError::Rebooted { after: last_passed });
         }

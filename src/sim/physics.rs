@@ -109,9 +109,6 @@ pub struct Vehicle {
     pub px4: bool,
     /// The position estimate is ready (GPS fix, EKF origin, home set).
     pub position_ready: bool,
-    /// The next navigation items of the running mission as last checked,
-    /// for ArduCopter's "Auto mission changed" detector.
-    change_watch: Option<(u16, Vec<MissionItem>)>,
     /// STATUSTEXTs "Auto mission changed, restarted command" raised so far.
     pub mission_change_alarms: u64,
     /// The mission's RTL item being flown (reported reached at touchdown).
@@ -164,7 +161,6 @@ impl Vehicle {
             custom_mode: copter_mode::STABILIZE,
             px4: false,
             position_ready: false,
-            change_watch: None,
             mission_change_alarms: 0,
             rtl_item: None,
             pos: (0.0, 0.0),
@@ -264,39 +260,16 @@ impl Vehicle {
         events.push(Event::ItemReached(last));
     }
 
-    /// ArduCopter's mission change detector: when the next three navigation
-    /// items change while the current one stays, it restarts the current
-    /// command and says so, CRITICAL, on every port.
-    fn watch_mission_changes(&mut self, events: &mut Vec<Event>) {
-        if self.px4 || !(self.auto_mode && self.phase == Phase::Cruising) {
-            self.change_watch = None;
+    /// An item was written (ArduPilot writes each uploaded item as it
+    /// arrives). While it flies the mission in AUTO, ArduCopter 4.5 then
+    /// restarts the current command and says so, CRITICAL, on every port —
+    /// for each item but home, whatever it holds (measured on SITL 4.5.7).
+    pub fn item_written(&mut self, seq: usize, events: &mut Vec<Event>) {
+        if self.px4 || seq == 0 || !(self.auto_mode && self.phase == Phase::Cruising) {
             return;
         }
-        let Some(cur) = self.next_nav(self.current) else { return };
-        let mut ahead = Vec::with_capacity(3);
-        let mut k = cur;
-        while ahead.len() < 3 {
-            let Some(n) = self.next_nav(k) else { break };
-            ahead.push(self.items[n as usize]);
-            k = n + 1;
-        }
-        match &self.change_watch {
-            Some((c, seen)) if *c == cur && *seen != ahead => {
-                self.mission_change_alarms += 1;
-                events.push(Event::Text(
-                    Severity::Critical,
-                    "Auto mission changed, restarted command",
-                ));
-            }
-            _ => {}
-        }
-        self.change_watch = Some((cur, ahead));
-    }
-
-    /// An item was written while the vehicle may be flying the mission
-    /// (ArduPilot writes each uploaded item as it arrives).
-    pub fn item_written(&mut self, events: &mut Vec<Event>) {
-        self.watch_mission_changes(events);
+        self.mission_change_alarms += 1;
+        events.push(Event::Text(Severity::Critical, "Auto mission changed, restarted command"));
     }
 
     /// A mode change; the reasons ArduCopter refuses one with.
@@ -394,7 +367,6 @@ impl Vehicle {
             }
             Phase::Cruising => {
                 self.apply_do_commands();
-                self.watch_mission_changes(events);
                 let Some(seq) = self.next_nav(self.current) else {
                     self.phase = Phase::Returning;
                     return;

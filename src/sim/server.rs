@@ -361,7 +361,7 @@ impl Session {
                         } else {
                             v.items.push(item);
                         }
-                        v.item_written(&mut events);
+                        v.item_written(seq, &mut events);
                     }
                     for e in events {
                         let _ = self.shared.events.send(e);

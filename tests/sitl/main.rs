@@ -8,5 +8,6 @@
 //! Without `EECPP_SITL_DIR` every test fails: this suite exists to run
 //! against the real thing.
 
+mod daemon;
 mod harness;
 mod link_and_fly;
