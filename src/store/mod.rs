@@ -652,7 +652,8 @@ impl FlightWriter {
     /// Adds a sample (time-ordered); writes a batch when one is due.
     pub fn push(&mut self, mut s: SampleRecord) -> Result<(), StoreError> {
         s.t_us = self.shifted(s.t_us);
-        if s.t_us <= self.last_written_us && self.totals.samples > 0 {
+        if s.t_us < self.last_written_us && self.totals.samples > 0 {
+            // Never behind the flight's time (a flight carried on after a restart).
             return Ok(());
         }
         self.last_written_us = s.t_us;
