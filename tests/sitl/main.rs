@@ -9,5 +9,6 @@
 //! against the real thing.
 
 mod daemon;
+mod faults;
 mod harness;
 mod link_and_fly;
