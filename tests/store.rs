@@ -55,6 +55,7 @@ fn thirty_minute_flight_round_trips_exactly() {
         speed_m_s: 5.0,
         tag: Some("turn-90".into()),
         source: None,
+        climb_m: None,
     };
     w.push_segment(&seg).unwrap();
     let live = *w.totals();

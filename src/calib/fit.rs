@@ -299,6 +299,7 @@ mod tests {
             speed_m_s: 5.0,
             tag: Some(tag.into()),
             source: None,
+            climb_m: None,
         }
     }
 

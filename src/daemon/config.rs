@@ -88,6 +88,9 @@ pub struct ModelSection {
     pub gamma_kj_per_deg: f64,
     /// Start from the last adopted fit in the store instead of the numbers above.
     pub resume: bool,
+    /// How take-off and landing are charged in predictions: "lambda" (the
+    /// paper's λ per metre) or "measured" (learned from recent flights).
+    pub vertical: super::vertical::VerticalMode,
 }
 
 impl Default for ModelSection {
@@ -96,6 +99,7 @@ impl Default for ModelSection {
             lambda_kj_per_m: EnergyModel::PAPER_LAMBDA,
             gamma_kj_per_deg: EnergyModel::PAPER_GAMMA,
             resume: true,
+            vertical: super::vertical::VerticalMode::Lambda,
         }
     }
 }

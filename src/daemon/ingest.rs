@@ -48,6 +48,8 @@ pub enum ToIngest {
     Position {
         t: Duration,
         pos: (f64, f64),
+        /// Height above home, m.
+        alt_m: f64,
     },
     Reached {
         t: Duration,
@@ -57,6 +59,10 @@ pub enum ToIngest {
     },
     /// The vehicle left the mission (not AUTO): legs start again at the next waypoint.
     LeftMission,
+    /// The mission's RTL or LAND was passed: the legs end, the landing begins.
+    MissionEnd {
+        t: Duration,
+    },
     MissionChanged {
         t: Duration,
     },
@@ -593,6 +599,8 @@ impl Ingest {
             }
             ToIngest::Disarmed { t: _, ended } => {
                 self.emit_segments();
+                let last = self.segmenter.finish();
+                self.store_segments(last);
                 self.close_flight(&ended);
             }
             ToIngest::Battery { t, amps, volts } => self.on_battery(t, amps, volts),
@@ -606,7 +614,10 @@ impl Ingest {
                     Err(e) => self.store_error(&format!("closing flight {id}"), e),
                 }
             }
-            ToIngest::Position { t, pos } => self.segmenter.position(t.as_micros() as u64, pos),
+            ToIngest::Position { t, pos, alt_m } => {
+                self.segmenter.position_alt(t.as_micros() as u64, pos, alt_m)
+            }
+            ToIngest::MissionEnd { t } => self.segmenter.end_of_mission(t.as_micros() as u64),
             ToIngest::Reached { t, seq, pos, takeoff } => {
                 self.segmenter.reached_item(t.as_micros() as u64, Some(seq), pos, takeoff);
             }
@@ -620,6 +631,10 @@ impl Ingest {
 
     fn emit_segments(&mut self) {
         let segs = self.segmenter.poll();
+        self.store_segments(segs);
+    }
+
+    fn store_segments(&mut self, segs: Vec<SegmentRecord>) {
         if segs.is_empty() {
             return;
         }

@@ -27,6 +27,7 @@ pub mod policy;
 pub mod reserve;
 pub mod resume;
 pub mod segmenter;
+pub mod vertical;
 pub mod voltage;
 pub mod watchdog;
 

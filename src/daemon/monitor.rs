@@ -79,6 +79,8 @@ struct Monitor {
     last_heartbeat: Option<std::time::Instant>,
     /// A disarm waiting for the autopilot's clock to tell reboot from landing.
     pending_disarm: Option<(std::time::Duration, std::time::Instant)>,
+    /// The mode of the last disarmed heartbeat.
+    mode_disarmed: Option<String>,
 }
 
 /// A heartbeat this much later than the last one is a link interruption.
@@ -125,6 +127,7 @@ pub async fn run(p: MonitorParts) {
         link_trouble: false,
         last_heartbeat: None,
         pending_disarm: None,
+        mode_disarmed: None,
     };
     m.resume = m.p.resume.take();
     let mut rx = m.p.link.subscribe();
@@ -296,6 +299,9 @@ impl Monitor {
             self.link_trouble = true;
         }
         self.last_heartbeat = Some(now);
+        if !armed {
+            self.mode_disarmed = Some(mode.clone());
+        }
         match (self.armed, armed) {
             (Some(false) | None, true) => {
                 let model = self.p.policy.borrow().model;
@@ -303,7 +309,15 @@ impl Monitor {
                 self.connections_at_arm = tel.connections;
                 self.link_trouble = false;
                 self.pending_disarm = None;
-                self.send(ToIngest::Armed { t, model, note: format!("armed in {mode}") });
+                // The heartbeat comes once a second: a start that armed in
+                // GUIDED and switched to AUTO within it is first seen in AUTO.
+                let note = match &self.mode_disarmed {
+                    Some(before) if *before != mode => {
+                        format!("armed after {before}, first seen armed in {mode}")
+                    }
+                    _ => format!("armed in {mode}"),
+                };
+                self.send(ToIngest::Armed { t, model, note });
                 self.reached_this_flight = 0;
                 let km = self.p.mission.borrow().clone();
                 self.mission_version = km.version;
@@ -354,7 +368,7 @@ impl Monitor {
         let Some(pos) = self.local(p) else { return };
         let t = self.boot_clock.map(g.time_boot_ms, self.now());
         if self.armed == Some(true) {
-            self.send(ToIngest::Position { t, pos });
+            self.send(ToIngest::Position { t, pos, alt_m: f64::from(g.relative_alt) / 1000.0 });
         }
         // Coverage, over the assignment's cells, at survey height.
         let assignment = self.p.assignment.borrow().clone();
@@ -450,7 +464,7 @@ impl Monitor {
                 Some(LegEvent::Waypoint(pos)) => {
                     self.send(ToIngest::Reached { t, seq: p.seq, pos, takeoff: false })
                 }
-                Some(LegEvent::End) => self.send(ToIngest::LeftMission),
+                Some(LegEvent::End) => self.send(ToIngest::MissionEnd { t }),
                 None => {}
             }
         }

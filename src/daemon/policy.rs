@@ -139,6 +139,11 @@ pub struct FlightReport {
     pub prediction_error: Option<f64>,
     pub dropped_cells: Vec<Cell>,
     pub covered_cells: usize,
+    /// The whole flight's energy predicted at take-off, and (logged − predicted) / logged.
+    pub predicted_flight_kj: Option<f64>,
+    pub flight_prediction_error: Option<f64>,
+    /// How the flight ended.
+    pub ended: Option<String>,
 }
 
 /// What the policy publishes.
@@ -162,6 +167,11 @@ pub struct PolicyStatus {
     pub mission_items: usize,
     pub flight: Option<u64>,
     pub last_flight: Option<FlightReport>,
+    /// How take-off and landing are charged now.
+    pub vertical: Option<super::vertical::VerticalTerms>,
+    /// The open flight's energy predicted at take-off (model over the
+    /// mission, take-off and landing included), kJ.
+    pub predicted_flight_kj: Option<f64>,
 }
 
 pub struct PolicyParts {
@@ -205,6 +215,9 @@ struct Policy {
     assignment_seen: Option<(PathBuf, Option<SystemTime>)>,
     /// When the open flight's state was last kept for a restart.
     state_saved: Option<Instant>,
+    /// The calibration mission whose legs the segmenter tags (one flight).
+    calibration_items: Option<Vec<MissionItem>>,
+    vertical: super::vertical::VerticalModel,
 }
 
 /// How often the open flight's state is kept for a restart of the daemon.
@@ -215,6 +228,7 @@ fn unix_ms() -> u64 {
 }
 
 pub async fn run(p: PolicyParts) {
+    let p_vertical = p.cfg.model.vertical;
     let mut window: VecDeque<(u64, SegmentRecord)> = p.history.iter().cloned().collect();
     while window.len() > p.cfg.fit.window_segments {
         window.pop_front();
@@ -241,7 +255,12 @@ pub async fn run(p: PolicyParts) {
         calibration_seen: None,
         assignment_seen: None,
         state_saved: None,
+        calibration_items: None,
+        vertical: super::vertical::VerticalModel::new(p_vertical),
     };
+    for (_, seg) in &pol.p.history {
+        pol.vertical.learn(seg, &pol.st.model);
+    }
     // The starting model already weighed the calibration file as it is now.
     pol.calibration_seen = pol.calibration_mtime();
     pol.reload_assignment();
@@ -309,6 +328,7 @@ pub async fn run(p: PolicyParts) {
 
 impl Policy {
     fn publish(&mut self) {
+        self.st.vertical = Some(self.vertical.terms(&self.st.model));
         self.st.covered_cells = self.p.coverage.borrow().count;
         self.st.dropped_cells = match &self.assignment {
             Some((_, a, _)) => self.dropped.iter().map(|&c| a.grid.cell(c)).collect(),
@@ -485,6 +505,25 @@ impl Policy {
                     self.home = Some(LatLon { lat: h.lat, lon: h.lon });
                 }
                 tracing::info!("mission downloaded: {} items", items.len());
+                // Calibration tags belong to the calibration mission only.
+                if let Some(cal) = &self.calibration_items {
+                    // The same route (commands and positions); parameters
+                    // come back from the vehicle in its own form.
+                    let same = cal.len() == items.len()
+                        && cal.iter().zip(&items).skip(1).all(|(a, b)| {
+                            a.command == b.command
+                                && (a.lat - b.lat).abs() < 1e-6
+                                && (a.lon - b.lon).abs() < 1e-6
+                                && (a.alt - b.alt).abs() < 0.1
+                        });
+                    if !same {
+                        tracing::warn!(
+                            "the vehicle flies another mission than the calibration uploaded: its legs are not tagged as calibration"
+                        );
+                        self.calibration_items = None;
+                        let _ = self.p.to_ingest.send(ToIngest::LegTags(None));
+                    }
+                }
                 self.set_mission(items, target.autopilot);
             }
             Err(e) => tracing::warn!("cannot download the mission: {e}"),
@@ -525,6 +564,16 @@ impl Policy {
             self.st.reserve = None;
             self.st.plan_model = Some(self.st.model);
             self.fetch_mission().await;
+            self.st.predicted_flight_kj = self.predict_flight();
+            if let Some(p) = self.st.predicted_flight_kj {
+                tracing::info!(
+                    "flight predicted at take-off: {p:.2} kJ (λ = {:.4} kJ/m, γ = {:.5} kJ/deg, take-off {:.3} kJ/m, landing {:.3} kJ/m)",
+                    self.st.model.lambda_kj_per_m,
+                    self.st.model.gamma_kj_per_deg,
+                    self.vertical.terms(&self.st.model).climb_kj_per_m,
+                    self.vertical.terms(&self.st.model).landing_kj_per_m
+                );
+            }
             self.publish();
         } else if !t.armed && self.was_armed {
             self.was_armed = false;
@@ -587,6 +636,44 @@ impl Policy {
         self.state_saved = Some(Instant::now());
     }
 
+    /// The whole mission's energy from the ground, by the model: the climb
+    /// to the take-off height, the waypoints in order from where the
+    /// vehicle armed, back there for an RTL, and the landing.
+    fn predict_flight(&self) -> Option<f64> {
+        let t = self.telemetry();
+        let armed_at = t
+            .home
+            .map(|h| LatLon { lat: h.lat, lon: h.lon })
+            .or(t.position.map(|p| LatLon { lat: p.lat, lon: p.lon }))?;
+        let frame = crate::area::LocalFrame::new(armed_at);
+        let km = self.p.mission.borrow().clone();
+        let first = usize::from(km.autopilot != Some(Autopilot::Px4));
+        let items = km.items.get(first..)?;
+        let local = |i: &MissionItem| frame.to_local(LatLon { lat: i.lat, lon: i.lon });
+        let climb = items.iter().find(|i| i.command == cmd::NAV_TAKEOFF).map(|i| i.alt)?;
+        let wps: Vec<(f64, f64)> =
+            items.iter().filter(|i| i.command == cmd::NAV_WAYPOINT).map(local).collect();
+        let last_alt = items
+            .iter()
+            .rev()
+            .find(|i| matches!(i.command, cmd::NAV_WAYPOINT | cmd::NAV_TAKEOFF))
+            .map_or(climb, |i| i.alt);
+        let end = match items.iter().rev().find(|i| crate::mav::progress::is_nav(i.command)) {
+            Some(i) if i.command == cmd::NAV_LAND => local(i),
+            _ => (0.0, 0.0),
+        };
+        let terms = self.vertical.terms(&self.st.model);
+        Some(reserve::predict_flight_kj(
+            &self.st.model,
+            &terms,
+            (0.0, 0.0),
+            &wps,
+            end,
+            climb,
+            last_alt,
+        ))
+    }
+
     fn on_flight_closed(&mut self, meta: &FlightMeta) {
         let energy = meta.totals.map_or(0.0, |t| t.energy_kj);
         let last = self.st.replans.last();
@@ -606,7 +693,21 @@ impl Policy {
             prediction_error: error,
             dropped_cells: self.st.dropped_cells.clone(),
             covered_cells: self.p.coverage.borrow().count,
+            predicted_flight_kj: self.st.predicted_flight_kj,
+            flight_prediction_error: self
+                .st
+                .predicted_flight_kj
+                .filter(|_| energy > 0.0)
+                .map(|p| (energy - p) / energy),
+            ended: meta.ended.clone(),
         };
+        if let (Some(p), Some(e)) = (report.predicted_flight_kj, report.flight_prediction_error) {
+            tracing::info!(
+                "flight {}: predicted {p:.2} kJ at take-off, {energy:.2} kJ logged ({:+.1} %)",
+                meta.id,
+                e * 100.0
+            );
+        }
         if let Some(e) = error {
             tracing::info!(
                 "flight {}: the last plan predicted {:.2} kJ for the rest of the flight, {:.2} kJ were logged ({:+.1} %)",
@@ -618,6 +719,10 @@ impl Policy {
         }
         self.st.last_flight = Some(report);
         self.st.flight = None;
+        if self.calibration_items.take().is_some() {
+            // The calibration flight is over: its tags are not the next flight's.
+            let _ = self.p.to_ingest.send(ToIngest::LegTags(None));
+        }
         super::resume::forget(&super::resume::path_for(&self.p.cfg.store.dir));
         self.publish();
     }
@@ -626,6 +731,7 @@ impl Policy {
 
     async fn on_segment(&mut self, flight: u64, seg: SegmentRecord) {
         self.segments_this_flight += 1;
+        self.vertical.learn(&seg, &self.st.model);
         self.window.push_back((flight, seg));
         // Keep the configured number of flights and segments.
         let mut flights: Vec<u64> = self.window.iter().map(|(f, _)| *f).collect();
@@ -808,7 +914,8 @@ impl Policy {
         let home_local = armed_at.map_or_else(|| a.grid.centre_m(a.home), |h| a.local(h));
         let alt = t.position.map_or(a.file.alt_m, |p| p.rel_alt_m);
         let behind = self.behind_vehicle(&items, a);
-        let predicted = reserve::predict_kj(&model, behind, vehicle, &wps, home_local, alt);
+        let down = self.vertical.terms(&model).landing_kj_per_m;
+        let predicted = reserve::predict_kj(&model, down, behind, vehicle, &wps, home_local, alt);
         Ok((new, predicted, plan_ms))
     }
 
@@ -1062,6 +1169,7 @@ impl Policy {
         self.uploaded_at = Some(Instant::now());
         self.home = Some(mission.home);
         self.set_mission(items.clone(), target.autopilot);
+        self.calibration_items = Some(items.clone());
         let _ = self.p.to_ingest.send(ToIngest::LegTags(Some(Arc::new(tags))));
         tracing::info!(
             "calibration flight uploaded: {} items, {pattern_legs} pattern legs",
@@ -1101,7 +1209,16 @@ impl Policy {
             .find(|i| i.command == cmd::NAV_WAYPOINT)
             .map(local);
         let vehicle = frame.to_local(LatLon { lat: p.lat, lon: p.lon });
-        Some(reserve::predict_kj(&self.st.model, behind, vehicle, &wps, (0.0, 0.0), p.rel_alt_m))
+        let down = self.vertical.terms(&self.st.model).landing_kj_per_m;
+        Some(reserve::predict_kj(
+            &self.st.model,
+            down,
+            behind,
+            vehicle,
+            &wps,
+            (0.0, 0.0),
+            p.rel_alt_m,
+        ))
     }
 
     fn reserve_check(&self, predicted: f64) -> ReserveCheck {

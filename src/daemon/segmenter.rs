@@ -15,6 +15,12 @@
 //! [`MATCH_M`] of the waypoint (no positions) is the event's receipt time
 //! used.
 //!
+//! Two more records frame the legs: `climb`, from the first sample of the
+//! flight (arming) to the end of the take-off, and `landing`, from the last
+//! waypoint to the end of the flight (RTL or LAND and the descent), each
+//! with its height change — the energy the paper's model leaves out, which
+//! a prediction of a whole flight needs.
+//!
 //! Legs that cannot be trusted are kept but tagged and left out of fits:
 //! `replan` (the mission changed during the leg), `gap` (samples were lost),
 //! `short` (start and end coincide), `takeoff` (the first leg after the
@@ -40,6 +46,8 @@ struct TrackPoint {
     t_us: u64,
     pos: (f64, f64),
     odo_m: f64,
+    /// Height above home, m (NaN when not reported).
+    alt_m: f64,
 }
 
 /// Where a reached event was placed on the track.
@@ -72,6 +80,8 @@ struct Pending {
     t_us: u64,
     pos: (f64, f64),
     takeoff: bool,
+    /// The mission's end (RTL or LAND passed): the legs stop here.
+    end: bool,
 }
 
 /// The segmenter of one flight.
@@ -88,6 +98,11 @@ pub struct Segmenter {
     /// Energy source changes (time, source), oldest first.
     sources: VecDeque<(u64, EnergySource)>,
     next_seq: u32,
+    /// The flight's first energy sample (time, kJ) and whether its climb was recorded.
+    start: Option<(u64, f64)>,
+    climb_done: bool,
+    /// The last waypoint before the mission's end: the landing starts there.
+    landing_from: Option<Mark>,
     /// Tag for the legs flown (e.g. a calibration pattern name).
     pub tag: Option<String>,
     /// Tags of particular legs, by the sequence numbers of the waypoints
@@ -104,6 +119,9 @@ pub const MIN_TURN_DEG: f64 = 0.5;
 pub const MATCH_M: f64 = 3.0;
 /// The closest approach is looked for this far before the event's receipt.
 const LOOKBACK_US: u64 = 3_000_000;
+/// Positions stamped this much after an event's receipt may still place it
+/// (the two clocks are matched only to within the link's latency).
+const AFTER_EVENT_US: u64 = 250_000;
 /// Without a position after an event for this long, the receipt time is used.
 const POSITION_WAIT_US: u64 = 2_000_000;
 
@@ -118,6 +136,9 @@ impl Segmenter {
             return;
         }
         self.energy.push_back((t_us, cumulative_kj));
+        if self.start.is_none() {
+            self.start = Some((t_us, cumulative_kj));
+        }
         let oldest_needed = self.pending.front().map_or(t_us, |p| p.t_us);
         let cutoff = oldest_needed.min(t_us).saturating_sub(KEEP_US);
         while self.energy.len() > 2 && self.energy.front().is_some_and(|&(t, _)| t < cutoff) {
@@ -127,13 +148,18 @@ impl Segmenter {
 
     /// A horizontal position (local metres) the autopilot reported for `t_us`.
     pub fn position(&mut self, t_us: u64, pos: (f64, f64)) {
+        self.position_alt(t_us, pos, f64::NAN);
+    }
+
+    /// [`Segmenter::position`] with the height above home (m).
+    pub fn position_alt(&mut self, t_us: u64, pos: (f64, f64), alt_m: f64) {
         if let Some(last) = self.track.back() {
             if t_us <= last.t_us {
                 return;
             }
             self.odo_m += (pos.0 - last.pos.0).hypot(pos.1 - last.pos.1);
         }
-        self.track.push_back(TrackPoint { t_us, pos, odo_m: self.odo_m });
+        self.track.push_back(TrackPoint { t_us, pos, odo_m: self.odo_m, alt_m });
         if self.track.len() > MAX_TRACK {
             self.track.pop_front();
         }
@@ -155,7 +181,78 @@ impl Segmenter {
         if self.pending.len() >= MAX_PENDING {
             self.pending.pop_front();
         }
-        self.pending.push_back(Pending { seq, t_us, pos, takeoff });
+        self.pending.push_back(Pending { seq, t_us, pos, takeoff, end: false });
+    }
+
+    /// The mission ended (its RTL or LAND was passed) at `t_us`: no more
+    /// legs; the landing is recorded from the last waypoint at [`Segmenter::finish`].
+    pub fn end_of_mission(&mut self, t_us: u64) {
+        self.pending.push_back(Pending {
+            seq: None,
+            t_us,
+            pos: (0.0, 0.0),
+            takeoff: false,
+            end: true,
+        });
+    }
+
+    /// The height above home at `t_us`, from the track (NaN when unknown).
+    fn alt_at(&self, t_us: u64) -> f64 {
+        let k = self.track.partition_point(|p| p.t_us <= t_us);
+        let pick = |i: usize| self.track.get(i).map_or(f64::NAN, |p| p.alt_m);
+        match k {
+            0 => pick(0),
+            k if k >= self.track.len() => pick(self.track.len() - 1),
+            k => {
+                let (a, b) = (self.track[k - 1], self.track[k]);
+                let f = (t_us - a.t_us) as f64 / (b.t_us - a.t_us).max(1) as f64;
+                a.alt_m + f * (b.alt_m - a.alt_m)
+            }
+        }
+    }
+
+    /// A record between two moments: the climb or the landing.
+    fn phase(
+        &mut self,
+        tag: &str,
+        from: (u64, f64, f64),
+        to: (u64, f64, f64),
+        alt: (f64, f64),
+    ) -> SegmentRecord {
+        self.next_seq += 1;
+        let dt = to.0.saturating_sub(from.0) as f64 / 1e6;
+        let climb = alt.1 - alt.0;
+        SegmentRecord {
+            seq: self.next_seq,
+            t_start_us: from.0,
+            t_end_us: to.0,
+            energy_kj: to.1 - from.1,
+            distance_m: (to.2 - from.2).max(0.0),
+            turn_deg: 0.0,
+            speed_m_s: if dt > 0.0 { (to.2 - from.2).max(0.0) / dt } else { 0.0 },
+            tag: Some(tag.to_string()),
+            source: self.source_at(to.0),
+            climb_m: climb.is_finite().then_some(climb),
+        }
+    }
+
+    /// The flight ended: the legs still waiting, then the landing (from
+    /// the last waypoint to the last sample).
+    pub fn finish(&mut self) -> Vec<SegmentRecord> {
+        let mut out = self.poll();
+        let from = self.landing_from.take().or(self.last.take());
+        let (Some(m), Some(&(t_end, e_end))) = (from, self.energy.back()) else { return out };
+        if t_end > m.t_us {
+            let (a0, a1) = (self.alt_at(m.t_us), self.alt_at(t_end));
+            let odo = self.odo_at(t_end);
+            out.push(self.phase(
+                "landing",
+                (m.t_us, m.energy_kj, m.odo_m),
+                (t_end, e_end, odo),
+                (a0, a1),
+            ));
+        }
+        out
     }
 
     /// The odometer at `t_us`, interpolated along the track.
@@ -194,6 +291,10 @@ impl Segmenter {
             if b.t_us < from {
                 continue;
             }
+            if a.t_us > p.t_us + AFTER_EVENT_US {
+                // Measured after the event was sent: it was reached before.
+                break;
+            }
             let (dx, dy) = (b.pos.0 - a.pos.0, b.pos.1 - a.pos.1);
             let len2 = dx * dx + dy * dy;
             let f = if len2 > 0.0 {
@@ -203,9 +304,8 @@ impl Segmenter {
             };
             let q = (a.pos.0 + f * dx, a.pos.1 + f * dy);
             let d = (p.pos.0 - q.0).hypot(p.pos.1 - q.1);
-            // Of equally close points the last: a vehicle hovering over a
-            // waypoint reaches it when it leaves.
-            if best.is_none_or(|(bd, _, _)| d <= bd) {
+            // Of equally close points the first: the vehicle reached it on arrival.
+            if best.is_none_or(|(bd, _, _)| d < bd) {
                 best = Some((d, k, f));
             }
         }
@@ -273,6 +373,15 @@ impl Segmenter {
     pub fn poll(&mut self) -> Vec<SegmentRecord> {
         let mut out = Vec::new();
         while let Some(&p) = self.pending.front() {
+            if p.end {
+                // The mission's end (every waypoint before it is placed by
+                // now): the last one reached starts the landing.
+                self.pending.pop_front();
+                if let Some(m) = self.last.take() {
+                    self.landing_from = Some(m);
+                }
+                continue;
+            }
             let Some(mut fix) = self.locate(&p) else { break };
             // Legs never run backwards in time.
             fix.t_us = fix.t_us.max(self.last.map_or(0, |m| m.t_us));
@@ -300,6 +409,15 @@ impl Segmenter {
                 takeoff: p.takeoff,
                 at_takeoff,
             };
+            if mark.takeoff
+                && !self.climb_done
+                && let Some((t0, e0)) = self.start
+            {
+                self.climb_done = true;
+                let (a0, a1) = (self.alt_at(t0), self.alt_at(mark.t_us));
+                let odo0 = self.track.front().map_or(0.0, |p| p.odo_m);
+                out.push(self.phase("climb", (t0, e0, odo0), (mark.t_us, e, mark.odo_m), (a0, a1)));
+            }
             if let Some(a) = self.last {
                 out.push(self.leg(&a, &mark));
             }
@@ -348,6 +466,7 @@ impl Segmenter {
             speed_m_s: if dt > 0.0 { distance / dt } else { 0.0 },
             tag,
             source: self.source_at(b.t_us),
+            climb_m: None,
         }
     }
 }
@@ -358,6 +477,11 @@ mod tests {
 
     fn us(t: f64) -> u64 {
         (t * 1e6).round() as u64
+    }
+
+    /// The legs between waypoints, without the climb and landing records.
+    fn legs_only(v: Vec<SegmentRecord>) -> Vec<SegmentRecord> {
+        v.into_iter().filter(|s| !matches!(s.tag.as_deref(), Some("climb" | "landing"))).collect()
     }
 
     /// A drone flying `corners` at 5 m/s drawing 500 W, plus 1 kJ over the
@@ -410,7 +534,7 @@ mod tests {
         let mut s = Segmenter::new();
         let sq = [(0.0, 0.0), (50.0, 0.0), (50.0, 50.0), (0.0, 50.0), (0.0, 0.0)];
         fly(&mut s, &sq, 10.0, late_s);
-        let legs = s.poll();
+        let legs = legs_only(s.poll());
         assert_eq!(legs.len(), 4, "late by {late_s} s");
         for (k, l) in legs.iter().enumerate() {
             // The track cuts each corner by the chord between the reports
@@ -451,13 +575,13 @@ mod tests {
         s.reached(1_500_000, (0.0, 0.0), true);
         s.energy(2_000_000, 1.0);
         s.reached(3_000_000, (10.0, 0.0), false);
-        assert!(s.poll().is_empty(), "the second event has no sample after it yet");
+        assert!(legs_only(s.poll()).is_empty(), "the second event has no sample after it yet");
         s.mission_changed(3_500_000);
         s.energy(4_000_000, 3.0);
         s.reached(5_000_000, (20.0, 0.0), false);
         s.energy(6_000_000, 5.0);
         s.energy(7_000_000, 6.0);
-        let legs = s.poll();
+        let legs = legs_only(s.poll());
         assert_eq!(legs.len(), 2);
         assert!((legs[0].energy_kj - 1.5).abs() < 1e-9, "{:?}", legs[0]);
         assert_eq!(legs[0].tag.as_deref(), Some("takeoff"));
@@ -487,13 +611,49 @@ mod tests {
                 s.reached(us(t), (30.0, 0.0), false);
             }
         }
-        let legs = s.poll();
+        let legs = legs_only(s.poll());
         assert_eq!(legs.len(), 2, "{legs:?}");
         assert_eq!(legs[0].tag.as_deref(), Some("short"));
         assert!(legs[0].t_end_us >= legs[0].t_start_us);
         // The first real leg starts from a hover: kept, not fitted.
         assert_eq!(legs[1].tag.as_deref(), Some("takeoff"));
         assert!((legs[1].distance_m - 30.0).abs() < 1e-6, "{:?}", legs[1]);
+    }
+
+    #[test]
+    fn the_climb_and_the_landing_are_recorded_with_their_heights() {
+        // Armed at 0 s, climbs to 10 m by 4 s (take-off reported then), flies
+        // 20 m east to a waypoint, the mission ends (RTL), lands by 12 s.
+        let mut s = Segmenter::new();
+        for k in 0..=120 {
+            let t = k as f64 * 0.1;
+            let (x, alt) = match t {
+                t if t <= 4.0 => (0.0, 2.5 * t),
+                t if t <= 8.0 => (5.0 * (t - 4.0), 10.0),
+                t => (20.0, (10.0 - 2.5 * (t - 8.0)).max(0.0)),
+            };
+            s.energy(us(t), 0.1 * k as f64);
+            s.position_alt(us(t), (x, 0.0), alt);
+            if k == 40 {
+                s.reached(us(t), (0.0, 0.0), true);
+            }
+            if k == 81 {
+                s.reached_item(us(t), Some(4), (20.0, 0.0), false);
+            }
+            if k == 82 {
+                s.end_of_mission(us(t));
+            }
+        }
+        let mut all = s.poll();
+        all.extend(s.finish());
+        let climb = all.iter().find(|r| r.tag.as_deref() == Some("climb")).expect("a climb");
+        assert!((climb.climb_m.unwrap() - 10.0).abs() < 1e-6, "{climb:?}");
+        assert!((climb.energy_kj - 4.0).abs() < 1e-6);
+        let landing = all.iter().find(|r| r.tag.as_deref() == Some("landing")).expect("a landing");
+        assert!((landing.climb_m.unwrap() + 10.0).abs() < 1e-6, "{landing:?}");
+        assert!((landing.energy_kj - 4.0).abs() < 1e-6, "{landing:?}");
+        assert!(!usable_for_fit(climb) && !usable_for_fit(landing));
+        assert_eq!(legs_only(all).len(), 1);
     }
 
     #[test]
@@ -512,16 +672,16 @@ mod tests {
         let at = step(&mut s, 10.0, 0.0);
         s.reached(us(at), (10.0, 0.0), false);
         step(&mut s, 10.0, 5.0);
-        assert_eq!(s.poll().len(), 1);
+        assert_eq!(legs_only(s.poll()).len(), 1);
         s.break_chain();
         let at = step(&mut s, 10.0, 10.0);
         s.reached(us(at), (10.0, 10.0), false);
         step(&mut s, 15.0, 10.0);
-        assert!(s.poll().is_empty());
+        assert!(legs_only(s.poll()).is_empty());
         let at = step(&mut s, 20.0, 10.0);
         s.reached(us(at), (20.0, 10.0), false);
         step(&mut s, 25.0, 10.0);
-        let legs = s.poll();
+        let legs = legs_only(s.poll());
         assert_eq!(legs.len(), 1);
         // No turn is known at the start of a new chain.
         assert_eq!(legs[0].turn_deg, 0.0);

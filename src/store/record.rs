@@ -361,8 +361,11 @@ pub struct SegmentRecord {
     pub tag: Option<String>,
     /// The energy source of the leg's samples (none: the ADS1115, as
     /// before sources were recorded).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub source: Option<EnergySource>,
+    /// Height gained over it, m (the `climb` and `landing` records).
+    #[serde(default)]
+    pub climb_m: Option<f64>,
 }
 
 /// One refit of λ and γ.

@@ -11,12 +11,15 @@ async fn an_autopilot_restart_in_flight_is_not_a_landing() {
     let mut sitl = Sitl::start(10);
     let dir = work_dir("reboot");
     let plan = plan_survey(&dir, "medium", MEDIUM, 10.0);
-    let cfg = daemon_config(&dir, &sitl.address(1), Some(&plan.join("drone-1.assignment.json")), "");
+    let cfg =
+        daemon_config(&dir, &sitl.address(1), Some(&plan.join("drone-1.assignment.json")), "");
     let daemon = DaemonProcess::start(&cfg);
     let fly = mav_fly(&sitl.address(0), &plan.join("drone-1.waypoints"));
     let obs = Observer::attach(sitl.address(2)).await;
     assert!(
-        until(Duration::from_secs(120), || obs.snapshot(|r| r.current.last().is_some_and(|&c| c >= 6))).await,
+        until(Duration::from_secs(120), || obs
+            .snapshot(|r| r.current.last().is_some_and(|&c| c >= 6)))
+        .await,
         "the survey got going"
     );
     // The autopilot dies in the air and comes back (on the ground, disarmed, a fresh clock).
@@ -36,7 +39,11 @@ async fn an_autopilot_restart_in_flight_is_not_a_landing() {
         daemon.log_text()
     );
     assert!(
-        until(Duration::from_secs(30), || daemon.get("/flights").as_array().is_some_and(|f| f.len() == 1 && f[0]["ended"].is_string())).await,
+        until(Duration::from_secs(30), || daemon
+            .get("/flights")
+            .as_array()
+            .is_some_and(|f| f.len() == 1 && f[0]["ended"].is_string()))
+        .await,
         "{}",
         daemon.log_text()
     );
@@ -59,7 +66,9 @@ async fn a_daemon_restart_in_flight_carries_on_with_the_same_flight() {
     let fly = mav_fly(&sitl.address(0), &plan.join("drone-1.waypoints"));
     let obs = Observer::attach(sitl.address(2)).await;
     assert!(
-        until(Duration::from_secs(120), || obs.snapshot(|r| r.current.last().is_some_and(|&c| c >= 6))).await,
+        until(Duration::from_secs(120), || obs
+            .snapshot(|r| r.current.last().is_some_and(|&c| c >= 6)))
+        .await,
         "the survey got going"
     );
     let (status, body) = daemon.post("/replan", "");
@@ -77,7 +86,9 @@ async fn a_daemon_restart_in_flight_carries_on_with_the_same_flight() {
     let (ok, out, err) = join(fly, Duration::from_secs(300)).await;
     assert!(ok, "the survey flight: {out}\n{err}");
     assert!(
-        until(Duration::from_secs(30), || daemon.get("/status")["policy"]["last_flight"].is_object()).await,
+        until(Duration::from_secs(30), || daemon.get("/status")["policy"]["last_flight"]
+            .is_object())
+        .await,
         "{}",
         daemon.log_text()
     );

@@ -8,6 +8,7 @@
 //! Without `EECPP_SITL_DIR` every test fails: this suite exists to run
 //! against the real thing.
 
+mod calibration;
 mod daemon;
 mod faults;
 mod harness;
