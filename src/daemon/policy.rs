@@ -16,14 +16,14 @@ use super::{DaemonConfig, ReserveAction, Shutdown};
 use crate::area::{Cell, CellId, LatLon};
 use crate::clock::Clock;
 use crate::energy::EnergyModel;
-use crate::energy::fit::{Fit, Observation, Verdict, fit, judge};
+use crate::energy::fit::{Fit, Observation, Verdict, fit, fit_with_noise, judge};
 use crate::mav::command::{self, CommandConfig};
 use crate::mav::mission::{TransferConfig, download, items_for, upload};
 use crate::mav::{Autopilot, Link, Telemetry};
 use crate::mission::{MissionItem, cmd};
 use crate::plan::replan::{order_along, plan_remaining, remaining_cells};
 use crate::plan::{Algo, Assignment, LkhdOptions, SolveOptions};
-use crate::store::{FitRecord, FlightMeta, SegmentRecord, Store};
+use crate::store::{EnergySource, FitRecord, FlightMeta, SegmentRecord, Store};
 use serde::Serialize;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -169,6 +169,10 @@ pub struct PolicyStatus {
     pub last_flight: Option<FlightReport>,
     /// How take-off and landing are charged now.
     pub vertical: Option<super::vertical::VerticalTerms>,
+    /// The ratio the fit applies to legs measured by the autopilot's battery monitor.
+    pub autopilot_scale: AutopilotScale,
+    /// Each source's scatter in the last fit and the weights it led to.
+    pub source_scatter: Option<SourceScatter>,
     /// The open flight's energy predicted at take-off (model over the
     /// mission, take-off and landing included), kJ.
     pub predicted_flight_kj: Option<f64>,
@@ -220,6 +224,70 @@ struct Policy {
     vertical: super::vertical::VerticalModel,
 }
 
+/// How the autopilot's battery monitor reads against the ADC, from the
+/// latest flight that had both long enough: its legs enter fits scaled by
+/// `factor` (ADC-equivalent energy per autopilot energy).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AutopilotScale {
+    pub factor: f64,
+    /// The autopilot's energy per ADC energy, when measured.
+    pub ratio: Option<f64>,
+    pub from_flight: Option<u64>,
+    pub overlap_s: f64,
+    pub note: String,
+}
+
+impl Default for AutopilotScale {
+    fn default() -> Self {
+        AutopilotScale {
+            factor: 1.0,
+            ratio: None,
+            from_flight: None,
+            overlap_s: 0.0,
+            note: "no flight with both the ADC and the autopilot's battery monitor yet: autopilot legs enter fits as measured".into(),
+        }
+    }
+}
+
+/// Both sources must have measured together this long for their ratio to count (s).
+const SCALE_MIN_OVERLAP_S: f64 = 30.0;
+
+impl AutopilotScale {
+    /// From a closed flight, when it had both sources long enough.
+    pub fn from_flight(meta: &FlightMeta) -> Option<AutopilotScale> {
+        let c = meta.comparison?;
+        let ratio = c.ratio().filter(|r| r.is_finite() && *r > 0.5 && *r < 2.0)?;
+        (c.overlap_s >= SCALE_MIN_OVERLAP_S).then(|| AutopilotScale {
+            factor: 1.0 / ratio,
+            ratio: Some(ratio),
+            from_flight: Some(meta.id),
+            overlap_s: c.overlap_s,
+            note: format!(
+                "the autopilot's battery monitor read {:+.1} % against the ADC over {:.0} s of flight {}: its legs enter fits × {:.4}",
+                (ratio - 1.0) * 100.0,
+                c.overlap_s,
+                meta.id,
+                1.0 / ratio
+            ),
+        })
+    }
+}
+
+/// How each energy source's legs scattered in the last fit.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct SourceScatter {
+    /// Relative RMS residual of the ADC's legs and of the autopilot's, and how many.
+    pub ads1115: Option<f64>,
+    pub autopilot: Option<f64>,
+    pub ads1115_legs: usize,
+    pub autopilot_legs: usize,
+    /// Weight of an autopilot leg against an ADC leg in the fit (1 / noise²).
+    pub autopilot_weight: f64,
+}
+
+/// Legs of a source needed before its scatter is trusted for weighting.
+const SCATTER_MIN_LEGS: usize = 5;
+
 /// How often the open flight's state is kept for a restart of the daemon.
 const STATE_EVERY: Duration = Duration::from_secs(2);
 
@@ -260,6 +328,17 @@ pub async fn run(p: PolicyParts) {
     };
     for (_, seg) in &pol.p.history {
         pol.vertical.learn(seg, &pol.st.model);
+    }
+    if let Some(scale) = pol
+        .p
+        .store
+        .flights()
+        .unwrap_or_default()
+        .iter()
+        .rev()
+        .find_map(AutopilotScale::from_flight)
+    {
+        pol.st.autopilot_scale = scale;
     }
     // The starting model already weighed the calibration file as it is now.
     pol.calibration_seen = pol.calibration_mtime();
@@ -675,6 +754,10 @@ impl Policy {
     }
 
     fn on_flight_closed(&mut self, meta: &FlightMeta) {
+        if let Some(scale) = AutopilotScale::from_flight(meta) {
+            tracing::info!("{}", scale.note);
+            self.st.autopilot_scale = scale;
+        }
         let energy = meta.totals.map_or(0.0, |t| t.energy_kj);
         let last = self.st.replans.last();
         let predicted = last.map(|r| r.predicted_kj);
@@ -756,20 +839,58 @@ impl Policy {
         self.publish();
     }
 
-    /// Fits the window; returns whether the fit was adopted.
+    /// Fits the window; returns whether the fit was adopted. Legs the
+    /// autopilot's battery monitor measured are scaled to the ADC's
+    /// calibration when a flight with both told the ratio, and weighted by
+    /// how much more they scatter than the ADC's when both have enough legs.
     fn refit(&mut self) -> bool {
-        let obs: Vec<Observation> = self
-            .window
+        let legs: Vec<&SegmentRecord> =
+            self.window.iter().filter(|(_, s)| usable_for_fit(s)).map(|(_, s)| s).collect();
+        let scale = self.st.autopilot_scale.factor;
+        let from_autopilot = |s: &SegmentRecord| s.source == Some(EnergySource::Autopilot);
+        let obs: Vec<Observation> = legs
             .iter()
-            .filter(|(_, s)| usable_for_fit(s))
-            .map(|(_, s)| Observation {
-                energy_kj: s.energy_kj,
+            .map(|s| Observation {
+                energy_kj: s.energy_kj * if from_autopilot(s) { scale } else { 1.0 },
                 distance_m: s.distance_m,
                 turn_deg: s.turn_deg,
             })
             .collect();
         let opts = self.p.cfg.fit.options();
-        let Ok(f) = fit(&obs, &opts) else { return false };
+        let Ok(pre) = fit(&obs, &opts) else { return false };
+        // Each source's relative scatter about the preliminary fit.
+        let scatter_of = |autopilot: bool| -> (Option<f64>, usize) {
+            let rel: Vec<f64> = legs
+                .iter()
+                .zip(&obs)
+                .enumerate()
+                .filter(|(i, (s, _))| from_autopilot(s) == autopilot && !pre.outliers.contains(i))
+                .map(|(i, (_, o))| {
+                    let e = pre.lambda_kj_per_m * o.distance_m + pre.gamma_kj_per_deg * o.turn_deg;
+                    pre.residuals[i] / e.max(1e-9)
+                })
+                .collect();
+            let n = rel.len();
+            let rms = (n >= SCATTER_MIN_LEGS)
+                .then(|| (rel.iter().map(|r| r * r).sum::<f64>() / n as f64).sqrt());
+            (rms, n)
+        };
+        let (adc, adc_n) = scatter_of(false);
+        let (ap, ap_n) = scatter_of(true);
+        let ap_noise = match (adc, ap) {
+            (Some(a), Some(b)) if a > 0.0 => b / a,
+            _ => 1.0,
+        };
+        let noise: Vec<f64> =
+            legs.iter().map(|s| if from_autopilot(s) { ap_noise } else { 1.0 }).collect();
+        self.st.source_scatter = Some(SourceScatter {
+            ads1115: adc,
+            autopilot: ap,
+            ads1115_legs: adc_n,
+            autopilot_legs: ap_n,
+            autopilot_weight: 1.0 / (ap_noise * ap_noise),
+        });
+        let Ok(f) = fit_with_noise(&obs, &noise, &opts) else { return false };
         let verdict = judge(&obs, &f, &self.st.model, &opts);
         let record = FitRecord {
             unix_ms: unix_ms(),

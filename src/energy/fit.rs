@@ -129,6 +129,21 @@ pub struct Verdict {
 /// Fits λ and γ to `obs` (observations with non-finite or non-positive
 /// values are ignored and reported as outliers).
 pub fn fit(obs: &[Observation], opts: &FitOptions) -> Result<Fit, FitError> {
+    fit_with_noise(obs, &[], opts)
+}
+
+/// [`fit`] where leg `i` scatters `noise[i]` times as much as a leg of the
+/// reference source (an energy source that is coarser or lagged: the
+/// autopilot's battery monitor against the motor-current ADC), so its weight
+/// is divided by `noise[i]²` and the intervals reflect the mix. Missing or
+/// non-positive entries count as 1.
+pub fn fit_with_noise(
+    obs: &[Observation],
+    noise: &[f64],
+    opts: &FitOptions,
+) -> Result<Fit, FitError> {
+    let source_weight =
+        |i: usize| noise.get(i).copied().filter(|n| n.is_finite() && *n > 0.0).map_or(1.0, |n| 1.0 / (n * n));
     let usable: Vec<usize> = (0..obs.len())
         .filter(|&i| {
             let o = &obs[i];
@@ -151,7 +166,7 @@ pub fn fit(obs: &[Observation], opts: &FitOptions) -> Result<Fit, FitError> {
             Err(FitError::Collinear)
         };
     }
-    let uniform = vec![1.0; obs.len()];
+    let uniform: Vec<f64> = (0..obs.len()).map(source_weight).collect();
     let weights_for = |lambda: f64, gamma: f64, rows: &[usize]| -> Vec<f64> {
         if opts.weighting == Weighting::Uniform {
             return uniform.clone();
@@ -160,7 +175,7 @@ pub fn fit(obs: &[Observation], opts: &FitOptions) -> Result<Fit, FitError> {
         let mut ps: Vec<f64> = rows.iter().map(|&i| pred(&obs[i])).filter(|p| *p > 0.0).collect();
         ps.sort_by(f64::total_cmp);
         let floor = (0.1 * median(&ps)).max(1e-9);
-        obs.iter().map(|o| 1.0 / pred(o).max(floor).powi(2)).collect()
+        obs.iter().enumerate().map(|(i, o)| source_weight(i) / pred(o).max(floor).powi(2)).collect()
     };
     // Preliminary fit, then the weights it implies, refined once.
     let mut w = uniform.clone();

@@ -13,7 +13,9 @@
 mod physics;
 mod server;
 
-pub use physics::{Event, Kinematics, Phase, Severity, TruthModel, Vehicle, copter_mode};
+pub use physics::{
+    BatteryMonitor, Event, Kinematics, Phase, Severity, TruthModel, Vehicle, copter_mode,
+};
 
 use crate::area::LatLon;
 use crate::clock::{Clock, ScaledClock};
@@ -48,6 +50,8 @@ pub struct SimConfig {
     pub item_timeout: Duration,
     /// Loopback TCP port to listen on (0: any free port).
     pub port: u16,
+    /// The autopilot's battery monitor (SYS_STATUS / BATTERY_STATUS).
+    pub battery_monitor: BatteryMonitor,
 }
 
 impl Default for SimConfig {
@@ -67,6 +71,7 @@ impl Default for SimConfig {
             adc_noise_v: 0.002,
             item_timeout: Duration::from_millis(250),
             port: 0,
+            battery_monitor: BatteryMonitor::default(),
         }
     }
 }
@@ -117,6 +122,7 @@ impl SimAutopilot {
         let mut vehicle =
             Vehicle::new(cfg.home, cfg.home_alt_amsl_m, cfg.kinematics, cfg.truth, cfg.seed);
         vehicle.px4 = cfg.flavour == Autopilot::Px4;
+        vehicle.monitor = cfg.battery_monitor;
         let (events, _) = tokio::sync::broadcast::channel(1024);
         let (routes, _) = tokio::sync::broadcast::channel(256);
         let shared = Arc::new(Shared {

@@ -29,6 +29,27 @@ impl Default for TruthModel {
     }
 }
 
+/// The autopilot's own battery monitor (a power module): what SYS_STATUS and
+/// BATTERY_STATUS report, from the same true current that drives the
+/// simulated ADC, seen through a first-order lag, with white noise and a
+/// calibration error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BatteryMonitor {
+    /// Time constant of its low-pass, s (a power module's filtering plus
+    /// the autopilot's sampling; 0 = none).
+    pub lag_s: f64,
+    /// Standard deviation of white noise on each report, A.
+    pub noise_a: f64,
+    /// Reported current per true current (a mis-calibrated power module: 1.03).
+    pub scale: f64,
+}
+
+impl Default for BatteryMonitor {
+    fn default() -> Self {
+        BatteryMonitor { lag_s: 0.2, noise_a: 0.2, scale: 1.0 }
+    }
+}
+
 /// Flight phases.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
@@ -126,6 +147,9 @@ pub struct Vehicle {
     pub energy_j: f64,
     pub power_w: f64,
     pub battery_v: f64,
+    /// The battery monitor's filtered current (before its noise and scale), A.
+    pub monitor_amps: f64,
+    pub monitor: BatteryMonitor,
     armed_on_ground_s: f64,
     turn_left_s: f64,
     /// Seconds still to wait at a waypoint with a hold time (param1).
@@ -173,6 +197,8 @@ impl Vehicle {
             energy_j: 0.0,
             power_w: 0.0,
             battery_v: NOMINAL_V,
+            monitor_amps: 0.0,
+            monitor: BatteryMonitor::default(),
             armed_on_ground_s: 0.0,
             turn_left_s: 0.0,
             hold_left_s: 0.0,
@@ -194,6 +220,12 @@ impl Vehicle {
             alt: self.home_alt_amsl,
             autocontinue: true,
         }
+    }
+
+    /// The current the battery monitor reports now: lagged, scaled, with
+    /// noise `z` (a standard normal draw), never below zero.
+    pub fn reported_amps(&self, z: f64) -> f64 {
+        (self.monitor_amps * self.monitor.scale + self.monitor.noise_a * z).max(0.0)
     }
 
     pub fn position(&self) -> LatLon {
@@ -446,6 +478,9 @@ impl Vehicle {
         self.energy_j += p * dt;
         // A simple battery: 6S sagging a little with load.
         self.battery_v = NOMINAL_V - p / 2000.0;
+        let amps = p / self.battery_v.max(1.0);
+        let k = if self.monitor.lag_s > 0.0 { (dt / self.monitor.lag_s).min(1.0) } else { 1.0 };
+        self.monitor_amps += k * (amps - self.monitor_amps);
     }
 
     /// Moves towards `target` at up to cruise speed, arriving at `arrive_speed`;

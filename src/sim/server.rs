@@ -69,6 +69,8 @@ struct Session {
     /// Item count of the last upload accepted (to re-acknowledge a late retry).
     accepted_count: Option<u16>,
     rng: ChaCha8Rng,
+    /// Noise of the battery monitor's reports.
+    noise: std::sync::Mutex<ChaCha8Rng>,
     client: (u8, u8),
 }
 
@@ -139,6 +141,7 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
         receiving: None,
         accepted_count: None,
         rng: ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0xc11e),
+        noise: std::sync::Mutex::new(ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0xba77)),
         client: (255, 190),
     };
     let mut events = shared.events.subscribe();
@@ -525,6 +528,14 @@ impl Session {
         }
     }
 
+    /// A standard normal draw (Box–Muller) from the session's generator.
+    fn normal(&self) -> f64 {
+        let mut rng = self.noise.lock().unwrap_or_else(|e| e.into_inner());
+        let u1: f64 = rng.random_range(f64::EPSILON..1.0);
+        let u2: f64 = rng.random_range(0.0..1.0);
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
     /// COMMAND_ACK, and when refused the reason after it (as ArduPilot sends them).
     fn answer(&self, command: apm::MavCmd, r: Result<(), &'static str>) {
         match r {
@@ -597,7 +608,8 @@ impl Session {
         let ready = v.position_ready;
         let boot_ms = now.as_millis() as u32;
         let p = v.position();
-        let amps = v.power_w / v.battery_v.max(1.0);
+        // The power module's reading: lagged, noisy, as calibrated.
+        let amps = v.reported_amps(self.normal());
         let (vn, ve) = {
             let h = v.heading_deg.to_radians();
             (v.speed * h.cos(), v.speed * h.sin())
@@ -630,7 +642,7 @@ impl Session {
             }),
             1 => MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
                 voltage_battery: (v.battery_v * 1000.0) as u16,
-                current_battery: (amps * 100.0) as i16,
+                current_battery: (amps * 100.0).round() as i16,
                 battery_remaining: (100.0 - v.energy_j / (10.0 * 22.2 * 3600.0) * 100.0)
                     .clamp(0.0, 100.0) as i8,
                 ..Default::default()
@@ -638,7 +650,13 @@ impl Session {
             147 => MavMessage::BATTERY_STATUS(apm::BATTERY_STATUS_DATA {
                 current_consumed: (v.energy_j / v.battery_v.max(1.0) / 3.6) as i32,
                 energy_consumed: (v.energy_j / 100.0) as i32,
-                current_battery: (amps * 100.0) as i16,
+                current_battery: (amps * 100.0).round() as i16,
+                // The pack voltage in the first cell field, the rest unknown (as ArduPilot sends a pack without cell voltages).
+                voltages: {
+                    let mut c = [u16::MAX; 10];
+                    c[0] = (v.battery_v * 1000.0) as u16;
+                    c
+                },
                 id: 0,
                 battery_remaining: (100.0 - v.energy_j / (10.0 * 22.2 * 3600.0) * 100.0)
                     .clamp(0.0, 100.0) as i8,
