@@ -44,6 +44,11 @@ pub struct SimulationOptions {
     pub stop_after_s: Option<f64>,
     /// Or when this turns true (a signal): the daemon then stops mid-flight.
     pub cancel: Option<tokio::sync::watch::Receiver<bool>>,
+    /// Unplug the ADC from this many simulated seconds after take-off to
+    /// that many (the daemon must carry on from the autopilot's battery monitor).
+    pub adc_outage: Option<(f64, f64)>,
+    /// The autopilot's battery monitor (its lag, noise and calibration error).
+    pub battery_monitor: crate::sim::BatteryMonitor,
 }
 
 /// What happened.
@@ -66,6 +71,13 @@ pub struct SimulationReport {
     pub flight: Option<u64>,
     pub sim_seconds: f64,
     pub real_seconds: f64,
+    /// Our STATUSTEXTs the ground station received (the ADC's health changes).
+    pub gcs_texts: Vec<String>,
+    /// The flight as the store has it (totals of both sources, how they compare, its gaps).
+    pub flight_meta: Option<crate::store::FlightMeta>,
+    pub flight_gaps: Vec<crate::store::GapRecord>,
+    /// The energy status at the end (the source in use, the ADC's health).
+    pub energy: crate::daemon::EnergyStatus,
     /// "Auto mission changed, restarted command" alarms the vehicle raised
     /// (ArduCopter raises one per item written while it flies AUTO).
     pub mission_change_alarms: u64,
@@ -96,6 +108,7 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
         None => *area.starts.first().ok_or("the map marks no launch cell (S); give a start")?,
     };
     let sim_cfg = SimConfig {
+        battery_monitor: opts.battery_monitor,
         time_scale: opts.time_scale,
         truth: opts.truth,
         seed: opts.seed,
@@ -142,6 +155,7 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
     let clock = sim.clock();
     let signal = sim.adc_signal(cfg.sense.sensor(), cfg.sense.divider);
     let faults = Arc::new(SimFaults::default());
+    let adc_faults = faults.clone();
     let address = cfg.sense.address;
     let (sig, clk) = (signal.clone(), clock.clone());
     let open_bus = move || {
@@ -159,8 +173,9 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
     })?;
     let named = Arc::new(AtomicU64::new(0));
     let batteries = Arc::new(AtomicU64::new(0));
+    let texts = Arc::new(std::sync::Mutex::new(Vec::new()));
     let counter = {
-        let (named, batteries) = (named.clone(), batteries.clone());
+        let (named, batteries, texts) = (named.clone(), batteries.clone(), texts.clone());
         let mut rx = gcs.subscribe();
         let ours = cfg.gcs.battery_id;
         tokio::spawn(async move {
@@ -168,6 +183,11 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
                 match inc.msg {
                     MavMessage::NAMED_VALUE_FLOAT(_) if inc.header.component_id == 191 => {
                         named.fetch_add(1, Ordering::Relaxed);
+                    }
+                    MavMessage::STATUSTEXT(t) if inc.header.component_id == 191 => {
+                        if let (Ok(s), Ok(mut v)) = (t.text.to_str(), texts.lock()) {
+                            v.push(s.trim_end_matches('\0').to_string());
+                        }
                     }
                     MavMessage::BATTERY_STATUS(b) if b.id == ours => {
                         batteries.fetch_add(1, Ordering::Relaxed);
@@ -177,7 +197,7 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
             }
         })
     };
-    let result = fly(&gcs, &daemon, &mission, &opts, &sim).await;
+    let result = fly(&gcs, &daemon, &mission, &opts, &sim, &adc_faults).await;
     if matches!(result, Ok(Ending::Landed)) {
         // Let the daemon see the disarm and close the flight.
         let mut pol = daemon.policy.clone();
@@ -196,6 +216,19 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
     let policy = daemon.policy.borrow().clone();
     let scans = daemon.sampler_stats.scans.load(Ordering::Relaxed);
     let closed = daemon.shutdown_closing_flight().await;
+    let (flight_meta, flight_gaps) =
+        match policy.last_flight.as_ref().map(|f| f.id).or(closed.as_ref().map(|m| m.id)) {
+            Some(id) => {
+                match crate::store::Store::open(crate::store::StoreConfig::new(&cfg.store.dir)) {
+                    Ok((s, _)) => match s.read_flight(id) {
+                        Ok(d) => (Some(d.meta), d.gaps),
+                        Err(_) => (None, Vec::new()),
+                    },
+                    Err(_) => (None, Vec::new()),
+                }
+            }
+            None => (None, Vec::new()),
+        };
     counter.abort();
     gcs.shutdown();
     let sim_seconds = clock.now().as_secs_f64();
@@ -221,6 +254,10 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
         policy,
         sim_seconds,
         real_seconds: started.elapsed().as_secs_f64(),
+        gcs_texts: texts.lock().map(|v| v.clone()).unwrap_or_default(),
+        flight_meta,
+        flight_gaps,
+        energy: energy.clone(),
         mission_change_alarms: sim.with_vehicle(|v| v.mission_change_alarms).unwrap_or(0),
         final_mission_items: final_items.len(),
         final_mission_check: final_check,
@@ -263,6 +300,7 @@ async fn fly(
     mission: &crate::mission::Mission,
     opts: &SimulationOptions,
     sim: &SimAutopilot,
+    adc: &SimFaults,
 ) -> Result<Ending, String> {
     gcs.wait_up(Duration::from_secs(10)).await.ok_or("the simulated autopilot did not answer")?;
     daemon
@@ -297,6 +335,10 @@ async fn fly(
         }
         if opts.cancel.as_ref().is_some_and(|c| *c.borrow()) {
             return Ok(Ending::Stopped);
+        }
+        if let Some((from, to)) = opts.adc_outage {
+            let since = (sim.clock().now() - t0).as_secs_f64();
+            adc.absent.store((from..to).contains(&since), Ordering::SeqCst);
         }
         let _ = tokio::time::timeout(Duration::from_millis(50), telemetry.changed()).await;
         let t = telemetry.borrow().clone();

@@ -248,3 +248,45 @@ fn impossible_fleets_are_clear_errors() {
         "already geo-referenced",
     );
 }
+
+/// A daemon config on this machine (no I²C backend in a non-`rpi` build):
+/// `source = "ads1115"` with `missing_adc` as given.
+fn adc_only_config(name: &str, missing: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("eecpp-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = format!(
+        "[link]\naddress = \"tcpout:127.0.0.1:9\"\n[sense]\nsource = \"ads1115\"\nmissing_adc = \"{missing}\"\n[store]\ndir = \"{}\"\n[api]\nenabled = false\n",
+        dir.join("store").display()
+    );
+    let path = dir.join("eecpp.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn a_daemon_told_to_use_the_adc_refuses_to_start_without_it_or_falls_back() {
+    let refuse = adc_only_config("refuse", "refuse");
+    let out = common::eecpp().args(["daemon", "--config"]).arg(&refuse).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("does not answer") && err.contains("missing_adc"), "{err}");
+    // With missing_adc = "fallback" it starts, saying so, and keeps running.
+    let fallback = adc_only_config("fallback", "fallback");
+    let mut child = common::eecpp()
+        .args(["daemon", "--config"])
+        .arg(&fallback)
+        .env("EECPP_LOG", "info")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    assert!(child.try_wait().unwrap().is_none(), "still running");
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGTERM);
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("using the autopilot's battery monitor"), "{err}");
+    assert!(out.status.success(), "{err}");
+}

@@ -67,6 +67,8 @@ fn a_simulated_flight_refits_replans_and_predicts_its_remainder() {
         timeout: Duration::from_secs(240),
         stop_after_s: None,
         cancel: None,
+        adc_outage: None,
+        battery_monitor: eecpp::sim::BatteryMonitor::default(),
     };
     let r = runtime().block_on(run(opts)).expect("the simulated flight completes");
     let p = &r.policy;
@@ -376,4 +378,75 @@ fn an_assignment_given_through_the_api_is_checked_kept_and_used() {
     assert_eq!(v["policy"]["assignment_cells"], 104);
     rt.block_on(d.shutdown());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_adc_unplugged_mid_flight_is_bridged_by_the_autopilot_and_taken_back() {
+    let _turn = one_flight_at_a_time();
+    let dir = temp_dir("outage");
+    let opts = SimulationOptions {
+        map: concat!(env!("CARGO_MANIFEST_DIR"), "/config/examples/area4.txt").into(),
+        cell_m: 10.0,
+        start: None,
+        settings: MissionSettings { alt_m: 30.0, speed_m_s: 5.0, end: MissionEnd::Rtl },
+        truth: TruthModel {
+            lambda_kj_per_m: 0.10,
+            gamma_kj_per_deg: 0.02,
+            leg_noise: 0.02,
+            idle_w: 0.0,
+        },
+        time_scale: 25.0,
+        config: sim_config(&dir.join("store")),
+        work_dir: dir.clone(),
+        seed: 7,
+        timeout: Duration::from_secs(240),
+        stop_after_s: None,
+        cancel: None,
+        // Unplugged from 60 s to 90 s after take-off; a power module reading 3 % high.
+        adc_outage: Some((60.0, 90.0)),
+        battery_monitor: eecpp::sim::BatteryMonitor { lag_s: 0.2, noise_a: 0.3, scale: 1.03 },
+    };
+    let r = runtime().block_on(run(opts)).expect("the simulated flight completes");
+    let m = r.flight_meta.clone().expect("the flight in the store");
+    let t = m.totals.expect("closed");
+    // The energy went on from the autopilot: under a second unintegrated in all.
+    println!("gaps: {:?}\ntotals {t:?}", r.flight_gaps);
+    assert_eq!(t.gaps, 2, "one switch each way");
+    assert!(t.gap_s < 1.0, "{} s without energy", t.gap_s);
+    let to_ap: Vec<_> =
+        r.flight_gaps.iter().filter(|g| g.reason.starts_with("energy source autopilot")).collect();
+    let back: Vec<_> =
+        r.flight_gaps.iter().filter(|g| g.reason.starts_with("energy source ads1115")).collect();
+    assert_eq!((to_ap.len(), back.len()), (1, 1), "{:?}", r.flight_gaps);
+    let outage_s = (back[0].t_us - to_ap[0].t_us) as f64 / 1e6;
+    // The ADC is taken back after a second of good scans, once the sampler's
+    // retry finds it: its backoff is up to 1 s of real time, 25 s of this
+    // 25× simulated time.
+    println!("on the autopilot for {outage_s:.1} s of a 30 s outage");
+    assert!((29.5..30.0 + 1.0 + 25.0).contains(&outage_s), "on the autopilot for {outage_s} s");
+    // The flight total stays within 2 % of the truth.
+    let err = (r.logged_kj - r.truth_kj) / r.truth_kj;
+    println!("logged {:.2} kJ, truth {:.2} kJ ({:+.2} %)", r.logged_kj, r.truth_kj, err * 100.0);
+    assert!(err.abs() < 0.02);
+    // Both sources were kept and compared: the power module's 3 % shows.
+    let c = m.comparison.expect("both sources compared");
+    let ratio = c.ratio().unwrap();
+    println!("autopilot / ADC over {:.0} s: {ratio:.4}", c.overlap_s);
+    assert!((ratio - 1.03).abs() < 0.01, "{c:?}");
+    assert!(m.autopilot_totals.is_some());
+    // The ground station heard of it once each way; the status shows it is back.
+    println!("GCS: {:?}", r.gcs_texts);
+    assert_eq!(
+        r.gcs_texts,
+        vec!["eecpp: ADC failed, energy from power module", "eecpp: ADC back"],
+        "once each way"
+    );
+    assert_eq!(r.energy.source, Some(eecpp::store::EnergySource::Ads1115));
+    assert_eq!(r.energy.adc.state, eecpp::daemon::ingest::AdcState::Ok);
+    // The next fit would scale the autopilot's legs by the measured ratio.
+    let scale = &r.policy.autopilot_scale;
+    assert!(
+        (scale.factor - 1.0 / ratio).abs() < 1e-9 && scale.from_flight == Some(m.id),
+        "{scale:?}"
+    );
 }

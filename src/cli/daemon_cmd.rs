@@ -60,9 +60,27 @@ pub struct SimulateArgs {
     /// Stop the daemon this many simulated seconds after take-off.
     #[arg(long)]
     pub stop_after: Option<f64>,
+    /// Unplug the simulated ADC from FROM to TO simulated seconds after take-off
+    /// (e.g. 60,90): the daemon carries on from the autopilot's battery monitor.
+    #[arg(long, value_name = "FROM,TO")]
+    pub adc_outage: Option<String>,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+fn parse_outage(s: &str) -> Result<(f64, f64)> {
+    let (a, b) = s.split_once(',').ok_or_else(|| {
+        anyhow!("--adc-outage {s}: give FROM,TO in seconds after take-off, e.g. 60,90")
+    })?;
+    let (a, b): (f64, f64) = (
+        a.trim().parse().map_err(|_| anyhow!("--adc-outage: '{a}' is not a number of seconds"))?,
+        b.trim().parse().map_err(|_| anyhow!("--adc-outage: '{b}' is not a number of seconds"))?,
+    );
+    if !(a.is_finite() && b.is_finite() && 0.0 <= a && a < b) {
+        bail!("--adc-outage {s}: use 0 ≤ FROM < TO");
+    }
+    Ok((a, b))
 }
 
 #[derive(Args, Debug)]
@@ -215,6 +233,8 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         timeout: Duration::from_secs(600),
         stop_after_s: args.stop_after,
         cancel: None,
+        adc_outage: args.adc_outage.as_deref().map(parse_outage).transpose()?,
+        battery_monitor: crate::sim::BatteryMonitor::default(),
     };
     let report = runtime()?.block_on(async move {
         let (tx, rx) = tokio::sync::watch::channel(false);
@@ -377,6 +397,24 @@ pub fn run_status(args: &StatusArgs) -> Result<()> {
             e["samples"].as_u64().unwrap_or(0)
         ),
         None => println!("  flight    none open"),
+    }
+    let adc = &e["adc"];
+    let adc_state = match adc["state"].as_str().unwrap_or("off") {
+        "ok" => "ADC ok".to_string(),
+        "off" => "ADC not used".to_string(),
+        state => format!(
+            "ADC {state} since {:.0} s{}",
+            adc["since_s"].as_f64().unwrap_or(0.0),
+            adc["reason"].as_str().map(|r| format!(": {r}")).unwrap_or_default()
+        ),
+    };
+    println!(
+        "  energy    from {} · {adc_state} · {} autopilot battery samples",
+        e["source"].as_str().unwrap_or("nothing (no source delivers)"),
+        e["autopilot_samples"]
+    );
+    if let Some(note) = p["autopilot_scale"]["note"].as_str() {
+        println!("  sources   {note}");
     }
     println!(
         "  model     λ = {} kJ/m, γ = {} kJ/deg ({})",

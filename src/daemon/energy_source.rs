@@ -24,6 +24,9 @@ pub const RECOVER_US: u64 = 1_000_000;
 pub const AUTOPILOT_STALE_US: u64 = 1_500_000;
 /// Samples of each source kept for a switch (µs).
 const KEEP_US: u64 = 5_000_000;
+/// With `auto`, how long after the first sample of either source the ADC
+/// may take to deliver its first batch before the autopilot is used (µs).
+pub const START_GRACE_US: u64 = 3_000_000;
 
 /// A sample to log, and the reason when it starts a new stretch.
 #[derive(Clone, Debug, PartialEq)]
@@ -55,6 +58,8 @@ pub struct SourceSwitch {
     last_used_us: Option<u64>,
     /// The reason the next sample logged starts a new stretch.
     pending_gap: Option<String>,
+    /// The first sample of either source (for the start grace).
+    first_us: Option<u64>,
 }
 
 impl SourceSwitch {
@@ -69,6 +74,7 @@ impl SourceSwitch {
             adc_seen: false,
             last_used_us: None,
             pending_gap: None,
+            first_us: None,
         }
     }
 
@@ -80,6 +86,12 @@ impl SourceSwitch {
     /// Whether the ADC has ever delivered.
     pub fn adc_seen(&self) -> bool {
         self.adc_seen
+    }
+
+    fn note_first(&mut self, t_us: u64) {
+        if self.first_us.is_none() {
+            self.first_us = Some(t_us);
+        }
     }
 
     fn keep(q: &mut VecDeque<SampleRecord>, s: SampleRecord) {
@@ -119,12 +131,14 @@ impl SourceSwitch {
         }
         self.adc_failed = false;
         self.adc_seen = true;
+        self.note_first(s.t_us);
         Self::keep(&mut self.adc, s);
         self.pass(s, EnergySource::Ads1115)
     }
 
     /// A sample of the autopilot's battery monitor.
     pub fn autopilot(&mut self, s: SampleRecord) -> Vec<Used> {
+        self.note_first(s.t_us);
         Self::keep(&mut self.autopilot, s);
         self.pass(s, EnergySource::Autopilot)
     }
@@ -167,6 +181,12 @@ impl SourceSwitch {
                 }
                 Some(EnergySource::Autopilot) if ap_ok => Some(EnergySource::Autopilot),
                 _ if adc_ok && (self.active.is_none() || !ap_ok) => Some(EnergySource::Ads1115),
+                // At start the ADC's first batch may come after the autopilot's first report.
+                None if !self.adc_seen
+                    && self.first_us.is_some_and(|f| now_us < f + START_GRACE_US) =>
+                {
+                    None
+                }
                 _ if ap_ok => Some(EnergySource::Autopilot),
                 _ => None,
             },
@@ -287,12 +307,32 @@ mod tests {
     }
 
     #[test]
-    fn without_an_adc_auto_uses_the_autopilot_from_the_start() {
-        let (used, switches) = run(SourceMode::Auto, 0..10_000, 2000);
+    fn without_an_adc_auto_uses_the_autopilot_after_the_start_grace() {
+        let (used, switches) = run(SourceMode::Auto, 0..10_000, 5000);
         assert_eq!(switches.len(), 1);
         assert_eq!(switches[0].to, Some(EnergySource::Autopilot));
+        // From its first sample on (kept while the ADC was awaited), no gap.
+        assert_eq!(used.first().map(|u| u.sample.t_us), Some(0));
         assert!(
             used.iter().all(|u| u.sample.source() == EnergySource::Autopilot && u.gap.is_none())
         );
+    }
+
+    #[test]
+    fn at_start_a_late_adc_is_waited_for() {
+        // The autopilot reports from 0 ms, the ADC's first batch lands at 200 ms.
+        let mut s = SourceSwitch::new(SourceMode::Auto);
+        let mut switches = Vec::new();
+        for t in (0..2000).step_by(5) {
+            if t >= 200 {
+                s.adc(adc(t, 400.0));
+            }
+            if t % 100 == 0 {
+                s.autopilot(ap(t, 412.0));
+            }
+            switches.extend(s.tick(t * 1000).1);
+        }
+        assert_eq!(switches.len(), 1, "{switches:?}");
+        assert_eq!(switches[0].to, Some(EnergySource::Ads1115));
     }
 }

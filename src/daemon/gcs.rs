@@ -3,11 +3,13 @@
 //! share of the configured capacity) and four NAMED_VALUE_FLOATs — `E_kJ`
 //! (this flight), `lambda`, `gamma` (the model in use) and `E_left` (kJ left
 //! after the predicted remainder) — which QGroundControl and Mission
-//! Planner list and can plot.
+//! Planner list and can plot. A change of the ADC's health (it stopped, or
+//! came back) is said once as a STATUSTEXT — WARNING when it stops, INFO
+//! when it returns — so the pilot hears of it where they look.
 
 use super::Shutdown;
 use super::config::{GcsSection, ReserveSection};
-use super::ingest::EnergyStatus;
+use super::ingest::{AdcState, EnergyStatus};
 use super::policy::PolicyStatus;
 use crate::mav::Link;
 use crate::mav::dialect::{self as apm, MavMessage};
@@ -62,6 +64,41 @@ pub fn messages(
     ]
 }
 
+/// The STATUSTEXT for a change of the ADC's health, if it is one to say:
+/// it failed, it came back, or (once) it is missing while the autopilot's
+/// battery monitor is in use.
+pub fn adc_notice(before: AdcState, now: &EnergyStatus) -> Option<MavMessage> {
+    let (severity, text) = match (before, now.adc.state) {
+        (AdcState::Missing, AdcState::Missing)
+            if now.source == Some(crate::store::EnergySource::Autopilot) =>
+        {
+            (
+                apm::MavSeverity::MAV_SEVERITY_WARNING,
+                "eecpp: no ADC, energy from power module".to_string(),
+            )
+        }
+        (AdcState::Ok, AdcState::Failed | AdcState::Missing) => (
+            apm::MavSeverity::MAV_SEVERITY_WARNING,
+            match now.source {
+                Some(crate::store::EnergySource::Autopilot) => {
+                    "eecpp: ADC failed, energy from power module".to_string()
+                }
+                _ => "eecpp: ADC failed, no energy measured".to_string(),
+            },
+        ),
+        (AdcState::Failed, AdcState::Ok) => {
+            (apm::MavSeverity::MAV_SEVERITY_INFO, "eecpp: ADC back".to_string())
+        }
+        _ => return None,
+    };
+    Some(MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
+        severity,
+        text: text.as_str().into(),
+        id: 0,
+        chunk_seq: 0,
+    }))
+}
+
 pub async fn run(
     link: Link,
     gcs: GcsSection,
@@ -72,12 +109,39 @@ pub async fn run(
 ) {
     let started = Instant::now();
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / gcs.rate_hz));
+    let mut adc = energy.borrow().adc.state;
+    let mut health = energy.clone();
+    // Said once each; kept until an autopilot is there to hear them.
+    let mut said_missing = false;
+    let mut queued: Vec<MavMessage> = Vec::new();
     loop {
         tokio::select! {
             _ = shutdown.wait() => break,
+            c = health.changed() => {
+                if c.is_err() {
+                    break;
+                }
+                let e = health.borrow_and_update().clone();
+                let missing_now = e.adc.state == AdcState::Missing && adc == AdcState::Missing;
+                if (e.adc.state != adc || (missing_now && !said_missing))
+                    && let Some(m) = adc_notice(adc, &e)
+                {
+                    said_missing |= missing_now;
+                    queued.push(m);
+                }
+                adc = e.adc.state;
+                if link.target().is_some() {
+                    for m in queued.drain(..) {
+                        let _ = link.send(&m).await;
+                    }
+                }
+            }
             _ = tick.tick() => {
                 if link.target().is_none() {
                     continue;
+                }
+                for m in queued.drain(..) {
+                    let _ = link.send(&m).await;
                 }
                 let e = energy.borrow().clone();
                 let p = policy.borrow().clone();

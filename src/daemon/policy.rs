@@ -329,14 +329,8 @@ pub async fn run(p: PolicyParts) {
     for (_, seg) in &pol.p.history {
         pol.vertical.learn(seg, &pol.st.model);
     }
-    if let Some(scale) = pol
-        .p
-        .store
-        .flights()
-        .unwrap_or_default()
-        .iter()
-        .rev()
-        .find_map(AutopilotScale::from_flight)
+    if let Some(scale) =
+        pol.p.store.flights().unwrap_or_default().iter().rev().find_map(AutopilotScale::from_flight)
     {
         pol.st.autopilot_scale = scale;
     }

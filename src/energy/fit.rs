@@ -142,8 +142,9 @@ pub fn fit_with_noise(
     noise: &[f64],
     opts: &FitOptions,
 ) -> Result<Fit, FitError> {
-    let source_weight =
-        |i: usize| noise.get(i).copied().filter(|n| n.is_finite() && *n > 0.0).map_or(1.0, |n| 1.0 / (n * n));
+    let source_weight = |i: usize| {
+        noise.get(i).copied().filter(|n| n.is_finite() && *n > 0.0).map_or(1.0, |n| 1.0 / (n * n))
+    };
     let usable: Vec<usize> = (0..obs.len())
         .filter(|&i| {
             let o = &obs[i];

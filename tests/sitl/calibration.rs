@@ -116,9 +116,14 @@ async fn a_calibration_flight_then_a_survey_predicted_from_it() {
     );
 
     if let Ok(dump) = std::env::var("EECPP_SITL_DUMP") {
-        let agent: ureq::Agent = ureq::Agent::config_builder().http_status_as_error(false).build().into();
+        let agent: ureq::Agent =
+            ureq::Agent::config_builder().http_status_as_error(false).build().into();
         let mut r = agent.get(&format!("{}/flights/1/segments.csv", daemon.api)).call().unwrap();
-        std::fs::write(format!("{dump}/calibration-segments.csv"), r.body_mut().read_to_string().unwrap()).unwrap();
+        std::fs::write(
+            format!("{dump}/calibration-segments.csv"),
+            r.body_mut().read_to_string().unwrap(),
+        )
+        .unwrap();
     }
     // A survey of another area, flown from the ground station's port.
     let survey = plan_survey(&dir, "survey", SURVEY, 10.0);
@@ -174,9 +179,14 @@ async fn a_calibration_flight_then_a_survey_predicted_from_it() {
         (legs_logged - legs_model) / legs_logged * 100.0
     );
     if let Ok(dump) = std::env::var("EECPP_SITL_DUMP") {
-        let agent: ureq::Agent = ureq::Agent::config_builder().http_status_as_error(false).build().into();
+        let agent: ureq::Agent =
+            ureq::Agent::config_builder().http_status_as_error(false).build().into();
         let mut r = agent.get(&format!("{}/flights/2/segments.csv", daemon.api)).call().unwrap();
-        std::fs::write(format!("{dump}/survey-segments.csv"), r.body_mut().read_to_string().unwrap()).unwrap();
+        std::fs::write(
+            format!("{dump}/survey-segments.csv"),
+            r.body_mut().read_to_string().unwrap(),
+        )
+        .unwrap();
     }
     let predicted = f["predicted_flight_kj"].as_f64().expect("a prediction at take-off");
     let logged = f["energy_kj"].as_f64().unwrap();
