@@ -339,6 +339,22 @@ fn print_report(r: &SimulationReport, store: &std::path::Path, keep: bool) {
         r.truth_kj,
         (r.logged_kj / r.truth_kj.max(1e-9) - 1.0) * 100.0
     );
+    if let Some(m) = &r.flight_meta {
+        let ap = match (m.autopilot_totals, m.comparison) {
+            (Some(a), Some(c)) => format!(
+                "the autopilot's battery monitor {:.1} kJ, {:+.1} % against the ADC over {:.0} s",
+                a.energy_kj,
+                (c.ratio().unwrap_or(1.0) - 1.0) * 100.0,
+                c.overlap_s
+            ),
+            (Some(a), None) => format!("the autopilot's battery monitor {:.1} kJ", a.energy_kj),
+            _ => "no autopilot battery samples".into(),
+        };
+        println!("  sources       {ap}");
+    }
+    for g in &r.flight_gaps {
+        println!("  gap           at {:.1} s: {}", g.t_us as f64 / 1e6, g.reason);
+    }
     if let Some(res) = &p.reserve {
         println!(
             "  reserve       {:.1} kJ left, {:.1} kJ needed + {:.1} kJ margin: {}",

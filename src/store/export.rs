@@ -19,6 +19,8 @@ struct SampleRow {
     saturated: u8,
     volts_measured: bool,
     gap_before: bool,
+    /// "ads1115" (i1…i4 the motor currents) or "autopilot" (i1 the pack current).
+    source: &'static str,
 }
 
 fn rows(samples: &[SampleRecord]) -> impl Iterator<Item = SampleRow> + '_ {
@@ -38,6 +40,7 @@ fn rows(samples: &[SampleRecord]) -> impl Iterator<Item = SampleRow> + '_ {
             saturated: s.flags & super::flag::SATURATED_MASK,
             volts_measured: s.flags & super::flag::VOLTS_MEASURED != 0,
             gap_before: s.gap_before(),
+            source: s.source().name(),
         }
     })
 }

@@ -120,6 +120,23 @@ async fn mav_fly_from_a_cold_boot_and_again_while_still_in_auto() {
     assert!(misses.iter().all(|&d| d < 2.0), "the vehicle passed every waypoint: {misses:?}");
     let (reached, texts) = obs.snapshot(|r| (r.reached.clone(), r.texts.len()));
     println!("first flight: {out}\nREACHED as sent: {reached:?}; {texts} STATUSTEXTs");
+    // What the simulator reproduces (tests/mav.rs): the take-off's report is
+    // overwritten by the DO item after it, every waypoint is reported, and
+    // the final RTL at touchdown.
+    let items = eecpp::mav::mission::items_for(&m, Autopilot::ArduPilot);
+    let do_after_takeoff =
+        items.iter().position(|i| i.command == cmd::DO_CHANGE_SPEED).unwrap() as u16;
+    let mut want = vec![do_after_takeoff];
+    want.extend(
+        items
+            .iter()
+            .enumerate()
+            .filter(|(_, i)| i.command == cmd::NAV_WAYPOINT)
+            .skip(1)
+            .map(|(k, _)| k as u16),
+    );
+    want.push(items.len() as u16 - 1);
+    assert_eq!(reached, want, "REACHED as ArduCopter coalesces it");
     assert!(!obs.snapshot(|r| r.armed), "disarmed after landing");
     // Again at once: the vehicle is still in AUTO, which is not armable.
     assert_eq!(obs.link.telemetry().borrow().mode, "AUTO");
