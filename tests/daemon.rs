@@ -137,7 +137,13 @@ fn a_simulated_flight_refits_replans_and_predicts_its_remainder() {
     assert!(!flights[0].recovered);
     let data = store.read_flight(flights[0].id).unwrap();
     assert!(data.segments.len() >= 20, "{} legs", data.segments.len());
-    assert!(data.segments.iter().any(|s| s.tag.as_deref() == Some("replan")));
+    // The leg flown while the mission changed (the hold for the upload in it)
+    // is kept but never fitted.
+    assert!(
+        data.segments.iter().any(|s| s.tag.as_deref() == Some("replan")),
+        "{:?}",
+        data.segments
+    );
     let fits = store.fits().unwrap();
     assert!(fits.iter().any(|f| f.adopted));
     assert_eq!(fits.len() as u64, p.fits);
@@ -448,5 +454,68 @@ fn an_adc_unplugged_mid_flight_is_bridged_by_the_autopilot_and_taken_back() {
     assert!(
         (scale.factor - 1.0 / ratio).abs() < 1e-9 && scale.from_flight == Some(m.id),
         "{scale:?}"
+    );
+}
+
+#[test]
+fn a_flight_measured_by_the_autopilot_alone_fits_and_logs_like_the_adc() {
+    // The same flight as the end-to-end test, without the ADC: the daemon
+    // on the simulated power module (10 Hz, 0.2 s lag, 0.2 A noise, 2 % high).
+    let _turn = one_flight_at_a_time();
+    let dir = temp_dir("autopilot-only");
+    let mut config = sim_config(&dir.join("store"));
+    config.sense.source = eecpp::sense::SourceMode::Autopilot;
+    let opts = SimulationOptions {
+        map: concat!(env!("CARGO_MANIFEST_DIR"), "/config/examples/area4.txt").into(),
+        cell_m: 10.0,
+        start: None,
+        settings: MissionSettings { alt_m: 30.0, speed_m_s: 5.0, end: MissionEnd::Rtl },
+        truth: TruthModel {
+            lambda_kj_per_m: 0.10,
+            gamma_kj_per_deg: 0.02,
+            leg_noise: 0.02,
+            idle_w: 0.0,
+        },
+        time_scale: 25.0,
+        config,
+        work_dir: dir.clone(),
+        seed: 7,
+        timeout: Duration::from_secs(240),
+        stop_after_s: None,
+        cancel: None,
+        adc_outage: None,
+        battery_monitor: eecpp::sim::BatteryMonitor { lag_s: 0.2, noise_a: 0.2, scale: 1.02 },
+    };
+    let r = runtime().block_on(run(opts)).expect("the simulated flight completes");
+    assert_eq!(r.energy.source, Some(eecpp::store::EnergySource::Autopilot));
+    assert_eq!(r.energy.adc.state, eecpp::daemon::ingest::AdcState::Off);
+    let err = r.logged_kj / r.truth_kj - 1.0;
+    let f = r.policy.last_fit.as_ref().expect("a fit").fit.clone();
+    let scatter = r.policy.source_scatter.clone().expect("scatter measured");
+    println!(
+        "autopilot only: logged {:.2} kJ, truth {:.2} kJ ({:+.2} %); λ {:.4} ± {:.4} ({:+.1} %), γ {:.5} ± {:.5} ({:+.1} %); leg scatter {:.1} % over {} legs",
+        r.logged_kj,
+        r.truth_kj,
+        err * 100.0,
+        f.lambda_kj_per_m,
+        f.lambda_ci95,
+        (f.lambda_kj_per_m / 0.10 - 1.0) * 100.0,
+        f.gamma_kj_per_deg,
+        f.gamma_ci95,
+        (f.gamma_kj_per_deg / 0.02 - 1.0) * 100.0,
+        scatter.autopilot.unwrap_or(f64::NAN) * 100.0,
+        scatter.autopilot_legs
+    );
+    // The power module's own 2 % is all the log is off by; the fit carries it too.
+    assert!((err - 0.02).abs() < 0.01, "{err}");
+    assert!(((f.lambda_kj_per_m / 0.10 - 1.0) - 0.02).abs() < 0.05);
+    assert!(((f.gamma_kj_per_deg / 0.02 - 1.0) - 0.02).abs() < 0.06);
+    // Every leg of this flight is the autopilot's.
+    let (store, _) = Store::open(StoreConfig::new(dir.join("store"))).unwrap();
+    let id = store.flights().unwrap()[0].id;
+    let legs = store.read_flight(id).unwrap().segments;
+    assert!(
+        legs.iter().all(|s| s.source == Some(eecpp::store::EnergySource::Autopilot)),
+        "{legs:?}"
     );
 }

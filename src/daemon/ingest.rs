@@ -305,19 +305,21 @@ impl Ingest {
                 self.on_switch(&sw, now_us);
             }
             self.use_samples(used);
+            // Without an ADC the control channel paces the loop: wait for the
+            // first message, take what else is queued, then look at the time.
+            let mut wait = (!scans_open).then_some(Duration::from_millis(10));
             loop {
-                let msg = if scans_open {
-                    match self.p.control.try_recv() {
+                let msg = match wait.take() {
+                    None => match self.p.control.try_recv() {
                         Ok(m) => m,
                         Err(TryRecvError::Empty) => break,
                         Err(TryRecvError::Disconnected) => return self.shutdown(None, false),
-                    }
-                } else {
-                    match self.p.control.recv_timeout(Duration::from_millis(50)) {
+                    },
+                    Some(d) => match self.p.control.recv_timeout(d) {
                         Ok(m) => m,
                         Err(RecvTimeoutError::Timeout) => break,
                         Err(RecvTimeoutError::Disconnected) => return self.shutdown(None, false),
-                    }
+                    },
                 };
                 if let ToIngest::Shutdown { reply, keep_open } = msg {
                     return self.shutdown(Some(reply), keep_open);

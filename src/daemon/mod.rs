@@ -272,6 +272,7 @@ impl Daemon {
         let (assign_tx, assign_rx) = watch::channel(None);
         let (coverage_tx, coverage_rx) = watch::channel(monitor::CoverageView::default());
         let (req_tx, req_rx) = mpsc::channel(8);
+        let upload_hold: monitor::UploadHold = Default::default();
         let ingest_pulse = Arc::new(AtomicU64::new(0));
         let energy_pulse = Arc::new(AtomicU64::new(0));
         let energy_active = Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -320,8 +321,13 @@ impl Daemon {
                 model,
                 model_source,
                 resume: resume.clone(),
+                upload_hold: upload_hold.clone(),
             })),
         ));
+        // The policy's first status (the model, the assignment in use) is
+        // there before anyone can ask the API.
+        let mut first = policy.clone();
+        let _ = tokio::time::timeout(Duration::from_secs(5), first.changed()).await;
         tasks.push((
             "flight monitor",
             tokio::spawn(monitor::run(monitor::MonitorParts {
@@ -336,6 +342,7 @@ impl Daemon {
                 min_alt_m: cfg.replan.coverage_min_alt_m,
                 shutdown: shutdown.clone(),
                 resume,
+                upload_hold,
             })),
         ));
         if cfg.gcs.enabled {

@@ -51,7 +51,13 @@ pub struct MonitorParts {
     pub shutdown: Shutdown,
     /// A flight the last daemon left open: carried on if the vehicle still flies it.
     pub resume: Option<super::resume::FlightState>,
+    /// Until when the policy holds the vehicle in LOITER for an upload.
+    pub upload_hold: UploadHold,
 }
+
+/// The policy's own hold for an upload, until a moment: the monitor does
+/// not take it for the vehicle leaving its mission.
+pub type UploadHold = Arc<std::sync::Mutex<Option<std::time::Instant>>>;
 
 struct Monitor {
     p: MonitorParts,
@@ -349,7 +355,10 @@ impl Monitor {
             }
             _ => {}
         }
-        if self.auto && !auto {
+        // Leaving AUTO ends the legs, unless it is the daemon's own short
+        // hold for an upload (the leg around it is tagged `replan` instead).
+        let holding = self.p.upload_hold.lock().is_ok_and(|h| h.is_some_and(|until| now < until));
+        if self.auto && !auto && !holding {
             self.send(ToIngest::LeftMission);
         }
         self.armed = Some(armed);

@@ -198,6 +198,8 @@ pub struct PolicyParts {
     pub model_source: String,
     /// What the previous daemon knew of a flight it left open.
     pub resume: Option<super::resume::FlightState>,
+    /// Tells the monitor that a LOITER is the policy's own hold for an upload.
+    pub upload_hold: super::monitor::UploadHold,
 }
 
 struct Policy {
@@ -1119,6 +1121,11 @@ impl Policy {
                     }
                 };
             if autopilot == Autopilot::ArduPilot && !held {
+                // The heartbeat that shows LOITER comes up to a second late.
+                if let Ok(mut h) = self.p.upload_hold.lock() {
+                    *h = Some(Instant::now() + Duration::from_secs(5));
+                }
+                let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
                 if let Err(e) = command::set_mode_hold(&self.p.link, &self.ccfg).await {
                     outcome = Err(format!("cannot hold position for the upload: {e}"));
                     break;
@@ -1137,7 +1144,12 @@ impl Policy {
         if held {
             match &outcome {
                 Ok(_) => {
-                    if let Err(e) = command::set_mode_auto(&self.p.link, &self.ccfg).await {
+                    let resumed = command::set_mode_auto(&self.p.link, &self.ccfg).await;
+                    // The heartbeat that shows AUTO again comes up to a second late.
+                    if let Ok(mut h) = self.p.upload_hold.lock() {
+                        *h = Some(Instant::now() + Duration::from_millis(2500));
+                    }
+                    if let Err(e) = resumed {
                         return Err(format!(
                             "uploaded, but AUTO was refused after the upload ({e}): the vehicle holds position, switch to AUTO from the ground station"
                         ));
