@@ -294,6 +294,13 @@ pub async fn download(
             Some(MavMessage::MISSION_COUNT(c)) if c.mission_type == mission_type() => {
                 break c.count;
             }
+            // ArduPilot refuses a download while someone uploads (DENIED).
+            Some(MavMessage::MISSION_ACK(a))
+                if a.mission_type == mission_type()
+                    && a.mavtype != apm::MavMissionResult::MAV_MISSION_ACCEPTED =>
+            {
+                return Err(TransferError::Rejected(result_name(a.mavtype)));
+            }
             Some(_) => continue,
             None => {
                 tries += 1;
