@@ -418,3 +418,25 @@ pub async fn join<T: Send + 'static>(h: std::thread::JoinHandle<T>, limit: Durat
     }
     h.join().expect("the thread ran to its end")
 }
+
+/// Our own simulated autopilot (ArduCopter flavour) at SITL's home and
+/// speed, with an observer on a second port: run beside SITL on the same
+/// scenario so the two can be compared report by report.
+pub struct Twin {
+    pub sim: eecpp::sim::SimAutopilot,
+    pub obs: Observer,
+}
+
+impl Twin {
+    pub async fn start(speedup: u32) -> Twin {
+        let sim = eecpp::sim::SimAutopilot::start(eecpp::sim::SimConfig {
+            home: HOME,
+            time_scale: f64::from(speedup),
+            ..eecpp::sim::SimConfig::default()
+        })
+        .await
+        .expect("the simulated autopilot starts");
+        let obs = Observer::attach(sim.add_port().await.expect("a second port")).await;
+        Twin { sim, obs }
+    }
+}

@@ -17,14 +17,10 @@ fn work_dir(name: &str) -> std::path::PathBuf {
     d
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn telemetry_after_the_fix_and_a_mission_round_trip() {
-    let sitl = Sitl::start(10);
-    let link = Link::start(LinkConfig::new(sitl.address(0))).unwrap();
+/// Counts the GLOBAL_POSITION_INTs at 0,0 before the first real one, and
+/// how many of them the link took as a position.
+async fn zeros_before_the_fix(link: &Link) -> (usize, usize) {
     let mut raw = link.subscribe();
-    assert!(link.wait_up(Duration::from_secs(30)).await.is_some(), "{}", sitl.log_tail());
-    assert_eq!(link.target().unwrap().autopilot, Autopilot::ArduPilot);
-    // Before the GPS fix GLOBAL_POSITION_INT says 0,0: not taken as a position.
     let (mut zeros, mut zeros_as_positions) = (0, 0);
     let t0 = std::time::Instant::now();
     while t0.elapsed() < Duration::from_secs(60) {
@@ -40,28 +36,78 @@ async fn telemetry_after_the_fix_and_a_mission_round_trip() {
             }
         }
     }
-    assert!(zeros > 0, "SITL reported 0,0 before its fix");
-    assert_eq!(zeros_as_positions, 0);
+    (zeros, zeros_as_positions)
+}
+
+/// What a link sees once the vehicle has a position: (mode, home known, fix type).
+async fn after_the_fix(link: &Link) -> (String, bool, Option<u8>, Option<LatLon>) {
     let mut t = link.telemetry();
     tokio::time::timeout(Duration::from_secs(90), t.wait_for(|t| t.position_ready()))
         .await
         .expect("a position to fly from")
         .unwrap();
     let now = link.telemetry().borrow().clone();
-    let p = now.position.unwrap();
-    assert!(metres(HOME, LatLon { lat: p.lat, lon: p.lon }) < 5.0, "{p:?}");
-    assert!(now.home.is_some() && now.gps_fix.is_some_and(|f| f >= 3), "{now:?}");
-    assert_eq!(now.mode, "STABILIZE", "ArduCopter boots in STABILIZE");
+    let pos = now.position.map(|p| LatLon { lat: p.lat, lon: p.lon });
+    (now.mode.clone(), now.home.is_some(), now.gps_fix, pos)
+}
+
+/// Uploads the mission and waits for MISSION_CURRENT to report it; returns
+/// the `total` the vehicle reports.
+async fn upload_and_total(link: &Link, items: &[eecpp::mission::MissionItem]) -> u16 {
+    let up = upload(link, items, &TransferConfig::default())
+        .await
+        .expect("upload (retried while the storage is not ready)");
+    assert_eq!(up.items, items.len());
+    let mut t = link.telemetry();
+    let n = items.len();
+    tokio::time::timeout(Duration::from_secs(10), t.wait_for(|t| t.mission_items() == Some(n)))
+        .await
+        .expect("MISSION_CURRENT reports the mission")
+        .unwrap();
+    link.telemetry().borrow().mission_total.expect("a total")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn telemetry_after_the_fix_and_a_mission_round_trip() {
+    let sitl = Sitl::start(10);
+    let twin = Twin::start(10).await;
+    let link = Link::start(LinkConfig::new(sitl.address(0))).unwrap();
+    let sim_link = Link::start(LinkConfig::new(twin.sim.address())).unwrap();
+    assert!(link.wait_up(Duration::from_secs(30)).await.is_some(), "{}", sitl.log_tail());
+    assert!(sim_link.wait_up(Duration::from_secs(10)).await.is_some());
+    assert_eq!(link.target().unwrap().autopilot, Autopilot::ArduPilot);
+    assert_eq!(sim_link.target().unwrap().autopilot, Autopilot::ArduPilot);
+    // Before the GPS fix GLOBAL_POSITION_INT says 0,0: not taken as a
+    // position; our simulator does the same.
+    let ((zeros, taken), (sim_zeros, sim_taken)) =
+        tokio::join!(zeros_before_the_fix(&link), zeros_before_the_fix(&sim_link));
+    println!("0,0 before the fix: SITL {zeros}, simulator {sim_zeros}");
+    assert!(zeros > 0, "SITL reported 0,0 before its fix");
+    assert!(sim_zeros > 0, "the simulator reports 0,0 before its fix, as SITL does");
+    assert_eq!((taken, sim_taken), (0, 0));
+    let ((mode, home, fix, pos), (sim_mode, sim_home, sim_fix, _)) =
+        tokio::join!(after_the_fix(&link), after_the_fix(&sim_link));
+    let p = pos.unwrap();
+    assert!(metres(HOME, p) < 5.0, "{p:?}");
+    assert!(home && fix.is_some_and(|f| f >= 3), "home {home}, fix {fix:?}");
+    assert_eq!(mode, "STABILIZE", "ArduCopter boots in STABILIZE");
+    assert_eq!(
+        (sim_mode.as_str(), sim_home, sim_fix.is_some_and(|f| f >= 3)),
+        (mode.as_str(), home, true),
+        "the simulator after its fix reports as SITL does"
+    );
 
     // A mission up and down: every item as sent, positions within 1 cm.
     let dir = work_dir("roundtrip");
     let plan = plan_survey(&dir, "small", SMALL, 10.0);
     let m = read_wpl(&std::fs::read_to_string(plan.join("drone-1.waypoints")).unwrap()).unwrap();
     let items = items_for(&m, Autopilot::ArduPilot);
-    let up = upload(&link, &items, &TransferConfig::default())
-        .await
-        .expect("upload (retried while the storage is not ready)");
-    assert_eq!(up.items, items.len());
+    // MISSION_CURRENT's total is the last sequence number: the items held.
+    let (total, sim_total) =
+        tokio::join!(upload_and_total(&link, &items), upload_and_total(&sim_link, &items));
+    println!("{} items: MISSION_CURRENT.total SITL {total}, simulator {sim_total}", items.len());
+    assert_eq!(total, items.len() as u16 - 1);
+    assert_eq!(sim_total, total, "the simulator's total means what ArduCopter's does");
     let (back, _) = download(&link, &TransferConfig::default()).await.expect("download");
     assert_eq!(back.len(), items.len());
     for (k, (a, b)) in items.iter().zip(&back).enumerate().skip(1) {
@@ -73,15 +119,8 @@ async fn telemetry_after_the_fix_and_a_mission_round_trip() {
             assert_eq!(a.frame, b.frame, "item {k} frame");
         }
     }
-    // MISSION_CURRENT's total is the last sequence number: the items held.
-    let mut t = link.telemetry();
-    let n = items.len();
-    tokio::time::timeout(Duration::from_secs(10), t.wait_for(|t| t.mission_items() == Some(n)))
-        .await
-        .expect("MISSION_CURRENT reports the mission")
-        .unwrap();
-    assert_eq!(link.telemetry().borrow().mission_total, Some(n as u16 - 1));
     link.shutdown();
+    sim_link.shutdown();
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -113,6 +152,9 @@ async fn mav_fly_from_a_cold_boot_and_again_while_still_in_auto() {
     // arming for want of a position; `fly` waits them out.
     let first = mav_fly(&sitl.address(0), &mission);
     let obs = Observer::attach(sitl.address(2)).await;
+    // The same flight on our simulator, beside it, for comparison.
+    let twin = Twin::start(10).await;
+    let twin_first = mav_fly(&twin.sim.address(), &mission);
     let (ok, out, err) = join(first, Duration::from_secs(240)).await;
     assert!(ok, "first flight failed:\n{out}\n{err}\n{}", sitl.log_tail());
     assert!(out.contains("landed and disarmed"), "{out}");
@@ -138,6 +180,13 @@ async fn mav_fly_from_a_cold_boot_and_again_while_still_in_auto() {
     want.push(items.len() as u16 - 1);
     assert_eq!(reached, want, "REACHED as ArduCopter coalesces it");
     assert!(!obs.snapshot(|r| r.armed), "disarmed after landing");
+    let (ok, twin_out, err) = join(twin_first, Duration::from_secs(240)).await;
+    assert!(ok, "the simulator's first flight failed:\n{twin_out}\n{err}");
+    let (twin_reached, twin_texts) = twin.obs.snapshot(|r| (r.reached.clone(), r.texts.len()));
+    println!("simulator: REACHED {twin_reached:?}; {twin_texts} STATUSTEXTs");
+    assert_eq!(twin_reached, reached, "the simulator reports REACHED as SITL did");
+    assert_eq!(twin.obs.link.telemetry().borrow().mode, "AUTO", "the simulator stays in AUTO too");
+    let twin_second = mav_fly(&twin.sim.address(), &mission);
     // Again at once: the vehicle is still in AUTO, which is not armable.
     assert_eq!(obs.link.telemetry().borrow().mode, "AUTO");
     obs.snapshot(|_| ());
@@ -149,6 +198,12 @@ async fn mav_fly_from_a_cold_boot_and_again_while_still_in_auto() {
     let misses = closest_approaches(&obs, &waypoints);
     assert!(misses.iter().all(|&d| d < 2.0), "second flight: {misses:?}");
     println!("second flight: {out}");
+    let (ok, twin_out, err) = join(twin_second, Duration::from_secs(240)).await;
+    assert!(ok, "the simulator's second flight failed:\n{twin_out}\n{err}");
+    assert!(
+        twin_out.contains("was in AUTO"),
+        "the simulator refuses to arm in AUTO too: {twin_out}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -165,6 +220,8 @@ async fn a_start_that_fails_leaves_the_motors_disarmed_with_ardupilots_reason() 
     std::fs::write(&broken, eecpp::mission::write_wpl(&m)).unwrap();
     let run = mav_fly(&sitl.address(0), &broken);
     let obs = Observer::attach(sitl.address(2)).await;
+    let twin = Twin::start(10).await;
+    let twin_run = mav_fly(&twin.sim.address(), &broken);
     let (ok, out, err) = join(run, Duration::from_secs(240)).await;
     assert!(!ok, "the start must fail: {out}");
     assert!(err.contains("Missing Takeoff Cmd"), "ArduPilot's own reason: {err}");
@@ -172,5 +229,12 @@ async fn a_start_that_fails_leaves_the_motors_disarmed_with_ardupilots_reason() 
     tokio::time::sleep(Duration::from_secs(2)).await;
     assert!(!obs.link.telemetry().borrow().armed, "the vehicle reports itself disarmed");
     println!("{err}");
+    let (ok, _, twin_err) = join(twin_run, Duration::from_secs(240)).await;
+    assert!(
+        !ok && twin_err.contains("Missing Takeoff Cmd"),
+        "the simulator gives SITL's reason: {twin_err}"
+    );
+    assert!(twin_err.contains("disarmed again"), "{twin_err}");
+    assert!(!twin.obs.link.telemetry().borrow().armed);
     let _ = std::fs::remove_dir_all(&dir);
 }
