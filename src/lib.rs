@@ -37,6 +37,7 @@ pub mod cli;
 pub mod clock;
 pub mod daemon;
 pub mod energy;
+pub mod limited;
 pub mod mav;
 pub mod mission;
 pub mod picture;

@@ -62,7 +62,15 @@ pub fn svg_to_png(svg: &str, scale: f32) -> Result<Vec<u8>, RenderError> {
 /// Writes `svg` to `path`: as the SVG text itself, or rendered when the
 /// path ends in `.png` (at twice the SVG's size, crisp when printed).
 pub fn write_picture(path: &Path, svg: &str) -> anyhow::Result<()> {
-    let is_png = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let is_png = match ext.as_deref() {
+        Some("png") => true,
+        Some("svg") => false,
+        _ => anyhow::bail!(
+            "{}: the picture's format comes from its extension: use .svg or .png",
+            path.display()
+        ),
+    };
     let bytes = if is_png {
         svg_to_png(svg, 2.0).map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", path.display()))?
     } else {

@@ -290,3 +290,60 @@ fn a_daemon_told_to_use_the_adc_refuses_to_start_without_it_or_falls_back() {
     assert!(err.contains("using the autopilot's battery monitor"), "{err}");
     assert!(out.status.success(), "{err}");
 }
+
+#[test]
+fn out_of_range_numbers_and_huge_inputs_are_refused_at_once() {
+    let area = "config/examples/area4.txt";
+    // λ, γ and the cell size outside what any drone flies: named with the range.
+    fails_with(
+        &["plan", "--map", area, "--lambda", "1e8", "--time-ms", "100"],
+        "lambda (kJ/m) = 100000000",
+    );
+    fails_with(&["plan", "--map", area, "--lambda", "1e308"], "from 0.001 to 10");
+    fails_with(&["plan", "--map", area, "--gamma", "1e308"], "gamma (kJ/deg)");
+    fails_with(&["plan", "--map", area, "--cell-m", "1e9"], "use 0.1 to 1000 m");
+    fails_with(&["plan", "--map", area, "--cell-m", "1e308"], "--cell-m");
+    // Fleets larger than the area, before anything is allocated for them.
+    fails_with(&["plan", "--map", area, "--drones", "18446744073709551615"], "drones but only");
+    fails_with(&["plan", "--map", area, "--drones", "5000000000"], "drones but only");
+    // A file that never ends.
+    fails_with(&["plan", "--map", "/dev/zero"], "larger than");
+    let cfg = tmp("token.toml", "[api]\ntoken_file = \"/nonexistent/eecpp-token\"\n");
+    fails_with(&["daemon", "--config", cfg.to_str().unwrap(), "--check"], "api.token_file");
+}
+
+#[test]
+fn southern_and_western_coordinates_need_no_equals_sign() {
+    let out = eecpp(&[
+        "plan",
+        "--map",
+        "config/examples/area4.txt",
+        "--origin",
+        "-33.8688,151.2093",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let dir = std::env::temp_dir().join(format!("eecpp-cli-south-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = eecpp(&[
+        "calibrate",
+        "plan",
+        "--home",
+        "-33.8688,-70.2093",
+        "--out",
+        dir.join("calib.plan").to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn a_geojson_near_a_pole_is_questioned() {
+    // [lat, lon] written where GeoJSON wants [lon, lat]: Buffalo lands in Antarctica.
+    let swapped = tmp(
+        "swapped.geojson",
+        r#"{"type":"Polygon","coordinates":[[[43.000,-78.790],[43.005,-78.790],[43.005,-78.789],[43.000,-78.789],[43.000,-78.790]]]}"#,
+    );
+    let out = eecpp(&["plan", "--map", swapped.to_str().unwrap(), "--json"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("inside a polar circle") && err.contains("swapped"), "{err}");
+}

@@ -207,11 +207,11 @@ fn http(method: &str, url: &str, token: Option<&str>) -> (u16, String, Option<St
         ureq::Agent::config_builder().http_status_as_error(false).build().into();
     let r = match method {
         "POST" => {
-            let mut q = agent.post(url);
+            let mut q = agent.post(url).header("Content-Type", "application/json");
             if let Some(t) = token {
                 q = q.header("Authorization", format!("Bearer {t}"));
             }
-            q.send_empty()
+            q.send("{}")
         }
         _ => {
             let mut q = agent.get(url);
@@ -350,7 +350,11 @@ fn an_assignment_given_through_the_api_is_checked_kept_and_used() {
     // Not an assignment: 400, with what is wrong.
     let agent: ureq::Agent =
         ureq::Agent::config_builder().http_status_as_error(false).build().into();
-    let mut resp = agent.post(format!("{base}/assignment")).send("{\"format\": 7}").unwrap();
+    let mut resp = agent
+        .post(format!("{base}/assignment"))
+        .header("Content-Type", "application/json")
+        .send("{\"format\": 7}")
+        .unwrap();
     assert_eq!(resp.status().as_u16(), 400);
     assert!(resp.body_mut().read_to_string().unwrap().contains("the uploaded assignment"));
     // A bad file is named by the CLI before anything is sent.
@@ -518,4 +522,134 @@ fn a_flight_measured_by_the_autopilot_alone_fits_and_logs_like_the_adc() {
         legs.iter().all(|s| s.source == Some(eecpp::store::EnergySource::Autopilot)),
         "{legs:?}"
     );
+}
+
+/// One raw HTTP/1.1 exchange (so the test controls every header).
+fn raw_http(addr: std::net::SocketAddr, request: &str) -> String {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(std::time::Duration::from_secs(10))).unwrap();
+    s.write_all(request.as_bytes()).unwrap();
+    let mut out = String::new();
+    let _ = s.read_to_string(&mut out);
+    out
+}
+
+#[test]
+fn a_web_page_cannot_drive_the_api_even_on_loopback_without_a_token() {
+    let dir = temp_dir("csrf");
+    let rt = runtime();
+    let mut cfg = sim_config(&dir.join("store"));
+    cfg.link.address = "tcpout:127.0.0.1:9".into();
+    cfg.api.bind = "127.0.0.1:0".into();
+    let d = rt.block_on(common::idle_daemon(cfg)).unwrap();
+    let addr = d.api_addr.unwrap();
+    let host = format!("127.0.0.1:{}", addr.port());
+    let body = r#"{"plan": {}, "legs": [], "start": true}"#;
+    let post = |headers: &str| {
+        raw_http(
+            addr,
+            &format!(
+                "POST /calibration HTTP/1.1\r\n{headers}Content-Length: {}\r\nConnection: close\r\n\r\n{body}",
+                body.len()
+            ),
+        )
+    };
+    // What a page on another site can send without a preflight: text/plain, its Origin.
+    let r = post(&format!(
+        "Host: {host}\r\nOrigin: http://evil.example\r\nContent-Type: text/plain\r\n"
+    ));
+    assert!(r.starts_with("HTTP/1.1 403"), "{r}");
+    assert!(r.contains("Origin"), "{r}");
+    // A form post without an Origin: not JSON, refused.
+    let r = post(&format!("Host: {host}\r\nContent-Type: application/x-www-form-urlencoded\r\n"));
+    assert!(r.starts_with("HTTP/1.1 415"), "{r}");
+    // DNS rebinding: the page's own name pointed at 127.0.0.1.
+    let r = post("Host: evil.example\r\nContent-Type: application/json\r\n");
+    assert!(r.starts_with("HTTP/1.1 421"), "{r}");
+    // Reading from a foreign page is refused too.
+    let r = raw_http(
+        addr,
+        &format!(
+            "GET /flights HTTP/1.1\r\nHost: {host}\r\nOrigin: null\r\nConnection: close\r\n\r\n"
+        ),
+    );
+    assert!(r.starts_with("HTTP/1.1 403"), "{r}");
+    // Our own clients pass: the body reaches the handler (and is judged there).
+    let r = post(&format!("Host: {host}\r\nContent-Type: application/json\r\n"));
+    assert!(r.starts_with("HTTP/1.1 400"), "{r}");
+    assert!(r.contains("plan"), "{r}");
+    let r = raw_http(
+        addr,
+        &format!(
+            "GET /flights HTTP/1.1\r\nHost: localhost:{}\r\nConnection: close\r\n\r\n",
+            addr.port()
+        ),
+    );
+    assert!(r.starts_with("HTTP/1.1 200"), "{r}");
+    rt.block_on(d.shutdown());
+}
+
+#[test]
+fn idle_and_slow_connections_cannot_hold_the_api() {
+    use std::io::{Read, Write};
+    use std::time::{Duration, Instant};
+    let dir = temp_dir("idle");
+    let rt = runtime();
+    let mut cfg = sim_config(&dir.join("store"));
+    cfg.link.address = "tcpout:127.0.0.1:9".into();
+    cfg.api.bind = "127.0.0.1:0".into();
+    cfg.api.max_connections = 16;
+    cfg.api.request_timeout_s = 1.0;
+    let d = rt.block_on(common::idle_daemon(cfg)).unwrap();
+    let addr = d.api_addr.unwrap();
+    let fds = || std::fs::read_dir("/proc/self/fd").map_or(0, |d| d.count());
+    let before = fds();
+    // 60 connections that send nothing, and one that trickles its headers.
+    let mut idle: Vec<std::net::TcpStream> =
+        (0..60).map(|_| std::net::TcpStream::connect(addr).unwrap()).collect();
+    let mut slow = std::net::TcpStream::connect(addr).unwrap();
+    let t0 = Instant::now();
+    let mut slow_closed = None;
+    for chunk in ["GET /status HTTP/1.1\r\n", "Host: 127", ".0.0.1\r\n", "X-A: 1\r\n", "X-B: 2\r\n"]
+    {
+        if slow.write_all(chunk.as_bytes()).is_err() {
+            slow_closed = Some(t0.elapsed());
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(400));
+    }
+    // The server closes every one of them: at once beyond the cap, within
+    // the request timeout otherwise.
+    let mut buf = [0u8; 64];
+    for s in &mut idle {
+        s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+        let n = s.read(&mut buf);
+        assert!(
+            matches!(n, Ok(0)) || n.is_err_and(|e| e.kind() == std::io::ErrorKind::ConnectionReset),
+            "an idle connection was closed by the server"
+        );
+    }
+    let closed_by = t0.elapsed();
+    slow.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let slow_read = slow.read(&mut buf);
+    assert!(
+        slow_closed.is_some() || matches!(slow_read, Ok(0)) || slow_read.is_err(),
+        "the slow sender was cut off"
+    );
+    assert!(closed_by < Duration::from_secs(4), "closed within {closed_by:?}");
+    // Meanwhile the API answers its own clients again, and holds no extra descriptors.
+    let host = format!("127.0.0.1:{}", addr.port());
+    let r = raw_http(
+        addr,
+        &format!("GET /status HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"),
+    );
+    assert!(r.starts_with("HTTP/1.1 200"), "{r}");
+    drop(idle);
+    drop(slow);
+    std::thread::sleep(Duration::from_millis(300));
+    let after = fds();
+    assert!(after <= before + 2, "descriptors: {before} before, {after} after");
+    println!("61 idle or slow connections closed within {closed_by:?}; fds {before} → {after}");
+    rt.block_on(d.shutdown());
 }

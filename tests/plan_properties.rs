@@ -128,3 +128,44 @@ fn lkhd_never_loses_to_its_baselines_on_obstacle_maps() {
         assert!(lkhd <= dls + 1e-9, "seed {seed}: LKH-D {lkhd} vs DLS {dls}");
     }
 }
+
+#[test]
+fn the_search_stops_on_time_whatever_the_energy_scale() {
+    // λ a hundred million times the paper's (past what the CLI accepts,
+    // built directly): rounding noise exceeds any absolute threshold, and
+    // the search must still end, within its time budget.
+    let g = eecpp::area::parse_ascii(
+        "t",
+        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/examples/area4.txt"))
+            .unwrap(),
+        10.0,
+        Neighbourhood::Eight,
+    )
+    .unwrap();
+    let start = g.grid.free_cells()[0];
+    for scale in [1e8, 1e12] {
+        let model =
+            EnergyModel { lambda_kj_per_m: 0.1164 * scale, gamma_kj_per_deg: 0.0173 * scale };
+        let p = Problem::closed_tour(&g.grid, start, model).unwrap();
+        let opts = SolveOptions {
+            algo: Algo::Lkhd,
+            lkhd: LkhdOptions {
+                time_limit: Some(std::time::Duration::from_millis(300)),
+                ..LkhdOptions::default()
+            },
+            dls_depth: 6,
+        };
+        let (tx, rx) = std::sync::mpsc::channel();
+        let p2 = p.clone();
+        std::thread::scope(|s| {
+            s.spawn(move || {
+                let _ = tx.send(solve(&p2, &opts));
+            });
+            let sol = rx
+                .recv_timeout(std::time::Duration::from_secs(60))
+                .expect("the search ended (a budget of 300 ms, waited 60 s)")
+                .unwrap();
+            check_solution(&g.grid, start, &sol, &model);
+        });
+    }
+}

@@ -72,18 +72,24 @@ impl Default for LoadOptions {
     }
 }
 
+/// Cell sides the planner accepts, metres.
+pub const CELL_M_RANGE: (f64, f64) = (0.1, 1000.0);
+
 /// Loads an area file by extension: `.geojson`/`.json` GeoJSON, `.plan`
 /// QGroundControl plan (geofence), anything else an ASCII map.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Area, AreaError> {
     let name = path.display().to_string();
-    if !(opts.cell_m.is_finite() && opts.cell_m > 0.0) {
+    if !(opts.cell_m.is_finite() && (CELL_M_RANGE.0..=CELL_M_RANGE.1).contains(&opts.cell_m)) {
         return Err(AreaError::new(
             "--cell-m",
             None,
-            format!("cell size {} m is not valid: it must be > 0 (e.g. 10)", opts.cell_m),
+            format!(
+                "cell size {} m is not valid: use {} to {} m (e.g. 10)",
+                opts.cell_m, CELL_M_RANGE.0, CELL_M_RANGE.1
+            ),
         ));
     }
-    let text = std::fs::read_to_string(path)
+    let text = crate::limited::read_text(path, crate::limited::AREA_BYTES)
         .map_err(|e| AreaError::new(&name, None, format!("cannot read the area file: {e}")))?;
     let ext =
         path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();

@@ -25,11 +25,24 @@ impl ApiClient {
         path: &str,
         r: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
     ) -> Result<String> {
+        self.finish_with_headers(path, r).map(|(body, _)| body)
+    }
+
+    /// The body (any size: flight exports can be large) and the headers of
+    /// a successful answer; an error naming the API otherwise.
+    fn finish_with_headers(
+        &self,
+        path: &str,
+        r: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
+    ) -> Result<(String, ureq::http::HeaderMap)> {
         let mut resp = r.map_err(|e| {
             anyhow!("cannot reach the daemon's API at {}: {e} (is `eecpp daemon` running? see api.bind)", self.base)
         })?;
         let status = resp.status();
-        let body = resp.body_mut().read_to_string().unwrap_or_default();
+        let body =
+            resp.body_mut().with_config().limit(u64::MAX).read_to_string().map_err(|e| {
+                anyhow!("{}{path}: the answer could not be read whole: {e}", self.base)
+            })?;
         if status.as_u16() == 401 {
             bail!("{}{path}: the daemon wants a bearer token (--token or EECPP_TOKEN)", self.base);
         }
@@ -40,16 +53,21 @@ impl ApiClient {
                 .unwrap_or(body);
             bail!("{}{path}: {} {msg}", self.base, status.as_u16());
         }
-        Ok(body)
+        Ok((body, resp.headers().clone()))
     }
 
     /// GETs `path` and returns the body.
     pub fn get(&self, path: &str) -> Result<String> {
+        self.get_with_headers(path).map(|(body, _)| body)
+    }
+
+    /// GETs `path` and returns the body and the answer's headers.
+    pub fn get_with_headers(&self, path: &str) -> Result<(String, ureq::http::HeaderMap)> {
         let mut req = Self::agent().get(format!("{}{path}", self.base));
         if let Some(t) = &self.token {
             req = req.header("Authorization", format!("Bearer {t}"));
         }
-        self.finish(path, req.call())
+        self.finish_with_headers(path, req.call())
     }
 
     /// POSTs a JSON body to `path` and returns the body (waits up to 90 s).
@@ -67,12 +85,14 @@ impl ApiClient {
         self.finish(path, req.send(body.to_string()))
     }
 
-    /// POSTs nothing to `path` and returns the body.
+    /// POSTs an empty JSON object to `path` and returns the body.
     pub fn post(&self, path: &str) -> Result<String> {
-        let mut req = Self::agent().post(format!("{}{path}", self.base));
+        let mut req = Self::agent()
+            .post(format!("{}{path}", self.base))
+            .header("Content-Type", "application/json");
         if let Some(t) = &self.token {
             req = req.header("Authorization", format!("Bearer {t}"));
         }
-        self.finish(path, req.send_empty())
+        self.finish(path, req.send("{}"))
     }
 }

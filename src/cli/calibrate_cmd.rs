@@ -31,7 +31,7 @@ pub enum CalibrateCommand {
 #[derive(Args, Debug)]
 pub struct PlanArgs {
     /// Launch point LAT,LON.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub home: String,
     /// Repetitions of every pattern (fly the plan again to add more: `fit` uses every flight).
     #[arg(long, default_value_t = 3)]
@@ -169,13 +169,14 @@ fn run_plan(a: &PlanArgs) -> Result<()> {
 
 /// Reads a calibration mission and its leg table and checks them together.
 pub fn read_plan(plan: &Path) -> Result<(serde_json::Value, LegTable)> {
-    let text =
-        std::fs::read_to_string(plan).with_context(|| format!("reading {}", plan.display()))?;
+    let text = crate::limited::read_text(plan, crate::limited::PLAN_BYTES)
+        .with_context(|| format!("reading {}", plan.display()))?;
     let mission = read_qgc_plan(&text).map_err(|e| anyhow!("{}: {e}", plan.display()))?;
     let legs = legs_path(plan);
-    let ltext = std::fs::read_to_string(&legs).with_context(|| {
-        format!("reading {} (written by `calibrate plan` next to the mission)", legs.display())
-    })?;
+    let ltext =
+        crate::limited::read_text(&legs, crate::limited::PLAN_BYTES).with_context(|| {
+            format!("reading {} (written by `calibrate plan` next to the mission)", legs.display())
+        })?;
     let table: LegTable =
         serde_json::from_str(&ltext).map_err(|e| anyhow!("{}: {e}", legs.display()))?;
     calib::check(&mission, &table)

@@ -481,7 +481,7 @@ pub fn run_replan(args: &StatusArgs) -> Result<()> {
 }
 
 pub fn run_assign(args: &AssignArgs) -> Result<()> {
-    let text = std::fs::read_to_string(&args.file)
+    let text = crate::limited::read_text(&args.file, crate::limited::PLAN_BYTES)
         .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", args.file.display()))?;
     // Checked here first, so a bad file is named before anything is sent.
     let name = args.file.display().to_string();

@@ -55,6 +55,13 @@ pub enum LogsCommand {
         #[arg(long)]
         fsize_limit: Option<u64>,
     },
+    /// Test helper: open the store (repairing it) and print what opening found, as JSON.
+    #[command(name = "__open", hide = true)]
+    Open {
+        /// Limit file sizes (RLIMIT_FSIZE) so that repairs cannot be written.
+        #[arg(long)]
+        fsize_limit: Option<u64>,
+    },
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -70,7 +77,7 @@ pub enum What {
 }
 
 fn open(dir: &std::path::Path) -> Result<Store> {
-    let (store, report) = Store::open(StoreConfig::new(dir))?;
+    let (store, report) = Store::open(StoreConfig { create: false, ..StoreConfig::new(dir) })?;
     if !report.recovered.is_empty() {
         eprintln!(
             "note: closed interrupted flight(s) {:?} with totals recomputed from their samples",
@@ -82,16 +89,38 @@ fn open(dir: &std::path::Path) -> Result<Store> {
     }
     if report.truncated_bytes > 0 {
         eprintln!(
-            "note: cut {} bytes of torn data from the end of flight logs",
-            report.truncated_bytes
+            "note: cut {} bytes of torn data from the end of flight logs (kept in {})",
+            report.truncated_bytes,
+            report.torn_kept.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        );
+    }
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    if !report.fits_damaged.is_empty() {
+        eprintln!(
+            "warning: fits.log: damaged at {} (read past; every intact fit kept)",
+            ranges(&report.fits_damaged)
         );
     }
     Ok(store)
 }
 
-/// While the daemon runs it holds the store: ask its API instead.
+/// Damaged ranges as `start..end` byte offsets.
+fn ranges(d: &[crate::store::Damage]) -> String {
+    d.iter().map(|d| format!("bytes {}..{}", d.start, d.end)).collect::<Vec<_>>().join(", ")
+}
+
+/// While the daemon runs it holds the store: ask the API of the daemon
+/// holding *that* store (its address is in the store's lock file).
 fn via_api(args: &LogsArgs) -> Result<()> {
-    let api = super::daemon_cmd::fallback_client();
+    let Some(base) = Store::holder_api(&args.store) else {
+        bail!(
+            "the energy store {} is held by a process that serves no API (an eecpp logs or calibrate command?); try again when it ends",
+            args.store.display()
+        );
+    };
+    let api = super::api_client::ApiClient { base, token: std::env::var("EECPP_TOKEN").ok() };
     eprintln!("note: the daemon holds {}; asking its API at {}", args.store.display(), api.base);
     match &args.command {
         LogsCommand::List { json } => {
@@ -109,13 +138,20 @@ fn via_api(args: &LogsArgs) -> Result<()> {
                 What::Samples => "samples",
                 What::Segments => "segments",
             };
-            let body = api.get(&format!("/flights/{flight}/{which}.csv"))?;
+            let (body, headers) =
+                api.get_with_headers(&format!("/flights/{flight}/{which}.csv"))?;
             match out {
                 Some(p) => std::fs::write(p, body)
                     .map_err(|e| anyhow!("cannot write {}: {e}", p.display()))?,
                 None => print!("{body}"),
             }
-            Ok(())
+            match headers.get(crate::daemon::api::DAMAGED.as_str()).and_then(|v| v.to_str().ok()) {
+                Some(ranges) => Err(super::Incomplete(format!(
+                    "flight {flight}: its log has damaged byte ranges {ranges}; every intact frame was exported"
+                ))
+                .into()),
+                None => Ok(()),
+            }
         }
         _ => bail!(
             "the daemon holds the store {} and its API serves only `list` and CSV `export`; stop the daemon (systemctl stop eecpp) for the rest",
@@ -142,13 +178,37 @@ fn print_list(flights: &[crate::store::FlightMeta]) {
             if m.recovered { "(recovered) " } else { "" },
             m.note
         );
+        if !m.damaged.is_empty() {
+            println!(
+                "{:>6}  damaged: {} B at {} (read past; every intact frame kept)",
+                "",
+                m.damaged_bytes(),
+                ranges(&m.damaged)
+            );
+        }
     }
+}
+
+/// The error for an export that left out a damaged range.
+fn damage_warning(data: &crate::store::FlightData) -> Option<super::Incomplete> {
+    let m = &data.meta;
+    if m.damaged.is_empty() {
+        return None;
+    }
+    let lost = m.totals.map(|t| t.samples.saturating_sub(data.samples.len() as u64));
+    Some(super::Incomplete(format!(
+        "flight {}: {} B of its log are damaged ({}){}; every intact frame was exported",
+        m.id,
+        m.damaged_bytes(),
+        ranges(&m.damaged),
+        lost.map_or(String::new(), |n| format!(", {n} samples lost with them"))
+    )))
 }
 
 pub fn run(args: &LogsArgs) -> Result<()> {
     match run_direct(args) {
         Err(e)
-            if !matches!(args.command, LogsCommand::Writer { .. })
+            if !matches!(args.command, LogsCommand::Writer { .. } | LogsCommand::Open { .. })
                 && e.downcast_ref::<crate::store::StoreError>()
                     .is_some_and(|s| matches!(s, crate::store::StoreError::Busy { .. })) =>
         {
@@ -163,6 +223,9 @@ fn run_direct(args: &LogsArgs) -> Result<()> {
         LogsCommand::List { json } => {
             let store = open(&args.store)?;
             let flights = store.flights()?;
+            for u in store.unreadable() {
+                eprintln!("unreadable: {}: {} (left untouched)", u.file.display(), u.reason);
+            }
             if *json {
                 println!("{}", serde_json::to_string_pretty(&flights)?);
                 return Ok(());
@@ -186,7 +249,10 @@ fn run_direct(args: &LogsArgs) -> Result<()> {
                 (What::Segments, Format::Csv) => export::segments_csv(&data.segments, sink)?,
                 (What::Segments, Format::Jsonl) => export::segments_jsonl(&data.segments, sink)?,
             }
-            Ok(())
+            match damage_warning(&data) {
+                Some(w) => Err(w.into()),
+                None => Ok(()),
+            }
         }
         LogsCommand::Plot { flight, out } => {
             let store = open(&args.store)?;
@@ -200,10 +266,22 @@ fn run_direct(args: &LogsArgs) -> Result<()> {
             );
             let svg = power_chart(&title, &data.samples)
                 .map_err(|e| anyhow!("drawing the chart: {e}"))?;
-            crate::render::write_picture(out, &svg)
+            crate::render::write_picture(out, &svg)?;
+            match damage_warning(&data) {
+                Some(w) => Err(w.into()),
+                None => Ok(()),
+            }
         }
         LogsCommand::Writer { rate, seconds, fsize_limit } => {
             writer(&args.store, *rate, *seconds, *fsize_limit)
+        }
+        LogsCommand::Open { fsize_limit } => {
+            if let Some(limit) = fsize_limit {
+                limit_file_size(*limit)?;
+            }
+            let (store, report) = Store::open(StoreConfig::new(&args.store))?;
+            println!("{}", serde_json::json!({"report": report, "flights": store.flights()?}));
+            Ok(())
         }
     }
 }

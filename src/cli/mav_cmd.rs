@@ -28,7 +28,7 @@ pub struct SimArgs {
     #[arg(long, default_value_t = 0.0)]
     pub loss: f64,
     /// Home position.
-    #[arg(long, default_value = "43.0008,-78.7890")]
+    #[arg(long, default_value = "43.0008,-78.7890", allow_hyphen_values = true)]
     pub home: String,
     /// Stop after this many seconds (default: run until interrupted).
     #[arg(long)]
@@ -101,8 +101,8 @@ pub fn run_sim(args: &SimArgs) -> Result<()> {
 }
 
 fn load_mission(path: &Path) -> Result<Mission> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = crate::limited::read_text(path, crate::limited::PLAN_BYTES)
+        .with_context(|| format!("reading {}", path.display()))?;
     let m = if path.extension().is_some_and(|e| e == "plan") {
         read_qgc_plan(&text)
     } else {

@@ -103,11 +103,23 @@ pub fn run() -> ExitCode {
             c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
                 || c.downcast_ref::<csv::Error>().is_some_and(|x| matches!(x.kind(), csv::ErrorKind::Io(io) if io.kind() == std::io::ErrorKind::BrokenPipe))
         }) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
+        Err(e) => match e.downcast_ref::<Incomplete>() {
+            Some(i) => {
+                eprintln!("warning: {}", i.0);
+                ExitCode::from(3)
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                ExitCode::from(2)
+            }
+        },
     }
 }
+
+/// Everything that could be done was done, but something is missing from
+/// the output (e.g. a damaged range of a flight log): exit status 3.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Incomplete(pub String);
 
 pub use gen_map::campus_map;

@@ -35,7 +35,7 @@ pub struct PlanArgs {
     pub drones: Option<usize>,
     /// Launch point of a drone, ROW,COL or (geo areas / --origin) LAT,LON; repeat per drone.
     /// One launch point for several drones means they share it.
-    #[arg(long, value_name = "ROW,COL|LAT,LON")]
+    #[arg(long, value_name = "ROW,COL|LAT,LON", allow_hyphen_values = true)]
     pub start: Vec<String>,
     /// Planner for each drone's tour.
     #[arg(long, value_enum, default_value_t = Algo::Lkhd)]
@@ -65,7 +65,7 @@ pub struct PlanArgs {
     #[arg(long, default_value = "inside", value_parser = BoundaryRule::parse)]
     pub boundary: BoundaryRule,
     /// Place an ASCII map on the globe: LAT,LON of its north-west corner.
-    #[arg(long, value_name = "LAT,LON")]
+    #[arg(long, value_name = "LAT,LON", allow_hyphen_values = true)]
     pub origin: Option<String>,
     /// Look-ahead depth of the DLS baseline.
     #[arg(long, default_value_t = 6)]
@@ -110,6 +110,14 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         }
         let p = LatLon::parse(o).map_err(|m| anyhow!("--origin: {m}"))?;
         area.grid = area.grid.clone().georeferenced(0.0, 0.0, Some(LocalFrame::new(p)));
+    }
+    if let Some(f) = area.grid.frame()
+        && f.origin.lat.abs() > 66.6
+    {
+        eprintln!(
+            "note: {} lies at latitude {:.4}, longitude {:.4}, inside a polar circle: if it should be at {:.4}, {:.4}, its coordinates are swapped (GeoJSON lists longitude first)",
+            area.source, f.origin.lat, f.origin.lon, f.origin.lon, f.origin.lat
+        );
     }
     let homes = pick_homes(&area, &args.start, args.drones)?;
     let tours = SolveOptions {
@@ -212,9 +220,16 @@ fn pick_homes(area: &Area, specs: &[String], drones: Option<usize>) -> Result<Ve
             area.source
         );
     }
+    let cells = area.grid.free_cells().len();
     match drones {
         None => Ok(given),
         Some(0) => bail!("--drones 0: at least one drone is needed"),
+        Some(k) if k > cells => {
+            bail!(
+                "--drones {k}: {k} drones but only {cells} free cells in {}; every drone needs at least one cell",
+                area.source
+            )
+        }
         Some(k) if k == given.len() => Ok(given),
         Some(k) if given.len() == 1 => Ok(vec![given[0]; k]),
         Some(k) => bail!(

@@ -1,11 +1,16 @@
 //! The local control API (HTTP/JSON, axum): `GET /status`, `GET /flights`,
 //! `GET /flights/{id}/samples.csv`, `GET /flights/{id}/segments.csv`,
-//! `GET /fit`, `POST /replan`. It binds to loopback unless configured
-//! otherwise; beyond loopback the config must name a bearer token, and when
-//! a token is set every request must carry it (`Authorization: Bearer …`),
-//! or gets 401.
+//! `GET /fit`, `POST /replan`, `POST /assignment`, `POST /calibration`. It
+//! binds to loopback unless configured otherwise; beyond loopback the
+//! config must name a bearer token, and when a token is set every request
+//! must carry it (`Authorization: Bearer …`), or gets 401. Before that,
+//! every request passes [`super::api_guard`] (no browser page can drive
+//! it) and its body must arrive within the server's limits
+//! ([`super::api_server`]).
 
 use super::Shutdown;
+use super::api_guard::RequestPolicy;
+use super::api_server::Limits;
 use super::ingest::EnergyStatus;
 use super::policy::{PolicyStatus, Request};
 use crate::mav::Link;
@@ -33,7 +38,16 @@ pub struct ApiState {
     pub requests: mpsc::Sender<Request>,
     pub token: Option<Arc<str>>,
     pub started: Instant,
+    pub guard: Arc<RequestPolicy>,
+    pub limits: Limits,
 }
+
+/// Response header of a flight export whose log has damaged byte ranges
+/// (`start-end,…`): the body holds every intact frame.
+pub static DAMAGED: header::HeaderName = header::HeaderName::from_static("x-eecpp-damaged");
+
+/// Largest request body accepted (a calibration plan with its leg table).
+const MAX_BODY: usize = 4 << 20;
 
 /// The router with every route and the token check.
 pub fn router(state: ApiState) -> Router {
@@ -53,13 +67,9 @@ pub fn router(state: ApiState) -> Router {
 
 /// Serves until shutdown.
 pub async fn serve(listener: tokio::net::TcpListener, state: ApiState, mut shutdown: Shutdown) {
+    let limits = state.limits;
     let app = router(state);
-    let r = axum::serve(listener, app)
-        .with_graceful_shutdown(async move { shutdown.wait().await })
-        .await;
-    if let Err(e) = r {
-        tracing::error!("the control API stopped: {e}");
-    }
+    super::api_server::serve(listener, app, limits, async move { shutdown.wait().await }).await;
 }
 
 fn same(a: &[u8], b: &[u8]) -> bool {
@@ -73,6 +83,9 @@ async fn authorise(
     req: HttpRequest<Body>,
     next: Next,
 ) -> Response {
+    if let Err(r) = s.guard.check(req.method(), &headers) {
+        return error(r.status, r.message);
+    }
     if let Some(token) = &s.token {
         let given = headers
             .get(header::AUTHORIZATION)
@@ -90,7 +103,25 @@ async fn authorise(
                 .into_response();
         }
     }
-    next.run(req).await
+    // The whole body, within the time limit, before any handler sees it.
+    let (parts, body) = req.into_parts();
+    let bytes =
+        match tokio::time::timeout(s.limits.body, axum::body::to_bytes(body, MAX_BODY)).await {
+            Ok(Ok(b)) => b,
+            Ok(Err(e)) => {
+                return error(
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                    format!("the body could not be read whole (at most {MAX_BODY} bytes): {e}"),
+                );
+            }
+            Err(_) => {
+                return error(
+                    StatusCode::REQUEST_TIMEOUT,
+                    format!("the body did not arrive within {:?}", s.limits.body),
+                );
+            }
+        };
+    next.run(HttpRequest::from_parts(parts, Body::from(bytes))).await
 }
 
 fn error(code: StatusCode, msg: impl Into<String>) -> Response {
@@ -100,7 +131,7 @@ fn error(code: StatusCode, msg: impl Into<String>) -> Response {
 async fn not_found() -> Response {
     error(
         StatusCode::NOT_FOUND,
-        "no such endpoint: GET /status, /flights, /flights/{id}/samples.csv, /flights/{id}/segments.csv, /fit; POST /replan",
+        "no such endpoint: GET /status, /flights, /flights/{id}/samples.csv, /flights/{id}/segments.csv, /fit; POST /replan, /assignment, /calibration",
     )
 }
 
@@ -109,11 +140,13 @@ async fn status(State(s): State<ApiState>) -> Response {
     let energy = s.energy.borrow().clone();
     let policy = s.policy.borrow().clone();
     let store = s.store.clone();
-    let (flights, bytes) = tokio::task::spawn_blocking(move || {
-        (store.flights().map(|f| f.len()).unwrap_or(0), store.bytes_on_disk())
+    let (flights, damaged, bytes, unreadable) = tokio::task::spawn_blocking(move || {
+        let f = store.flights().unwrap_or_default();
+        let damaged: Vec<u64> = f.iter().filter(|m| !m.damaged.is_empty()).map(|m| m.id).collect();
+        (f.len(), damaged, store.bytes_on_disk(), store.unreadable().to_vec())
     })
     .await
-    .unwrap_or((0, 0));
+    .unwrap_or_default();
     axum::Json(json!({
         "version": env!("CARGO_PKG_VERSION"),
         "uptime_s": s.started.elapsed().as_secs_f64(),
@@ -122,7 +155,12 @@ async fn status(State(s): State<ApiState>) -> Response {
         "energy": energy,
         "policy": policy,
         "sampler": s.sampler.report(),
-        "store": {"flights": flights, "bytes": bytes},
+        "store": {
+            "flights": flights,
+            "bytes": bytes,
+            "damaged_flights": damaged,
+            "unreadable": unreadable,
+        },
     }))
     .into_response()
 }
@@ -155,7 +193,7 @@ async fn flight_csv(s: ApiState, id: String, segments: bool) -> Response {
         Err(r) => return r,
     };
     let store = s.store.clone();
-    let out = tokio::task::spawn_blocking(move || -> Result<Vec<u8>, Response> {
+    let out = tokio::task::spawn_blocking(move || -> Result<(Vec<u8>, String), Response> {
         let data = store.read_flight(id).map_err(store_error)?;
         let mut buf = Vec::new();
         let r = if segments {
@@ -164,11 +202,25 @@ async fn flight_csv(s: ApiState, id: String, segments: bool) -> Response {
             export::samples_csv(&data.samples, &mut buf)
         };
         r.map_err(|e| error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
-        Ok(buf)
+        let damaged = data
+            .meta
+            .damaged
+            .iter()
+            .map(|d| format!("{}-{}", d.start, d.end))
+            .collect::<Vec<_>>()
+            .join(",");
+        Ok((buf, damaged))
     })
     .await;
     match out {
-        Ok(Ok(buf)) => ([(header::CONTENT_TYPE, "text/csv")], buf).into_response(),
+        Ok(Ok((buf, damaged))) if damaged.is_empty() => {
+            ([(header::CONTENT_TYPE, "text/csv")], buf).into_response()
+        }
+        // Every intact frame, and which byte ranges of the log were damaged.
+        Ok(Ok((buf, damaged))) => {
+            ([(header::CONTENT_TYPE, "text/csv".to_string()), (DAMAGED.clone(), damaged)], buf)
+                .into_response()
+        }
         Ok(Err(r)) => r,
         Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
     }

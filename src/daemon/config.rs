@@ -236,11 +236,27 @@ pub struct ApiSection {
     pub token: Option<String>,
     /// Or read the token from this file (first line).
     pub token_file: Option<PathBuf>,
+    /// Host names clients may use to reach the API (the `Host` header),
+    /// besides its IP addresses and, on loopback, `localhost`.
+    pub hosts: Vec<String>,
+    /// Connections served at once; more are closed as they arrive.
+    pub max_connections: usize,
+    /// Seconds a request's headers, and then its body, may take to arrive
+    /// (an idle keep-alive connection is closed after this too).
+    pub request_timeout_s: f64,
 }
 
 impl Default for ApiSection {
     fn default() -> Self {
-        ApiSection { enabled: true, bind: "127.0.0.1:8787".into(), token: None, token_file: None }
+        ApiSection {
+            enabled: true,
+            bind: "127.0.0.1:8787".into(),
+            token: None,
+            token_file: None,
+            hosts: Vec::new(),
+            max_connections: 32,
+            request_timeout_s: 10.0,
+        }
     }
 }
 
@@ -268,7 +284,7 @@ fn within(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), FieldError> {
 impl DaemonConfig {
     /// Reads and checks a config file.
     pub fn load(path: &Path) -> Result<DaemonConfig, String> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::limited::read_text(path, crate::limited::CONFIG_BYTES)
             .map_err(|e| format!("{}: cannot read the config: {e}", path.display()))?;
         Self::parse(&text).map_err(|m| format!("{}: {m}", path.display()))
     }
@@ -333,6 +349,10 @@ impl DaemonConfig {
         }
         within("gcs.rate_hz", self.gcs.rate_hz, 0.1, 50.0)?;
         if self.api.enabled {
+            within("api.request_timeout_s", self.api.request_timeout_s, 0.2, 300.0)?;
+            if !(1..=1024).contains(&self.api.max_connections) {
+                return Err(bad("api.max_connections", self.api.max_connections, "use 1..=1024"));
+            }
             let addr: SocketAddr = self.api.bind.parse().map_err(|_| {
                 bad("api.bind", &self.api.bind, "must be IP:PORT, e.g. 127.0.0.1:8787")
             })?;
@@ -348,6 +368,16 @@ impl DaemonConfig {
                 && t.trim().len() < 16
             {
                 return Err(bad("api.token", "(hidden)", "must be at least 16 characters"));
+            }
+            if let Some(p) = &self.api.token_file
+                && self.api.token.is_none()
+                && let Err(e) = self.api_token()
+            {
+                return Err(bad(
+                    "api.token_file",
+                    p.display(),
+                    &format!("{e} (a readable file whose first line is the token)"),
+                ));
             }
         }
         Ok(())

@@ -15,6 +15,8 @@
 //! ```
 
 pub mod api;
+pub mod api_guard;
+pub mod api_server;
 pub mod boot_clock;
 pub mod config;
 pub mod continuation;
@@ -180,6 +182,29 @@ impl Daemon {
         for w in &report.warnings {
             tracing::warn!("store: {w}");
         }
+        for u in &report.unreadable {
+            tracing::warn!(
+                "store: {} cannot be read ({}); left untouched, its id is not reused",
+                u.file.display(),
+                u.reason
+            );
+        }
+        for id in &report.damaged {
+            tracing::warn!("store: flight {id} has damaged ranges (read past; intact frames kept)");
+        }
+        if !report.fits_damaged.is_empty() {
+            tracing::warn!(
+                "store: fits.log has {} damaged range(s) (read past; intact fits kept)",
+                report.fits_damaged.len()
+            );
+        }
+        if !report.torn_kept.is_empty() {
+            tracing::warn!(
+                "store: cut {} bytes of torn tails, kept in {:?}",
+                report.truncated_bytes,
+                report.torn_kept
+            );
+        }
         let store = Arc::new(store);
         let (model, model_source) = starting_model(&cfg, &store);
         let history = recent_segments(&store, cfg.fit.window_flights);
@@ -261,6 +286,16 @@ impl Daemon {
             None
         };
         let api_addr = api_listener.as_ref().and_then(|l| l.local_addr().ok());
+        if let Some(mut a) = api_addr
+            && let Err(e) = {
+                if a.ip().is_unspecified() {
+                    a.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
+                }
+                store.note_holder_api(&format!("http://{a}"))
+            }
+        {
+            tracing::warn!("cannot note the API's address in the store's lock file: {e}");
+        }
 
         let (stop, stop_rx) = watch::channel(false);
         let shutdown = Shutdown(stop_rx);
@@ -368,6 +403,16 @@ impl Daemon {
                 requests: req_tx,
                 token: token.map(Arc::from),
                 started: Instant::now(),
+                guard: Arc::new(api_guard::RequestPolicy {
+                    bind: l.local_addr().map_err(|e| format!("api.bind {}: {e}", cfg.api.bind))?,
+                    hosts: cfg.api.hosts.clone(),
+                }),
+                limits: api_server::Limits {
+                    max_connections: cfg.api.max_connections,
+                    headers: Duration::from_secs_f64(cfg.api.request_timeout_s),
+                    body: Duration::from_secs_f64(cfg.api.request_timeout_s),
+                    ..api_server::Limits::default()
+                },
             };
             tasks.push(("control API", tokio::spawn(api::serve(l, state, shutdown.clone()))));
         }

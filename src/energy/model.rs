@@ -15,9 +15,9 @@ pub struct EnergyModel {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ModelError {
     #[error(
-        "{name} = {value} is not valid: it must be a finite number > 0 (the paper's value is {paper})"
+        "{name} = {value} is not valid: it must be a finite number from {lo} to {hi} (the paper's value is {paper})"
     )]
-    NotPositive { name: &'static str, value: f64, paper: f64 },
+    OutOfRange { name: &'static str, value: f64, lo: f64, hi: f64, paper: f64 },
 }
 
 impl EnergyModel {
@@ -26,14 +26,20 @@ impl EnergyModel {
     /// γ measured on the UB-ANC drone (paper, Fig. 2c).
     pub const PAPER_GAMMA: f64 = 0.0173;
 
+    /// λ a multirotor can have, kJ/m: from a micro drone (1 J/m) to a
+    /// heavy lifter ten times the paper's hundred times over.
+    pub const LAMBDA_RANGE: (f64, f64) = (1e-3, 10.0);
+    /// γ, kJ/deg: a turn from a hundredth of a joule to 1 kJ per degree.
+    pub const GAMMA_RANGE: (f64, f64) = (1e-5, 1.0);
+
     /// The paper's model.
     pub const PAPER: EnergyModel =
         EnergyModel { lambda_kj_per_m: Self::PAPER_LAMBDA, gamma_kj_per_deg: Self::PAPER_GAMMA };
 
     /// A model from user-supplied numbers, refusing zero, negative and non-finite values.
     pub fn new(lambda_kj_per_m: f64, gamma_kj_per_deg: f64) -> Result<Self, ModelError> {
-        check("lambda (kJ/m)", lambda_kj_per_m, Self::PAPER_LAMBDA)?;
-        check("gamma (kJ/deg)", gamma_kj_per_deg, Self::PAPER_GAMMA)?;
+        check("lambda (kJ/m)", lambda_kj_per_m, Self::LAMBDA_RANGE, Self::PAPER_LAMBDA)?;
+        check("gamma (kJ/deg)", gamma_kj_per_deg, Self::GAMMA_RANGE, Self::PAPER_GAMMA)?;
         Ok(EnergyModel { lambda_kj_per_m, gamma_kj_per_deg })
     }
 
@@ -59,11 +65,16 @@ impl Default for EnergyModel {
     }
 }
 
-fn check(name: &'static str, value: f64, paper: f64) -> Result<(), ModelError> {
-    if value.is_finite() && value > 0.0 {
+fn check(
+    name: &'static str,
+    value: f64,
+    (lo, hi): (f64, f64),
+    paper: f64,
+) -> Result<(), ModelError> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
         Ok(())
     } else {
-        Err(ModelError::NotPositive { name, value, paper })
+        Err(ModelError::OutOfRange { name, value, lo, hi, paper })
     }
 }
 
@@ -79,6 +90,10 @@ mod tests {
         let err = EnergyModel::new(0.1, f64::INFINITY).unwrap_err().to_string();
         assert!(err.contains("gamma"), "{err}");
         assert_eq!(EnergyModel::new(0.1164, 0.0173), Ok(EnergyModel::PAPER));
+        // Values no drone has: refused with the range.
+        let err = EnergyModel::new(1e8, 0.0173).unwrap_err().to_string();
+        assert!(err.contains("1e-3") || err.contains("0.001"), "{err}");
+        assert!(EnergyModel::new(0.1, 1e308).is_err());
     }
 
     #[test]

@@ -158,6 +158,19 @@ pub fn is_autopilot(hb: &apm::HEARTBEAT_DATA) -> bool {
             apm::MavType::MAV_TYPE_GCS
                 | apm::MavType::MAV_TYPE_ONBOARD_CONTROLLER
                 | apm::MavType::MAV_TYPE_GIMBAL
+                | apm::MavType::MAV_TYPE_CAMERA
+                | apm::MavType::MAV_TYPE_ADSB
+                | apm::MavType::MAV_TYPE_ANTENNA_TRACKER
+                | apm::MavType::MAV_TYPE_ODID
+                | apm::MavType::MAV_TYPE_SERVO
+                | apm::MavType::MAV_TYPE_BATTERY
+                | apm::MavType::MAV_TYPE_LOG
+                | apm::MavType::MAV_TYPE_OSD
+                | apm::MavType::MAV_TYPE_IMU
+                | apm::MavType::MAV_TYPE_GPS
+                | apm::MavType::MAV_TYPE_WINCH
+                | apm::MavType::MAV_TYPE_GENERIC
+                | apm::MavType::MAV_TYPE_FLARM
         )
 }
 
@@ -224,7 +237,8 @@ impl Telemetry {
     ) -> bool {
         let from_target = self.target.is_none_or(|t| t.system == system);
         match msg {
-            MavMessage::HEARTBEAT(hb) if is_autopilot(hb) && from_target => {
+            // System 0 is the broadcast address, never a vehicle.
+            MavMessage::HEARTBEAT(hb) if system != 0 && is_autopilot(hb) && from_target => {
                 let autopilot = match hb.autopilot {
                     apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA => Autopilot::ArduPilot,
                     apm::MavAutopilot::MAV_AUTOPILOT_PX4 => Autopilot::Px4,

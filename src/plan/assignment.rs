@@ -235,10 +235,12 @@ impl Assignment {
     /// Reads and checks an assignment file.
     pub fn load(path: &std::path::Path) -> Result<Assignment, AssignmentError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| AssignmentError {
-            source_name: name.clone(),
-            field: "(file)".into(),
-            message: format!("cannot read: {e}"),
+        let text = crate::limited::read_text(path, crate::limited::PLAN_BYTES).map_err(|e| {
+            AssignmentError {
+                source_name: name.clone(),
+                field: "(file)".into(),
+                message: format!("cannot read: {e}"),
+            }
         })?;
         Self::parse(&name, &text)
     }

@@ -22,8 +22,17 @@ use smallvec::{SmallVec, smallvec};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-/// Smallest energy change (kJ) counted as an improvement.
+/// Smallest energy change (kJ) counted as an improvement: `EPS`, or for
+/// tours of very large energies `EPS_REL` of the tour (rounding noise grows
+/// with the numbers summed; an absolute threshold alone lets a search
+/// chase noise forever).
 const EPS: f64 = 1e-7;
+const EPS_REL: f64 = 1e-12;
+
+/// The improvement threshold for a tour of `total` kJ.
+pub fn threshold(total: f64) -> f64 {
+    EPS.max(total.abs() * EPS_REL)
+}
 
 /// How hard LKH-D searches.
 #[derive(Clone, Debug)]
@@ -89,6 +98,10 @@ struct Search<'p, 'g, 'o, 'a> {
     or_opt_max: usize,
     /// Positions changed since the tour last matched the best tour.
     dirty: Option<(usize, usize)>,
+    /// Smallest change counted as an improvement (see [`threshold`]).
+    eps: f64,
+    /// The search stops here, wherever it is.
+    deadline: Option<Instant>,
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -137,7 +150,7 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
     /// Whether new links between these cells could possibly beat `old`.
     fn may_gain(&self, old: f64, links: &[(CellId, CellId)]) -> bool {
         let lb: f64 = links.iter().map(|&(a, b)| self.oracle.lower_bound(a, b)).sum();
-        lb < old - EPS
+        lb < old - self.eps
     }
 
     /// What giving up link `i` could save: its cost and the turns at both ends.
@@ -152,7 +165,7 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
         }
         self.stats.evaluations += 1;
         if let Some((segs, e)) = self.tour.two_opt_move(self.oracle, p, q)
-            && e.delta < best.as_ref().map_or(-EPS, |(_, b)| b.delta)
+            && e.delta < best.as_ref().map_or(-self.eps, |(_, b)| b.delta)
         {
             *best = Some((segs, e));
         }
@@ -161,7 +174,7 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
     fn consider(&mut self, segs: Segs, best: &mut Option<(Segs, Evaluation)>) {
         self.stats.evaluations += 1;
         if let Some(e) = self.tour.evaluate(self.oracle, &segs, true) {
-            let bar = best.as_ref().map_or(-EPS, |(_, b)| b.delta);
+            let bar = best.as_ref().map_or(-self.eps, |(_, b)| b.delta);
             if e.delta < bar {
                 *best = Some((segs, e));
             }
@@ -186,11 +199,11 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
             // Succ type: new links (a, c) and (a+, c+); removes the link out of
             // a (when a comes first) or out of c.
             let succ_gain = if i < j { out_gain } else { self.removable(j) };
-            if succ_gain - lb > EPS {
+            if succ_gain - lb > self.eps {
                 self.consider_two_opt(p, q, &mut best);
             }
             let pred_gain = if i > j { in_gain } else { self.removable(j - 1) };
-            if p >= 1 && pred_gain - lb > EPS {
+            if p >= 1 && pred_gain - lb > self.eps {
                 self.consider_two_opt(p - 1, q - 1, &mut best);
             }
         }
@@ -223,7 +236,7 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
                     + if e != s { self.tour.turn_at(e) } else { 0.0 }
                     + self.tour.turn_at(e + 1)
                     - self.oracle.lower_bound(before, after);
-                if taken_out <= EPS {
+                if taken_out <= self.eps {
                     continue;
                 }
                 let mut ends: SmallVec<[CellId; 2]> = smallvec![self.tour.cell(s)];
@@ -239,7 +252,7 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
                         }
                         let room =
                             self.removable(j).max(if j >= 1 { self.removable(j - 1) } else { 0.0 });
-                        if taken_out + room - self.oracle.lower_bound(x, c) <= EPS {
+                        if taken_out + room - self.oracle.lower_bound(x, c) <= self.eps {
                             continue;
                         }
                         // Insert right after c (link c → x) or right before it
@@ -259,7 +272,9 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
                                     && ev.delta
                                         < best
                                             .as_ref()
-                                            .map_or(-EPS, |(_, b): &(Segs, Evaluation)| b.delta)
+                                            .map_or(-self.eps, |(_, b): &(Segs, Evaluation)| {
+                                                b.delta
+                                            })
                                 {
                                     best = Some((segs, ev));
                                 }
@@ -410,8 +425,16 @@ impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
 
     /// Local search until no candidate move improves.
     fn descend(&mut self) {
+        let mut steps = 0u32;
         while let Some(a) = self.queue.pop_front() {
             self.queued[a as usize] = false;
+            steps = steps.wrapping_add(1);
+            if steps.is_multiple_of(64) && self.deadline.is_some_and(|d| Instant::now() >= d) {
+                for c in self.queue.drain(..) {
+                    self.queued[c as usize] = false;
+                }
+                return;
+            }
             let found = self
                 .two_opt(a)
                 .map(|m| (MoveKind::Two, m))
@@ -504,7 +527,10 @@ pub fn improve(
         stats: SearchStats::default(),
         or_opt_max: opts.or_opt_max.max(1),
         dirty: None,
+        eps: 0.0,
+        deadline: opts.time_limit.map(|t| started + t),
     };
+    s.eps = threshold(s.tour.total());
     if s.tour.len() < 4 {
         s.stats.time_to_best = started.elapsed();
         return (s.tour, s.stats);
@@ -531,11 +557,11 @@ pub fn improve(
         }
         s.descend();
         let Some((lo, hi)) = s.dirty.take() else { continue };
-        if s.tour.total() < best.total() - EPS {
+        if s.tour.total() < best.total() - s.eps {
             best.copy_range_from(&s.tour, lo, hi);
             s.stats.improving_kicks += 1;
             s.stats.time_to_best = started.elapsed();
-        } else if opts.accept_equal && s.tour.total() <= best.total() + EPS {
+        } else if opts.accept_equal && s.tour.total() <= best.total() + s.eps {
             best.copy_range_from(&s.tour, lo, hi);
         } else {
             s.tour.copy_range_from(&best, lo, hi);

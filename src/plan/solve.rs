@@ -155,6 +155,12 @@ fn finish(
     let path = tour
         .expand(oracle)
         .ok_or_else(|| PlanError::Invalid("a link of the tour could not be expanded".into()))?;
+    if !tour.total().is_finite() {
+        return Err(PlanError::Invalid(format!(
+            "the tour's energy is not a finite number ({}): λ, γ or the cell size is out of range",
+            tour.total()
+        )));
+    }
     let stats = validate(problem, &path, tour.total())?;
     Ok(Solution {
         algo,

@@ -115,7 +115,7 @@ impl Tour {
         // Re-summing the same links in another order moves the total by
         // rounding noise (~1e-14 kJ): only a real saving counts.
         if let Some(t) = Tour::from_order(problem, oracle, self.cells.clone())
-            && t.total < before - POLISH_MIN_SAVING_KJ
+            && t.total < before - POLISH_MIN_SAVING_KJ.max(before.abs() * 1e-12)
         {
             *self = t;
             return before - self.total;

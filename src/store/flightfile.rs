@@ -93,6 +93,14 @@ pub struct Contents {
     pub file_len: u64,
     /// Frames with a good checksum whose contents could not be decoded (skipped, kept on disk).
     pub bad_frames: u32,
+    /// Damaged byte ranges with intact frames after them (read past, kept
+    /// on disk); a damaged header is the range from 0.
+    pub damaged: Vec<frame::Damage>,
+}
+
+/// Frame kinds a reader resynchronises on after damage.
+fn known_kind(k: u8) -> bool {
+    (kind::OPEN..=kind::AUTOPILOT_SAMPLES).contains(&k)
 }
 
 /// Why a flight file cannot be read.
@@ -147,15 +155,29 @@ pub fn parse(buf: &[u8]) -> Result<Contents, FileError> {
         }
         return Err(FileError::NotALog);
     }
-    if &buf[..8] != MAGIC {
-        return Err(FileError::NotALog);
-    }
-    let version = u32::from_le_bytes([buf[8], buf[9], buf[10], buf[11]]);
-    if version > FORMAT {
-        return Err(FileError::Newer(version));
-    }
-    let (frames, end) = frame::decode_all(buf, HEADER);
-    c.valid_end = end as u64;
+    let start = if &buf[..8] != MAGIC {
+        // A destroyed header: the frames may still be there. Without an
+        // opening frame it is not a flight log.
+        let s = frame::scan(buf, 0, known_kind);
+        if !s.frames.iter().any(|f| f.kind == kind::OPEN) {
+            return Err(FileError::NotALog);
+        }
+        0
+    } else {
+        let version = u32::from_le_bytes([buf[8], buf[9], buf[10], buf[11]]);
+        if version > FORMAT && version < 256 {
+            return Err(FileError::Newer(version));
+        }
+        if version == 0 || version > FORMAT {
+            // No build wrote that: a damaged version field.
+            c.damaged.push(frame::Damage { start: 8, end: HEADER as u64 });
+        }
+        HEADER
+    };
+    let scan = frame::scan(buf, start, known_kind);
+    c.valid_end = scan.valid_end as u64;
+    c.damaged.extend(scan.damaged);
+    let frames = scan.frames;
     for f in frames {
         let ok = match f.kind {
             kind::OPEN => serde_json::from_slice(f.payload).map(|m| c.meta = Some(m)).is_ok(),

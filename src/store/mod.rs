@@ -19,6 +19,7 @@ mod index;
 mod record;
 
 pub use flightfile::{CloseRecord, Contents, GapRecord};
+pub use frame::Damage;
 pub use record::{
     EnergySource, FitRecord, FlightMeta, SAMPLE_BYTES, SampleRecord, SegmentRecord,
     SourceComparison, Totals, compare_sources, flag,
@@ -43,15 +44,27 @@ pub fn beside(store_dir: &Path, name: &str) -> PathBuf {
 }
 
 /// Writes `text` so that a reader finds the old file or the new one, never
-/// half of it: written aside (`<name>.tmp`), then renamed over `path`. The
-/// error names the file.
+/// half of it, and so that it survives a power cut once this returns:
+/// written aside (`<name>.tmp`) and fsync'd, renamed over `path`, then the
+/// directory fsync'd. The error names the file.
 pub fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+    let written = File::create(&tmp).and_then(|mut f| {
+        f.write_all(text.as_bytes())?;
+        f.sync_all()
+    });
+    written.map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        flightfile::sync_dir(dir);
+    }
+    Ok(())
 }
+
+/// The frame kind of a fit in `fits.log`.
+const FIT_KIND: u8 = 1;
 
 /// Version of the store layout (`store.json`, index contents).
 pub const SCHEMA: u32 = 1;
@@ -79,6 +92,10 @@ pub enum StoreError {
     NoSuchFlight(u64),
     #[error("{path}: {msg}")]
     Corrupt { path: PathBuf, msg: String },
+    #[error(
+        "no energy store at {dir} (no store.json there): check the path (the daemon's is [store] dir in its config, /var/lib/eecpp/store by default)"
+    )]
+    Missing { dir: PathBuf },
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
@@ -98,6 +115,9 @@ pub struct StoreConfig {
     /// A flight left open (the daemon stopped while the vehicle flew) that
     /// is not to be closed on opening: the daemon may carry on with it.
     pub keep_open: Option<u64>,
+    /// Create the store when the folder holds none (the daemon); readers
+    /// (`eecpp logs`) open only an existing store.
+    pub create: bool,
 }
 
 impl StoreConfig {
@@ -109,6 +129,7 @@ impl StoreConfig {
             max_bytes: None,
             flush_interval: Duration::from_millis(500),
             keep_open: None,
+            create: true,
         }
     }
 }
@@ -129,6 +150,22 @@ pub struct OpenReport {
     pub warnings: Vec<String>,
     /// The flight asked for by `keep_open`, left open (torn tail cut).
     pub kept_open: Option<u64>,
+    /// Flight files that cannot be read, left untouched and out of the index.
+    pub unreadable: Vec<Unreadable>,
+    /// Flights with damaged ranges (read past; every intact frame kept).
+    pub damaged: Vec<u64>,
+    /// Where the bytes of cut torn tails were kept.
+    pub torn_kept: Vec<PathBuf>,
+    /// Damaged ranges of the fit history (read past; kept on disk).
+    pub fits_damaged: Vec<Damage>,
+}
+
+/// A flight file the store cannot read: left as it is (never deleted or
+/// rewritten), listed, and its id never reused.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Unreadable {
+    pub file: PathBuf,
+    pub reason: String,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -150,7 +187,11 @@ pub struct FlightData {
 pub struct Store {
     cfg: StoreConfig,
     index: Index,
-    _lock: File,
+    lock: File,
+    /// Flight files found unreadable when the store was opened.
+    unreadable: Vec<Unreadable>,
+    /// The highest flight id on disk, readable or not (never reused).
+    max_id_on_disk: u64,
 }
 
 fn unix_ms() -> u64 {
@@ -175,6 +216,9 @@ impl Store {
     pub fn open(cfg: StoreConfig) -> Result<(Store, OpenReport), StoreError> {
         let dir = cfg.dir.clone();
         let not_writable = |source| StoreError::NotWritable { dir: dir.clone(), source };
+        if !cfg.create && !dir.join("store.json").is_file() {
+            return Err(StoreError::Missing { dir });
+        }
         std::fs::create_dir_all(dir.join("flights")).map_err(not_writable)?;
         let lock = File::options()
             .create(true)
@@ -183,7 +227,8 @@ impl Store {
             .open(dir.join("store.lock"))
             .map_err(not_writable)?;
         match lock.try_lock() {
-            Ok(()) => {}
+            // Whatever an earlier holder recorded there is stale now.
+            Ok(()) => lock.set_len(0).map_err(not_writable)?,
             Err(std::fs::TryLockError::WouldBlock) => return Err(StoreError::Busy { dir }),
             Err(std::fs::TryLockError::Error(e)) => return Err(not_writable(e)),
         }
@@ -211,7 +256,7 @@ impl Store {
                 supported: SCHEMA,
             });
         }
-        let mut store = Store { cfg, index, _lock: lock };
+        let mut store = Store { cfg, index, lock, unreadable: Vec::new(), max_id_on_disk: 0 };
         store.reconcile(&mut report)?;
         store.index.set_schema(SCHEMA)?;
         store.index.flush()?;
@@ -234,78 +279,164 @@ impl Store {
             }
         }
         on_disk.sort();
+        self.max_id_on_disk = on_disk.last().map_or(0, |(id, _)| *id);
         for (id, path) in &on_disk {
-            let len = std::fs::metadata(path).map_err(io(path))?.len();
+            let len = match std::fs::metadata(path) {
+                Ok(m) => m.len(),
+                Err(e) => {
+                    self.set_unreadable(report, path, format!("cannot read it: {e}"));
+                    continue;
+                }
+            };
             if let Some(m) = known.get(id)
                 && m.totals.is_some()
                 && m.bytes == len
             {
                 report.flights += 1;
+                if !m.damaged.is_empty() {
+                    report.damaged.push(*id);
+                }
                 continue;
             }
-            match self.repair(*id, path, report)? {
-                Some(meta) => {
+            match self.repair(*id, path, report) {
+                Ok(Some(meta)) => {
+                    if !meta.damaged.is_empty() {
+                        report.damaged.push(*id);
+                    }
                     self.index.put_flight(&meta)?;
                     report.flights += 1;
                 }
-                None => report.skipped.push(flight_name(*id)),
+                Ok(None) => {}
+                Err(reason) => self.set_unreadable(report, path, reason),
             }
         }
         for id in known.keys() {
-            if !on_disk.iter().any(|(d, _)| d == id) {
+            let readable = on_disk.iter().any(|(d, _)| d == id)
+                && !self.unreadable.iter().any(|u| u.file.ends_with(flight_name(*id)));
+            if !readable {
                 self.index.remove_flight(*id)?;
             }
         }
-        self.reconcile_fits()?;
+        self.reconcile_fits(report)?;
         Ok(())
     }
 
-    /// Reads one flight file, cuts a torn tail, closes it if it was left open.
+    fn set_unreadable(&mut self, report: &mut OpenReport, path: &Path, reason: String) {
+        let u = Unreadable { file: path.to_path_buf(), reason };
+        report.unreadable.push(u.clone());
+        self.unreadable.push(u);
+    }
+
+    /// Records in the store's lock file the API address of the process
+    /// holding it, so `eecpp logs` asks that process and no other.
+    pub fn note_holder_api(&self, base_url: &str) -> Result<(), StoreError> {
+        use std::os::unix::fs::FileExt as _;
+        let path = self.cfg.dir.join("store.lock");
+        let text = format!("api={base_url}\n");
+        self.lock
+            .set_len(0)
+            .and_then(|_| self.lock.write_all_at(text.as_bytes(), 0))
+            .map_err(io(&path))
+    }
+
+    /// The API address the holder of the store in `dir` recorded, if any.
+    pub fn holder_api(dir: &Path) -> Option<String> {
+        let text = std::fs::read_to_string(dir.join("store.lock")).ok()?;
+        text.lines().find_map(|l| l.strip_prefix("api=")).map(|a| a.trim().to_string())
+    }
+
+    /// Flight files that could not be read when the store was opened (left untouched).
+    pub fn unreadable(&self) -> &[Unreadable] {
+        &self.unreadable
+    }
+
+    /// Keeps the bytes of a torn tail aside (`torn/<file>.<offset>`), then
+    /// cuts the file back to its last intact frame. Nothing is cut unless
+    /// the bytes were kept.
+    fn cut_torn_tail(
+        &self,
+        path: &Path,
+        valid_end: u64,
+        report: &mut OpenReport,
+    ) -> Result<(), String> {
+        let buf = std::fs::read(path).map_err(|e| format!("cannot read it: {e}"))?;
+        let tail = buf.get(valid_end as usize..).unwrap_or_default();
+        if tail.is_empty() {
+            return Ok(());
+        }
+        let name = path.file_name().map_or_else(|| "file".into(), |n| n.to_string_lossy());
+        let aside_dir = self.cfg.dir.join("torn");
+        let aside = aside_dir.join(format!("{name}.{valid_end}"));
+        std::fs::create_dir_all(&aside_dir)
+            .and_then(|_| std::fs::write(&aside, tail))
+            .and_then(|_| File::open(&aside)?.sync_all())
+            .map_err(|e| format!("cannot keep its torn tail in {}: {e}", aside.display()))?;
+        flightfile::sync_dir(&aside_dir);
+        File::options()
+            .write(true)
+            .open(path)
+            .and_then(|f| {
+                f.set_len(valid_end)?;
+                f.sync_all()
+            })
+            .map_err(|e| format!("cannot cut its torn tail: {e}"))?;
+        report.truncated_bytes += tail.len() as u64;
+        report.torn_kept.push(aside);
+        Ok(())
+    }
+
+    /// Reads one flight file, cuts a torn tail (kept aside), closes it if it
+    /// was left open. `Err` says why the file cannot be read (it is then
+    /// left untouched); repairs that cannot be written become warnings.
     fn repair(
         &self,
         id: u64,
         path: &Path,
         report: &mut OpenReport,
-    ) -> Result<Option<FlightMeta>, StoreError> {
-        let c = match flightfile::read(path) {
-            Ok(c) => c,
-            Err(flightfile::FileError::Newer(v)) => {
-                return Err(StoreError::Newer {
-                    what: path.display().to_string(),
-                    found: v,
-                    supported: flightfile::FORMAT,
-                });
-            }
-            Err(flightfile::FileError::NotALog) => return Ok(None),
-            Err(flightfile::FileError::Io(e)) => {
-                return Err(StoreError::Io { path: path.to_path_buf(), source: e });
-            }
-        };
-        let Some(mut meta) = c.meta.clone() else {
+    ) -> Result<Option<FlightMeta>, String> {
+        let c = flightfile::read(path).map_err(|e| e.to_string())?;
+        let mut meta = match c.meta.clone() {
+            Some(m) => m,
             // Torn before its first frame was written: it never held a sample.
-            if c.samples.is_empty() {
-                std::fs::remove_file(path).map_err(io(path))?;
+            None if c.samples.is_empty() && c.file_len <= flightfile::HEADER as u64 => {
+                std::fs::remove_file(path).map_err(|e| format!("cannot remove it: {e}"))?;
+                return Ok(None);
             }
-            return Ok(None);
+            None if c.samples.is_empty() && c.close.is_none() => {
+                return Err("its opening record is damaged and it holds no samples".into());
+            }
+            // The opening record is damaged but the flight is there: its
+            // start is worked out from its samples, its planning model is lost.
+            None => FlightMeta {
+                id,
+                started_unix_ms: c.close.as_ref().map_or(0, |x| {
+                    x.ended_unix_ms.saturating_sub((x.totals.duration_s * 1000.0) as u64)
+                }),
+                ended_unix_ms: None,
+                model: EnergyModel::PAPER,
+                totals: None,
+                recovered: false,
+                bytes: 0,
+                note: "(opening record damaged: planning model unknown)".into(),
+                autopilot_totals: None,
+                comparison: None,
+                ended: None,
+                damaged: Vec::new(),
+            },
         };
-        if c.valid_end < c.file_len {
-            let cut = File::options().write(true).open(path).and_then(|f| {
-                f.set_len(c.valid_end)?;
-                f.sync_all()
-            });
-            match cut {
-                Ok(()) => report.truncated_bytes += c.file_len - c.valid_end,
-                Err(e) => report
-                    .warnings
-                    .push(format!("{}: cannot cut the torn tail: {e}", path.display())),
-            }
+        if c.valid_end < c.file_len
+            && let Err(e) = self.cut_torn_tail(path, c.valid_end, report)
+        {
+            report.warnings.push(format!("{}: {e}", path.display()));
         }
+        meta.id = id;
+        meta.damaged = c.damaged.clone();
+        let len_now = std::fs::metadata(path).map_or(c.file_len, |m| m.len());
         let close = match c.close {
             Some(close) => close,
             None if self.cfg.keep_open == Some(id) => {
                 report.kept_open = Some(id);
-                meta.id = id;
-                meta.bytes = std::fs::metadata(path).map_err(io(path))?.len();
+                meta.bytes = len_now;
                 return Ok(Some(meta));
             }
             None => {
@@ -319,22 +450,18 @@ impl Store {
                             .into(),
                     ),
                 );
-                let mut buf = Vec::new();
-                frame::encode(
-                    kind::CLOSE,
-                    &serde_json::to_vec(&close).map_err(|e| StoreError::Index(e.to_string()))?,
-                    &mut buf,
-                );
-                let mut f = File::options().append(true).open(path).map_err(io(path))?;
-                f.write_all(&buf).map_err(io(path))?;
-                f.sync_data().map_err(io(path))?;
-                report.recovered.push(id);
+                match append_close(path, &close) {
+                    Ok(()) => report.recovered.push(id),
+                    Err(e) => report.warnings.push(format!(
+                        "{}: cannot write its closing record ({e}); closed in the index only",
+                        path.display()
+                    )),
+                }
                 close
             }
         };
-        meta.id = id;
         meta.apply_close(&close);
-        meta.bytes = std::fs::metadata(path).map_err(io(path))?.len();
+        meta.bytes = std::fs::metadata(path).map_or(len_now, |m| m.len());
         Ok(Some(meta))
     }
 
@@ -342,8 +469,15 @@ impl Store {
         self.cfg.dir.join("fits.log")
     }
 
-    fn reconcile_fits(&self) -> Result<(), StoreError> {
-        let from_file = self.read_fits_file()?;
+    fn reconcile_fits(&self, report: &mut OpenReport) -> Result<(), StoreError> {
+        let (from_file, damaged, valid_end, len) = self.read_fits_file()?;
+        report.fits_damaged = damaged;
+        if valid_end < len {
+            let path = self.fits_path();
+            if let Err(e) = self.cut_torn_tail(&path, valid_end, report) {
+                report.warnings.push(format!("{}: {e}", path.display()));
+            }
+        }
         if self.index.fits()?.len() != from_file.len() {
             self.index.clear_fits()?;
             for (seq, f) in from_file.iter().enumerate() {
@@ -353,19 +487,21 @@ impl Store {
         Ok(())
     }
 
-    fn read_fits_file(&self) -> Result<Vec<FitRecord>, StoreError> {
+    /// The fit history as in `fits.log`: every intact fit, the damaged
+    /// ranges read past, where intact data ends, and the file's length.
+    fn read_fits_file(&self) -> Result<(Vec<FitRecord>, Vec<Damage>, u64, u64), StoreError> {
         let path = self.fits_path();
         let buf = match std::fs::read(&path) {
             Ok(b) => b,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Ok((Vec::new(), Vec::new(), 0, 0));
+            }
             Err(e) => return Err(StoreError::Io { path, source: e }),
         };
-        let (frames, end) = frame::decode_all(&buf, 0);
-        if end < buf.len() {
-            let f = File::options().write(true).open(&path).map_err(io(&path))?;
-            f.set_len(end as u64).map_err(io(&path))?;
-        }
-        Ok(frames.iter().filter_map(|f| serde_json::from_slice(f.payload).ok()).collect())
+        let scan = frame::scan(&buf, 0, |k| k == FIT_KIND);
+        let fits =
+            scan.frames.iter().filter_map(|f| serde_json::from_slice(f.payload).ok()).collect();
+        Ok((fits, scan.damaged, scan.valid_end as u64, buf.len() as u64))
     }
 
     /// Appends a fit to the history.
@@ -374,7 +510,7 @@ impl Store {
         let seq = self.index.fits()?.len() as u64;
         let mut buf = Vec::new();
         frame::encode(
-            1,
+            FIT_KIND,
             &serde_json::to_vec(fit).map_err(|e| StoreError::Index(e.to_string()))?,
             &mut buf,
         );
@@ -394,13 +530,19 @@ impl Store {
         self.index.flights()
     }
 
-    /// Reads a flight's samples, segments and gaps.
+    /// Reads a flight's samples, segments and gaps: every intact frame of
+    /// its file. Damage found that the index did not know of (bit rot since
+    /// it was indexed) is recorded in the index.
     pub fn read_flight(&self, id: u64) -> Result<FlightData, StoreError> {
-        let meta =
+        let mut meta =
             self.flights()?.into_iter().find(|m| m.id == id).ok_or(StoreError::NoSuchFlight(id))?;
         let path = self.flight_path(id);
         let c = flightfile::read(&path)
             .map_err(|e| StoreError::Corrupt { path: path.clone(), msg: e.to_string() })?;
+        if c.damaged != meta.damaged {
+            meta.damaged = c.damaged.clone();
+            self.index.put_flight(&meta)?;
+        }
         Ok(FlightData {
             meta,
             samples: c.samples,
@@ -449,7 +591,8 @@ impl Store {
     /// Opens a new flight (retention applied first); samples go to the returned writer.
     pub fn begin_flight(&self, model: EnergyModel, note: &str) -> Result<FlightWriter, StoreError> {
         self.enforce_retention()?;
-        let id = self.flights()?.iter().map(|m| m.id).max().map_or(1, |m| m + 1);
+        let newest = self.flights()?.iter().map(|m| m.id).max().unwrap_or(0);
+        let id = newest.max(self.max_id_on_disk) + 1;
         let meta = FlightMeta {
             id,
             started_unix_ms: unix_ms(),
@@ -462,6 +605,7 @@ impl Store {
             autopilot_totals: None,
             comparison: None,
             ended: None,
+            damaged: Vec::new(),
         };
         let path = self.flight_path(id);
         let file = flightfile::create(&path, &meta).map_err(io(&path))?;
@@ -552,18 +696,11 @@ impl Store {
                     true,
                     Some(ended.to_string()),
                 );
-                let mut buf = Vec::new();
-                frame::encode(
-                    kind::CLOSE,
-                    &serde_json::to_vec(&close).map_err(|e| StoreError::Index(e.to_string()))?,
-                    &mut buf,
-                );
-                let mut f = File::options().append(true).open(&path).map_err(io(&path))?;
-                f.write_all(&buf).map_err(io(&path))?;
-                f.sync_data().map_err(io(&path))?;
+                append_close(&path, &close).map_err(io(&path))?;
                 close
             }
         };
+        meta.damaged = c.damaged;
         meta.id = id;
         meta.apply_close(&close);
         meta.bytes = std::fs::metadata(&path).map_err(io(&path))?.len();
@@ -571,6 +708,19 @@ impl Store {
         self.index.flush()?;
         Ok(meta)
     }
+}
+
+/// Appends a closing record to a flight file, durably.
+fn append_close(path: &Path, close: &CloseRecord) -> std::io::Result<()> {
+    let mut buf = Vec::new();
+    frame::encode(
+        kind::CLOSE,
+        &serde_json::to_vec(close).map_err(std::io::Error::other)?,
+        &mut buf,
+    );
+    let mut f = File::options().append(true).open(path)?;
+    f.write_all(&buf)?;
+    f.sync_data()
 }
 
 fn check_schema(dir: &Path) -> Result<(), StoreError> {

@@ -268,9 +268,17 @@ pub struct FlightMeta {
     /// How the flight ended ("disarmed", "autopilot rebooted", …).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ended: Option<String>,
+    /// Damaged byte ranges found in its file (read past; kept on disk).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub damaged: Vec<super::frame::Damage>,
 }
 
 impl FlightMeta {
+    /// Bytes of its file found damaged.
+    pub fn damaged_bytes(&self) -> u64 {
+        self.damaged.iter().map(|d| d.len()).sum()
+    }
+
     /// Takes what a closing record says.
     pub fn apply_close(&mut self, c: &crate::store::CloseRecord) {
         self.ended_unix_ms = Some(c.ended_unix_ms);
