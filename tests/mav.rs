@@ -383,3 +383,57 @@ async fn udp_listening_link_answers_the_autopilot() {
     assert!(answered, "no heartbeat from the companion with the autopilot's system id");
     assert_eq!(link.target().unwrap().system, 42);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn only_a_vehicle_becomes_the_target_not_system_0_or_a_ground_station() {
+    use mavlink::dialects::ardupilotmega as apm;
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let port = listener.local_addr().unwrap().port();
+    tokio::spawn(async move {
+        use tokio::io::AsyncWriteExt;
+        let (mut s, _) = listener.accept().await.unwrap();
+        let hb = |mavtype, autopilot| {
+            MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+                mavtype,
+                autopilot,
+                mavlink_version: 3,
+                ..Default::default()
+            })
+        };
+        let ardupilot = apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA;
+        // System 0 claiming to be a copter, a ground station, a camera, then the vehicle.
+        let senders = [
+            (0u8, 1u8, hb(apm::MavType::MAV_TYPE_QUADROTOR, ardupilot)),
+            (255, 190, hb(apm::MavType::MAV_TYPE_GCS, apm::MavAutopilot::MAV_AUTOPILOT_INVALID)),
+            (255, 190, hb(apm::MavType::MAV_TYPE_GCS, ardupilot)),
+            (9, 100, hb(apm::MavType::MAV_TYPE_CAMERA, ardupilot)),
+            (7, 1, hb(apm::MavType::MAV_TYPE_QUADROTOR, ardupilot)),
+        ];
+        for round in 0..40u8 {
+            for (k, (sys, comp, msg)) in senders.iter().enumerate() {
+                // The vehicle speaks only from the fourth round on.
+                if k == senders.len() - 1 && round < 4 {
+                    continue;
+                }
+                let mut frame = Vec::new();
+                let h = mavlink::MavHeader {
+                    system_id: (*sys).into(),
+                    component_id: *comp,
+                    sequence: round,
+                };
+                mavlink::write_versioned_msg(&mut frame, mavlink::MavlinkVersion::V2, h, msg)
+                    .unwrap();
+                if s.write_all(&frame).await.is_err() {
+                    return;
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        tokio::time::sleep(Duration::from_secs(5)).await;
+    });
+    let link = Link::start(LinkConfig::new(format!("tcpout:127.0.0.1:{port}"))).unwrap();
+    let target = link.wait_up(Duration::from_secs(5)).await.expect("the vehicle is found");
+    assert_eq!((target.system, target.component), (7, 1), "{target:?}");
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    assert_eq!(link.target().map(|t| t.system), Some(7), "and it stays the target");
+}

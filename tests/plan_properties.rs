@@ -131,9 +131,9 @@ fn lkhd_never_loses_to_its_baselines_on_obstacle_maps() {
 
 #[test]
 fn the_search_stops_on_time_whatever_the_energy_scale() {
-    // λ a hundred million times the paper's (past what the CLI accepts,
-    // built directly): rounding noise exceeds any absolute threshold, and
-    // the search must still end, within its time budget.
+    // Energies a hundred million times the paper's (past what the CLI
+    // accepts, built directly): rounding noise exceeds any absolute
+    // threshold, and the search must still end, within its time budget.
     let g = eecpp::area::parse_ascii(
         "t",
         &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/examples/area4.txt"))
@@ -142,11 +142,10 @@ fn the_search_stops_on_time_whatever_the_energy_scale() {
         Neighbourhood::Eight,
     )
     .unwrap();
-    let start = g.grid.free_cells()[0];
-    for scale in [1e8, 1e12] {
-        let model =
-            EnergyModel { lambda_kj_per_m: 0.1164 * scale, gamma_kj_per_deg: 0.0173 * scale };
-        let p = Problem::closed_tour(&g.grid, start, model).unwrap();
+    let start = g.starts[0];
+    let grid: &'static Grid = Box::leak(Box::new(g.grid));
+    for (lambda, gamma) in [(1e8, 0.0173), (0.1164e8, 0.0173e8), (0.1164, 1e8)] {
+        let model = EnergyModel { lambda_kj_per_m: lambda, gamma_kj_per_deg: gamma };
         let opts = SolveOptions {
             algo: Algo::Lkhd,
             lkhd: LkhdOptions {
@@ -155,17 +154,17 @@ fn the_search_stops_on_time_whatever_the_energy_scale() {
             },
             dls_depth: 6,
         };
+        // On a thread of its own: a search that never ends fails the test
+        // (the thread is left behind) instead of hanging it.
         let (tx, rx) = std::sync::mpsc::channel();
-        let p2 = p.clone();
-        std::thread::scope(|s| {
-            s.spawn(move || {
-                let _ = tx.send(solve(&p2, &opts));
-            });
-            let sol = rx
-                .recv_timeout(std::time::Duration::from_secs(60))
-                .expect("the search ended (a budget of 300 ms, waited 60 s)")
-                .unwrap();
-            check_solution(&g.grid, start, &sol, &model);
+        std::thread::spawn(move || {
+            let p = Problem::closed_tour(grid, start, model).unwrap();
+            let _ = tx.send(solve(&p, &opts));
         });
+        let sol = rx
+            .recv_timeout(std::time::Duration::from_secs(30))
+            .unwrap_or_else(|_| panic!("λ {lambda}, γ {gamma}: the search did not end (a budget of 300 ms, waited 30 s)"))
+            .unwrap();
+        check_solution(grid, start, &sol, &model);
     }
 }

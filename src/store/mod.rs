@@ -63,6 +63,12 @@ pub fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// Parses the bytes of a flight log file: every intact frame, the damaged
+/// ranges read past, where a torn tail begins (for tools and tests).
+pub fn parse_flight_log(buf: &[u8]) -> Result<Contents, String> {
+    flightfile::parse(buf).map_err(|e| e.to_string())
+}
+
 /// The frame kind of a fit in `fits.log`.
 const FIT_KIND: u8 = 1;
 
