@@ -323,6 +323,17 @@ fn southern_and_western_coordinates_need_no_equals_sign() {
         "--json",
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = eecpp(&[
+        "plan",
+        "--map",
+        "config/examples/area4.txt",
+        "--origin",
+        "-33.8688,151.2093",
+        "--start",
+        "-33.8690,151.2096",
+        "--json",
+    ]);
+    assert!(out.status.success(), "--start LAT,-LON: {}", String::from_utf8_lossy(&out.stderr));
     let dir = std::env::temp_dir().join(format!("eecpp-cli-south-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out = eecpp(&[

@@ -136,8 +136,9 @@ impl Assignment {
                 format!("{} is not supported: this build reads 1..={VERSION}", file.version),
             );
         }
-        if !(file.cell_m.is_finite() && file.cell_m > 0.0 && file.cell_m <= 1000.0) {
-            return err("cell_m", format!("{} m is not valid: use 0 < cell_m ≤ 1000", file.cell_m));
+        let (lo, hi) = crate::area::CELL_M_RANGE;
+        if !(file.cell_m.is_finite() && (lo..=hi).contains(&file.cell_m)) {
+            return err("cell_m", format!("{} m is not valid: use {lo} to {hi} m", file.cell_m));
         }
         let nb = match file.neighbourhood {
             8 => Neighbourhood::Eight,

@@ -747,13 +747,10 @@ fn check_schema(dir: &Path) -> Result<(), StoreError> {
             Ok(())
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            let tmp = dir.join("store.json.tmp");
             let text = serde_json::to_string(&StoreFile { schema: SCHEMA })
                 .map_err(|e| StoreError::Index(e.to_string()))?;
-            std::fs::write(&tmp, text + "\n").map_err(io(&tmp))?;
-            std::fs::rename(&tmp, &path).map_err(io(&path))?;
-            flightfile::sync_dir(dir);
-            Ok(())
+            write_atomically(&path, &(text + "\n"))
+                .map_err(|msg| StoreError::Corrupt { path: path.clone(), msg })
         }
         Err(e) => Err(StoreError::Io { path, source: e }),
     }
