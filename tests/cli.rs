@@ -308,6 +308,8 @@ fn out_of_range_numbers_and_huge_inputs_are_refused_at_once() {
     fails_with(&["plan", "--map", area, "--drones", "5000000000"], "drones but only");
     // A file that never ends.
     fails_with(&["plan", "--map", "/dev/zero"], "larger than");
+    let cfg = tmp("lambda.toml", "[model]\nlambda_kj_per_m = 1e8\n");
+    fails_with(&["daemon", "--config", cfg.to_str().unwrap(), "--check"], "lambda");
     let cfg = tmp("token.toml", "[api]\ntoken_file = \"/nonexistent/eecpp-token\"\n");
     fails_with(&["daemon", "--config", cfg.to_str().unwrap(), "--check"], "api.token_file");
 }
