@@ -309,7 +309,10 @@ fn out_of_range_numbers_and_huge_inputs_are_refused_at_once() {
     // A file that never ends.
     fails_with(&["plan", "--map", "/dev/zero"], "larger than");
     let cfg = tmp("lambda.toml", "[model]\nlambda_kj_per_m = 1e8\n");
-    fails_with(&["daemon", "--config", cfg.to_str().unwrap(), "--check"], "lambda");
+    fails_with(
+        &["daemon", "--config", cfg.to_str().unwrap(), "--check"],
+        "model.lambda_kj_per_m = 100000000",
+    );
     let cfg = tmp("token.toml", "[api]\ntoken_file = \"/nonexistent/eecpp-token\"\n");
     fails_with(&["daemon", "--config", cfg.to_str().unwrap(), "--check"], "api.token_file");
 }

@@ -319,8 +319,22 @@ impl DaemonConfig {
                 "must be between 10 and 60000",
             ));
         }
-        EnergyModel::new(self.model.lambda_kj_per_m, self.model.gamma_kj_per_deg)
-            .map_err(|e| bad("model", "", &e.to_string()))?;
+        if let Err(crate::energy::ModelError::OutOfRange { name, value, lo, hi, paper }) =
+            EnergyModel::new(self.model.lambda_kj_per_m, self.model.gamma_kj_per_deg)
+        {
+            let field = if name.starts_with("lambda") {
+                "model.lambda_kj_per_m"
+            } else {
+                "model.gamma_kj_per_deg"
+            };
+            return Err(bad(
+                field,
+                value,
+                &format!(
+                    "must be a finite number from {lo} to {hi} (the paper's value is {paper})"
+                ),
+            ));
+        }
         if self.fit.window_flights == 0 {
             return Err(bad("fit.window_flights", 0, "must be at least 1"));
         }
