@@ -1,7 +1,11 @@
 //! The MAVLink link against the simulated autopilot over loopback TCP:
 //! mission round trips (clean and with 20 % loss each way), a flown mission
 //! reporting every item in order, commands and refusals, link loss and
-//! recovery, PX4 differences, and garbage on the wire.
+//! recovery, PX4 differences, garbage on the wire, and a ground station's
+//! ways of asking for telemetry.
+
+#[path = "common/gcs_probe.rs"]
+mod gcs_probe;
 
 use eecpp::area::LatLon;
 use eecpp::mav::command::{self, CommandConfig, CommandError};
@@ -436,4 +440,76 @@ async fn only_a_vehicle_becomes_the_target_not_system_0_or_a_ground_station() {
     assert_eq!((target.system, target.component), (7, 1), "{target:?}");
     tokio::time::sleep(Duration::from_millis(500)).await;
     assert_eq!(link.target().map(|t| t.system), Some(7), "and it stays the target");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_ground_station_gets_what_it_asks_for_and_truthful_answers() {
+    use mavlink::dialects::ardupilotmega as apm;
+    let cfg = SimConfig {
+        time_scale: 5.0,
+        ekf_ready_after: Duration::from_secs(1),
+        ..SimConfig::default()
+    };
+    let sim = SimAutopilot::start(cfg).await.unwrap();
+    let a = gcs_probe::probe(&sim.address()).await;
+    println!("{a:?}");
+    assert!(a.unasked.is_empty(), "nothing streams until asked, as on ArduPilot: {:?}", a.unasked);
+    for id in gcs_probe::OURS {
+        assert!(
+            a.streamed.contains(id),
+            "REQUEST_DATA_STREAM(all) brings message {id}: {:?}",
+            a.streamed
+        );
+    }
+    assert!(a.battery_v.is_some_and(|v| v > 20.0), "battery voltage {:?}", a.battery_v);
+    assert!(
+        !a.after_position_stopped.contains(&33),
+        "POSITION stopped: {:?}",
+        a.after_position_stopped
+    );
+    assert!(a.after_position_stopped.contains(&30), "the other groups go on");
+    assert_eq!(a.interval_ext_sys_state, Some(apm::MavResult::MAV_RESULT_ACCEPTED));
+    assert_eq!(a.landed_state, Some(apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND));
+    assert_eq!(
+        a.interval_unknown,
+        Some(apm::MavResult::MAV_RESULT_DENIED),
+        "no ACK for what it cannot send (DENIED, as SITL answers)"
+    );
+    assert_eq!(a.request_version, Some(apm::MavResult::MAV_RESULT_ACCEPTED));
+    let caps = a.capabilities.expect("AUTOPILOT_VERSION");
+    assert!(caps.contains(apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2));
+    assert!(caps.contains(apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn eecpp_sim_serves_a_ground_station_and_the_daemon_on_ports_of_their_own() {
+    // Two free loopback ports (taken and released: another process could
+    // grab one in between, which would fail this test, not hide anything).
+    let free = || std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let (a, b) = (free(), free());
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_eecpp"))
+        .args(["sim", "--port", &a.to_string(), "--port", &b.to_string(), "--seconds", "20"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let gcs = Link::start(LinkConfig::new(format!("tcpout:127.0.0.1:{a}"))).unwrap();
+    let companion = Link::start(LinkConfig {
+        component_id: 191,
+        ..LinkConfig::new(format!("tcpout:127.0.0.1:{b}"))
+    })
+    .unwrap();
+    let (x, y) = tokio::join!(
+        gcs.wait_up(Duration::from_secs(10)),
+        companion.wait_up(Duration::from_secs(10))
+    );
+    assert_eq!(x.map(|t| t.system), Some(1), "the vehicle on port {a}");
+    assert_eq!(y.map(|t| t.system), Some(1), "the same vehicle on port {b}");
+    let mut t = companion.telemetry();
+    tokio::time::timeout(Duration::from_secs(10), t.wait_for(|t| t.position.is_some()))
+        .await
+        .expect("telemetry on the second port")
+        .unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
 }

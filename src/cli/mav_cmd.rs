@@ -15,9 +15,12 @@ use std::time::Duration;
 
 #[derive(Args, Debug)]
 pub struct SimArgs {
-    /// Loopback TCP port (ArduPilot SITL uses 5760).
-    #[arg(long, default_value_t = 5760)]
-    pub port: u16,
+    /// Loopback TCP port (ArduPilot SITL uses 5760); repeat for more ports
+    /// onto the same vehicle, one client each (e.g. a ground station on
+    /// 5760 and the daemon on 5762), messages between clients routed as
+    /// ArduPilot routes them.
+    #[arg(long, default_values_t = [5760])]
+    pub port: Vec<u16>,
     /// Simulated seconds per real second.
     #[arg(long, default_value_t = 1.0)]
     pub time_scale: f64,
@@ -77,17 +80,27 @@ pub fn run_sim(args: &SimArgs) -> Result<()> {
         home,
         time_scale: args.time_scale,
         loss: args.loss,
-        port: args.port,
+        port: args.port[0],
         ..SimConfig::default()
     };
+    let mut seen = std::collections::HashSet::new();
+    if let Some(p) = args.port.iter().find(|p| !seen.insert(**p)) {
+        bail!("--port {p} is given twice: each port takes one client of its own");
+    }
     runtime()?.block_on(async {
         let sim = SimAutopilot::start(cfg)
             .await
-            .with_context(|| format!("listening on 127.0.0.1:{}", args.port))?;
+            .with_context(|| format!("listening on 127.0.0.1:{}", args.port[0]))?;
+        let mut addresses = vec![sim.address()];
+        for &p in &args.port[1..] {
+            let a =
+                sim.add_port_at(p).await.with_context(|| format!("listening on 127.0.0.1:{p}"))?;
+            addresses.push(a);
+        }
         println!(
             "simulated {} listening: connect with {}",
             if args.px4 { "PX4" } else { "ArduCopter" },
-            sim.address()
+            addresses.join(" or ")
         );
         match args.seconds {
             Some(s) => tokio::time::sleep(Duration::from_secs_f64(s)).await,

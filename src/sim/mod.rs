@@ -153,7 +153,12 @@ impl SimAutopilot {
     /// telemetry port a companion computer uses while the ground station
     /// holds the first — and returns its address.
     pub async fn add_port(&self) -> std::io::Result<String> {
-        let listener = tokio::net::TcpListener::bind(("127.0.0.1", 0)).await?;
+        self.add_port_at(0).await
+    }
+
+    /// [`SimAutopilot::add_port`] on a given loopback port (0: any free one).
+    pub async fn add_port_at(&self, port: u16) -> std::io::Result<String> {
+        let listener = tokio::net::TcpListener::bind(("127.0.0.1", port)).await?;
         let port = listener.local_addr()?.port();
         tokio::spawn(server::serve(self.shared.clone(), listener));
         Ok(format!("tcpout:127.0.0.1:{port}"))

@@ -6,7 +6,7 @@
 //! the requested rates, and forwards a client's telemetry to the other ports.
 
 use super::Shared;
-use super::physics::{Event, Severity, copter_mode};
+use super::physics::{Event, Phase, Severity, copter_mode};
 use crate::clock::Clock;
 use crate::mav::Autopilot;
 use crate::mission::MissionItem;
@@ -305,6 +305,7 @@ impl Session {
     fn handle(&mut self, msg: &MavMessage) {
         match msg {
             MavMessage::COMMAND_LONG(c) => self.command(c),
+            MavMessage::REQUEST_DATA_STREAM(r) => self.request_data_stream(r),
             MavMessage::MISSION_COUNT(c) if c.mission_type == Self::mission_type() => {
                 if c.count == 0 {
                     if let Ok(mut v) = self.shared.vehicle.lock() {
@@ -516,13 +517,38 @@ impl Session {
             }
             C::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 let id = c.param1 as u32;
+                // As ArduCopter 4.5.7 SITL answers: a message it cannot
+                // send is DENIED, -1 stops it, 0 is its default rate (here 1 Hz).
+                if !STREAMABLE.contains(&id) {
+                    self.ack(c.command, R::MAV_RESULT_DENIED);
+                    return;
+                }
                 if c.param2 < 0.0 {
                     self.streams.remove(&id);
                 } else {
                     let us = if c.param2 == 0.0 { 1_000_000.0 } else { f64::from(c.param2) };
+                    let us = us.clamp(1_000.0, 60_000_000.0);
                     self.streams.insert(id, (Duration::from_secs_f64(us / 1e6), Duration::ZERO));
                 }
                 self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+            }
+            C::MAV_CMD_REQUEST_MESSAGE => {
+                let id = c.param1 as u32;
+                let now = self.shared.clock.now();
+                match self.telemetry(id, now) {
+                    Some(m) => {
+                        self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+                        self.send(m);
+                    }
+                    None => self.ack(c.command, R::MAV_RESULT_FAILED),
+                }
+            }
+            C::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
+                let now = self.shared.clock.now();
+                self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+                if let Some(m) = self.telemetry(AUTOPILOT_VERSION, now) {
+                    self.send(m);
+                }
             }
             other => self.ack(other, R::MAV_RESULT_UNSUPPORTED),
         }
@@ -578,6 +604,30 @@ impl Session {
                 },
                 t,
             ),
+        }
+    }
+
+    /// REQUEST_DATA_STREAM, as ArduPilot's GCS link takes it: every message
+    /// of the stream group (or of all groups) at the rate asked, or stopped
+    /// (`start_stop` 0); a start with rate 0 changes nothing.
+    fn request_data_stream(&mut self, r: &apm::REQUEST_DATA_STREAM_DATA) {
+        let hz = match (r.start_stop, r.req_message_rate) {
+            (0, _) => 0.0,
+            (_, 0) => return,
+            (_, rate) => f64::from(rate),
+        };
+        for &(group, ids) in STREAM_GROUPS {
+            let asked = r.req_stream_id as u8;
+            if asked != 0 && asked != group {
+                continue;
+            }
+            for &id in ids {
+                if hz == 0.0 {
+                    self.streams.remove(&id);
+                } else {
+                    self.streams.insert(id, (Duration::from_secs_f64(1.0 / hz), Duration::ZERO));
+                }
+            }
         }
     }
 
@@ -696,7 +746,43 @@ impl Session {
                 },
                 ..Default::default()
             }),
+            245 => MavMessage::EXTENDED_SYS_STATE(apm::EXTENDED_SYS_STATE_DATA {
+                vtol_state: apm::MavVtolState::MAV_VTOL_STATE_MC,
+                landed_state: match v.phase {
+                    Phase::Landed | Phase::ArmedOnGround => {
+                        apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND
+                    }
+                    Phase::TakingOff => apm::MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+                    Phase::Landing => apm::MavLandedState::MAV_LANDED_STATE_LANDING,
+                    Phase::Cruising | Phase::Returning => {
+                        apm::MavLandedState::MAV_LANDED_STATE_IN_AIR
+                    }
+                },
+            }),
+            AUTOPILOT_VERSION => MavMessage::AUTOPILOT_VERSION(apm::AUTOPILOT_VERSION_DATA {
+                // Only what this simulator does: MAVLink 2 and MISSION_ITEM_INT.
+                capabilities: apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                    | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT,
+                flight_sw_version: (4 << 24) | (5 << 16) | (7 << 8) | 255,
+                ..Default::default()
+            }),
             _ => return None,
         })
     }
 }
+
+/// AUTOPILOT_VERSION's message id.
+const AUTOPILOT_VERSION: u32 = 148;
+
+/// Every message this simulator can stream (SET_MESSAGE_INTERVAL for any
+/// other is DENIED, as ArduCopter SITL answers for a message it does not know).
+const STREAMABLE: &[u32] = &[1, 24, 30, 33, 42, 74, 147, 193, 242, 245];
+
+/// ArduCopter 4.5's stream groups (GCS_Mavlink.cpp `all_stream_entries`),
+/// cut to the messages this simulator sends: EXTENDED_STATUS (2) SYS_STATUS,
+/// MISSION_CURRENT, GPS_RAW_INT; POSITION (6) GLOBAL_POSITION_INT; EXTRA1
+/// (10) ATTITUDE; EXTRA2 (11) VFR_HUD; EXTRA3 (12) BATTERY_STATUS,
+/// EKF_STATUS_REPORT. EXTENDED_SYS_STATE and HOME_POSITION are in no group
+/// (asked for by interval or REQUEST_MESSAGE), as on ArduCopter.
+const STREAM_GROUPS: &[(u8, &[u32])] =
+    &[(2, &[1, 42, 24]), (6, &[33]), (10, &[30]), (11, &[74]), (12, &[147, 193])];

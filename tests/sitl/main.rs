@@ -11,5 +11,8 @@
 mod calibration;
 mod daemon;
 mod faults;
+#[path = "../common/gcs_probe.rs"]
+mod gcs_probe;
+mod ground_station;
 mod harness;
 mod link_and_fly;

@@ -1,0 +1,157 @@
+//! A scripted ground station, as MAVProxy, Mission Planner and MAVSDK
+//! talk to an autopilot: asks for telemetry with REQUEST_DATA_STREAM, then
+//! by SET_MESSAGE_INTERVAL and MAV_CMD_REQUEST_MESSAGE, and records what
+//! the autopilot answered. Used against our simulator (tests/mav.rs) and
+//! against ArduCopter SITL beside it (tests/sitl), so the two can be compared.
+
+#![allow(dead_code)]
+// REQUEST_DATA_STREAM is deprecated in MAVLink but is how MAVProxy, Mission
+// Planner and DroneKit still ask ArduPilot for telemetry.
+#![allow(deprecated)]
+
+use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+use mavlink::{AsyncMavConnection, MavHeader};
+use std::collections::BTreeSet;
+use std::time::Duration;
+use tokio::time::Instant;
+
+/// What the autopilot answered.
+#[derive(Debug, Default)]
+pub struct Answers {
+    /// Message ids heard before anything was asked (heartbeats aside).
+    pub unasked: BTreeSet<u32>,
+    /// Ids heard after REQUEST_DATA_STREAM(all, 4 Hz).
+    pub streamed: BTreeSet<u32>,
+    /// SYS_STATUS battery voltage, V.
+    pub battery_v: Option<f64>,
+    /// Heard after POSITION was stopped (GLOBAL_POSITION_INT must be gone)…
+    pub after_position_stopped: BTreeSet<u32>,
+    /// COMMAND_ACK results: SET_MESSAGE_INTERVAL of EXTENDED_SYS_STATE, of
+    /// an id no autopilot sends, REQUEST_MESSAGE AUTOPILOT_VERSION.
+    pub interval_ext_sys_state: Option<apm::MavResult>,
+    pub interval_unknown: Option<apm::MavResult>,
+    pub request_version: Option<apm::MavResult>,
+    /// EXTENDED_SYS_STATE's landed state once asked for.
+    pub landed_state: Option<apm::MavLandedState>,
+    /// AUTOPILOT_VERSION's capabilities.
+    pub capabilities: Option<apm::MavProtocolCapability>,
+}
+
+/// The ids this project's autopilot simulator streams.
+pub const OURS: &[u32] = &[1, 24, 30, 33, 42, 74, 147, 193];
+
+fn id(m: &MavMessage) -> u32 {
+    mavlink::Message::message_id(m)
+}
+
+async fn listen(
+    c: &impl AsyncMavConnection<MavMessage>,
+    for_s: f64,
+    mut each: impl FnMut(&MavMessage),
+) {
+    let until = Instant::now() + Duration::from_secs_f64(for_s);
+    while let Ok(Ok((_, m))) = tokio::time::timeout_at(until, c.recv()).await {
+        each(&m);
+    }
+}
+
+async fn command(
+    c: &impl AsyncMavConnection<MavMessage>,
+    h: MavHeader,
+    command: apm::MavCmd,
+    p1: f32,
+    p2: f32,
+    answers: &mut Answers,
+) -> Option<apm::MavResult> {
+    let msg = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+        target_system: 1,
+        target_component: 1,
+        command,
+        param1: p1,
+        param2: p2,
+        ..Default::default()
+    });
+    c.send(&h, &msg).await.ok()?;
+    let mut result = None;
+    let until = Instant::now() + Duration::from_secs(3);
+    while let Ok(Ok((_, m))) = tokio::time::timeout_at(until, c.recv()).await {
+        match &m {
+            MavMessage::COMMAND_ACK(a) if a.command == command => {
+                result = Some(a.result);
+            }
+            MavMessage::AUTOPILOT_VERSION(v) => answers.capabilities = Some(v.capabilities),
+            MavMessage::EXTENDED_SYS_STATE(s) => answers.landed_state = Some(s.landed_state),
+            _ => {}
+        }
+        if result.is_some()
+            && (command != apm::MavCmd::MAV_CMD_REQUEST_MESSAGE || answers.capabilities.is_some())
+        {
+            break;
+        }
+    }
+    result
+}
+
+/// Talks to the autopilot at `address` (connecting starts SITL) once it has a position.
+pub async fn probe(address: &str) -> Answers {
+    // SITL opens its port a moment after it starts: try for 20 s.
+    let t0 = Instant::now();
+    let c = loop {
+        match mavlink::connect_async::<MavMessage>(address).await {
+            Ok(c) => break c,
+            Err(e) if t0.elapsed() > Duration::from_secs(20) => panic!("{address}: {e}"),
+            Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+        }
+    };
+    let h = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+    let mut a = Answers::default();
+    // Wait for the vehicle, and note what it sends unasked.
+    let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+        mavtype: apm::MavType::MAV_TYPE_GCS,
+        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+        mavlink_version: 3,
+        ..Default::default()
+    });
+    let _ = c.send(&h, &hb).await;
+    listen(&c, 3.0, |m| {
+        if !matches!(m, MavMessage::HEARTBEAT(_)) {
+            a.unasked.insert(id(m));
+        }
+    })
+    .await;
+    let ask = |stream: apm::MavDataStream, hz: u16, start: u8| {
+        MavMessage::REQUEST_DATA_STREAM(apm::REQUEST_DATA_STREAM_DATA {
+            target_system: 1,
+            target_component: 1,
+            req_stream_id: stream,
+            req_message_rate: hz,
+            start_stop: start,
+        })
+    };
+    let _ = c.send(&h, &ask(apm::MavDataStream::MAV_DATA_STREAM_ALL, 4, 1)).await;
+    listen(&c, 4.0, |m| {
+        a.streamed.insert(id(m));
+        if let MavMessage::SYS_STATUS(s) = m {
+            a.battery_v = Some(f64::from(s.voltage_battery) / 1000.0);
+        }
+    })
+    .await;
+    let _ = c.send(&h, &ask(apm::MavDataStream::MAV_DATA_STREAM_POSITION, 0, 0)).await;
+    listen(&c, 1.0, |_| {}).await;
+    listen(&c, 2.0, |m| {
+        a.after_position_stopped.insert(id(m));
+    })
+    .await;
+    let cmd = apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL;
+    a.interval_ext_sys_state = command(&c, h, cmd, 245.0, 250_000.0, &mut a).await;
+    listen(&c, 1.5, |m| {
+        if let MavMessage::EXTENDED_SYS_STATE(s) = m {
+            a.landed_state = Some(s.landed_state);
+        }
+    })
+    .await;
+    a.interval_unknown = command(&c, h, cmd, 9999.0, 250_000.0, &mut a).await;
+    a.request_version =
+        command(&c, h, apm::MavCmd::MAV_CMD_REQUEST_MESSAGE, 148.0, 0.0, &mut a).await;
+    a
+}

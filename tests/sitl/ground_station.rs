@@ -1,0 +1,33 @@
+//! What a ground station asking the MAVProxy / Mission Planner / MAVSDK way
+//! gets from ArduCopter SITL, and from our simulator beside it: the same
+//! answers for everything the simulator claims to do.
+
+use crate::gcs_probe::{OURS, probe};
+use crate::harness::*;
+use mavlink::dialects::ardupilotmega as apm;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_ground_station_gets_the_same_answers_from_sitl_and_the_simulator() {
+    let sitl = Sitl::start(10);
+    let twin = Twin::start(10).await;
+    let (real_at, ours_at) = (sitl.address(0), twin.sim.address());
+    let (real, ours) = tokio::join!(probe(&real_at), probe(&ours_at));
+    println!("SITL: {real:?}\nsimulator: {ours:?}");
+    for (who, a) in [("SITL", &real), ("simulator", &ours)] {
+        let early: Vec<&u32> = a.unasked.iter().filter(|i| OURS.contains(i)).collect();
+        assert!(early.is_empty(), "{who}: telemetry before it was asked for: {early:?}");
+        for id in OURS {
+            assert!(a.streamed.contains(id), "{who}: REQUEST_DATA_STREAM(all) brings {id}");
+        }
+        assert!(a.battery_v.is_some_and(|v| v > 5.0), "{who}: battery {:?}", a.battery_v);
+        assert!(!a.after_position_stopped.contains(&33), "{who}: POSITION stopped");
+        assert!(a.after_position_stopped.contains(&30), "{who}: EXTRA1 goes on");
+        assert_eq!(a.interval_ext_sys_state, Some(apm::MavResult::MAV_RESULT_ACCEPTED), "{who}");
+        assert_eq!(a.landed_state, Some(apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND), "{who}");
+        assert_eq!(a.request_version, Some(apm::MavResult::MAV_RESULT_ACCEPTED), "{who}");
+        let caps = a.capabilities.unwrap_or_else(|| panic!("{who}: AUTOPILOT_VERSION"));
+        assert!(caps.contains(apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2));
+        assert!(caps.contains(apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
+    }
+    assert_eq!(ours.interval_unknown, real.interval_unknown, "an id neither can send");
+}
