@@ -513,3 +513,64 @@ async fn eecpp_sim_serves_a_ground_station_and_the_daemon_on_ports_of_their_own(
     let _ = child.kill();
     let _ = child.wait();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_of_legacy_float_items_is_accepted_as_ardupilot_accepts_it() {
+    let sim = SimAutopilot::start(SimConfig::default()).await.unwrap();
+    let points =
+        [(43.0010, -78.7890, 20.0f32), (43.0012, -78.7885, 20.0), (43.0008, -78.7880, 25.0)];
+    let r = gcs_probe::upload_legacy(&sim.address(), &points).await;
+    assert_eq!(r, Some(mavlink::dialects::ardupilotmega::MavMissionResult::MAV_MISSION_ACCEPTED));
+    let link = Link::start(LinkConfig::new(sim.address())).unwrap();
+    link.wait_up(Duration::from_secs(10)).await.unwrap();
+    let (back, _) = download(&link, &TransferConfig::default()).await.unwrap();
+    assert_eq!(back.len(), points.len() + 2);
+    for (k, p) in points.iter().enumerate() {
+        let b = &back[k + 2];
+        assert!((b.lat - p.0).abs() < 1e-5 && (b.lon - p.1).abs() < 1e-5, "item {}: {b:?}", k + 2);
+        assert!((b.alt - f64::from(p.2)).abs() < 1e-3);
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mav_download_writes_the_speed_home_altitude_and_firmware_it_flies_with() {
+    let sim = SimAutopilot::start(SimConfig { home: HOME, ..SimConfig::default() }).await.unwrap();
+    let dir = std::env::temp_dir().join(format!("eecpp-mav-download-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let m = Mission::survey(
+        HOME,
+        &waypoints(4),
+        &MissionSettings { speed_m_s: 7.5, ..MissionSettings::default() },
+    );
+    let plan = dir.join("up.plan");
+    std::fs::write(&plan, serde_json::to_string(&eecpp::mission::write_qgc_plan(&m)).unwrap())
+        .unwrap();
+    let address = sim.address();
+    let (plan2, back) = (plan.clone(), dir.join("back.plan"));
+    let back2 = back.clone();
+    let out = tokio::task::spawn_blocking(move || {
+        let run = |args: &[&str]| {
+            std::process::Command::new(env!("CARGO_BIN_EXE_eecpp"))
+                .args(["mav", "--connect", &address])
+                .args(args)
+                .output()
+                .unwrap()
+        };
+        let up = run(&["upload", plan2.to_str().unwrap()]);
+        assert!(up.status.success(), "{}", String::from_utf8_lossy(&up.stderr));
+        run(&["download", "--out", back2.to_str().unwrap()])
+    })
+    .await
+    .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&back).unwrap()).unwrap();
+    let mission = &doc["mission"];
+    assert_eq!(mission["firmwareType"], 3, "ArduPilot, as the vehicle said");
+    assert_eq!(mission["cruiseSpeed"], 7.5, "the mission's DO_CHANGE_SPEED");
+    let home_alt = mission["plannedHomePosition"][2].as_f64().unwrap();
+    assert!((home_alt - 180.0).abs() < 0.01, "home AMSL as the vehicle keeps it: {home_alt}");
+    let again = eecpp::mission::read_qgc_plan(&std::fs::read_to_string(&back).unwrap()).unwrap();
+    assert_eq!(again.items.len(), m.items.len());
+    let _ = std::fs::remove_dir_all(&dir);
+}

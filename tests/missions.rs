@@ -35,6 +35,13 @@ fn plan_round_trip_and_schema() {
     assert_eq!(doc["mission"]["version"], 2);
     assert_eq!(doc["geoFence"]["version"], 2);
     assert_eq!(doc["rallyPoints"]["version"], 2);
+    // ArduPilot's MAV_AUTOPILOT (QGC warns on 0, a generic firmware), a quadrotor.
+    assert_eq!(doc["mission"]["firmwareType"], 3);
+    assert_eq!(doc["mission"]["vehicleType"], 2);
+    assert_eq!(
+        eecpp::mission::write_qgc_plan_for(&m, eecpp::mission::FIRMWARE_PX4)["mission"]["firmwareType"],
+        12
+    );
     let home = doc["mission"]["plannedHomePosition"].as_array().unwrap();
     assert_eq!(home.len(), 3);
     let items = doc["mission"]["items"].as_array().unwrap();

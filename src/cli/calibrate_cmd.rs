@@ -235,8 +235,8 @@ fn load_flights(src: &SourceArgs) -> Result<Vec<(u64, Vec<SegmentRecord>)>> {
                     continue;
                 }
                 let csv = api.get(&format!("/flights/{id}/segments.csv"))?;
-                let mut r = csv::Reader::from_reader(csv.as_bytes());
-                let segs: Vec<SegmentRecord> = r.deserialize().collect::<Result<_, _>>()?;
+                let segs: Vec<SegmentRecord> = crate::store::export::read_segments_csv(&csv)
+                    .map_err(|e| anyhow!("{}/flights/{id}/segments.csv: {e}", api.base))?;
                 if has_cal(&segs) || src.flights.contains(&id) {
                     out.push((id, segs));
                 }

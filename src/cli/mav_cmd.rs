@@ -176,13 +176,19 @@ pub fn run_mav(args: &MavArgs) -> Result<()> {
                     .first()
                     .map(|h| LatLon { lat: h.lat, lon: h.lon })
                     .unwrap_or(LatLon { lat: 0.0, lon: 0.0 });
-                let m = Mission {
-                    home,
-                    home_alt_m: 0.0,
-                    items: items[skip..].to_vec(),
-                    speed_m_s: 0.0,
+                // ArduPilot's item 0 is home, its altitude AMSL.
+                let home_alt_m = if skip == 1 { items[0].alt } else { 0.0 };
+                let (firmware, default_speed) = match target.autopilot {
+                    // The firmware's own defaults when the mission sets no
+                    // speed: ArduCopter WPNAV_SPEED 10 m/s, PX4 MPC_XY_CRUISE 5 m/s.
+                    Autopilot::Px4 => (crate::mission::FIRMWARE_PX4, 5.0),
+                    _ => (crate::mission::FIRMWARE_ARDUPILOT, 10.0),
                 };
-                let text = serde_json::to_string_pretty(&crate::mission::write_qgc_plan(&m))?;
+                let speed_m_s = Mission::speed_from_items(&items).unwrap_or(default_speed);
+                let m = Mission { home, home_alt_m, items: items[skip..].to_vec(), speed_m_s };
+                let text = serde_json::to_string_pretty(&crate::mission::write_qgc_plan_for(
+                    &m, firmware,
+                ))?;
                 match out {
                     Some(p) => std::fs::write(p, text)
                         .with_context(|| format!("writing {}", p.display()))?,

@@ -6,7 +6,9 @@
 mod qgc_plan;
 mod wpl;
 
-pub use qgc_plan::{read_qgc_plan, write_qgc_plan};
+pub use qgc_plan::{
+    FIRMWARE_ARDUPILOT, FIRMWARE_PX4, read_qgc_plan, write_qgc_plan, write_qgc_plan_for,
+};
 pub use wpl::{read_wpl, write_wpl};
 
 use crate::area::{CellId, Grid, LatLon, LocalFrame};
@@ -175,6 +177,14 @@ pub struct Mission {
 }
 
 impl Mission {
+    /// The ground speed the mission's first DO_CHANGE_SPEED sets, m/s.
+    pub fn speed_from_items(items: &[MissionItem]) -> Option<f64> {
+        items
+            .iter()
+            .find(|i| i.command == cmd::DO_CHANGE_SPEED && i.params[1] > 0.0)
+            .map(|i| i.params[1])
+    }
+
     /// Takeoff at home, the speed, every waypoint at the survey altitude, then RTL or LAND.
     pub fn survey(home: LatLon, waypoints: &[LatLon], s: &MissionSettings) -> Mission {
         let mut items =

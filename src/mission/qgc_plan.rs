@@ -9,8 +9,20 @@ fn num(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
 }
 
-/// The mission as a `.plan` document.
+/// `firmwareType` of a `.plan` for ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA):
+/// QGroundControl warns when a plan's firmware is not the vehicle's, and 0
+/// (generic) is neither ArduPilot's nor PX4's.
+pub const FIRMWARE_ARDUPILOT: u8 = 3;
+/// `firmwareType` for PX4 (MAV_AUTOPILOT_PX4).
+pub const FIRMWARE_PX4: u8 = 12;
+
+/// The mission as a `.plan` document for ArduPilot.
 pub fn write_qgc_plan(m: &Mission) -> Value {
+    write_qgc_plan_for(m, FIRMWARE_ARDUPILOT)
+}
+
+/// The mission as a `.plan` document for the firmware `firmware_type` (MAV_AUTOPILOT).
+pub fn write_qgc_plan_for(m: &Mission, firmware_type: u8) -> Value {
     let items: Vec<Value> = m
         .items
         .iter()
@@ -40,7 +52,7 @@ pub fn write_qgc_plan(m: &Mission) -> Value {
         "rallyPoints": { "version": 2, "points": [] },
         "mission": {
             "version": 2,
-            "firmwareType": 0,
+            "firmwareType": firmware_type,
             "vehicleType": 2,
             "globalPlanAltitudeMode": 1,
             "cruiseSpeed": m.speed_m_s,

@@ -335,60 +335,12 @@ impl Session {
                 self.request(0);
             }
             MavMessage::MISSION_ITEM_INT(m) if m.mission_type == Self::mission_type() => {
-                let Some(r) = self.receiving.as_mut() else {
-                    // A late retry of the last item: our acceptance was lost; say it again.
-                    if self.accepted_count.is_some_and(|n| n > 0 && m.seq + 1 == n) {
-                        self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
-                    }
-                    return;
-                };
-                if m.seq != r.next {
-                    // Out of order or a duplicate: ask again for the one we need.
-                    let next = r.next;
-                    self.request(next);
-                    return;
-                }
-                let item = crate::mav::mission::from_item_int(m);
-                let seq = usize::from(r.next);
-                r.next += 1;
-                r.asks = 1;
-                r.asked_at = Instant::now();
-                let done = r.next >= r.count;
-                let count = r.count;
-                if self.shared.cfg.flavour == Autopilot::ArduPilot {
-                    let mut events = Vec::new();
-                    if let Ok(mut v) = self.shared.vehicle.lock() {
-                        // Item 0 is home: the vehicle keeps its own.
-                        let item = if seq == 0 { v.home_item() } else { item };
-                        if seq < v.items.len() {
-                            v.items[seq] = item;
-                        } else {
-                            v.items.push(item);
-                        }
-                        v.item_written(seq, &mut events);
-                    }
-                    for e in events {
-                        let _ = self.shared.events.send(e);
-                    }
-                } else {
-                    r.items.push(item);
-                }
-                if !done {
-                    let next = r.next;
-                    self.request(next);
-                    return;
-                }
-                let items = std::mem::take(&mut r.items);
-                self.accepted_count = Some(count);
-                self.receiving = None;
-                if self.shared.cfg.flavour != Autopilot::ArduPilot
-                    && let Ok(mut v) = self.shared.vehicle.lock()
-                {
-                    // PX4 switches to the new mission once it is complete.
-                    v.items = items;
-                }
-                self.shared.stats.uploads_accepted.fetch_add(1, Ordering::Relaxed);
-                self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
+                self.receive_item(m);
+            }
+            // The legacy float item (MAVProxy, older Mission Planner):
+            // ArduPilot takes it as it takes MISSION_ITEM_INT.
+            MavMessage::MISSION_ITEM(m) if m.mission_type == Self::mission_type() => {
+                self.receive_item(&legacy_item(m));
             }
             MavMessage::MISSION_REQUEST_LIST(r) if r.mission_type == Self::mission_type() => {
                 let n = self.shared.vehicle.lock().map(|v| v.items.len()).unwrap_or(0) as u16;
@@ -433,6 +385,64 @@ impl Session {
             }
             _ => {}
         }
+    }
+
+    /// One uploaded item (MISSION_ITEM_INT, or a legacy item converted).
+    fn receive_item(&mut self, m: &apm::MISSION_ITEM_INT_DATA) {
+        let Some(r) = self.receiving.as_mut() else {
+            // A late retry of the last item: our acceptance was lost; say it again.
+            if self.accepted_count.is_some_and(|n| n > 0 && m.seq + 1 == n) {
+                self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
+            }
+            return;
+        };
+        if m.seq != r.next {
+            // Out of order or a duplicate: ask again for the one we need.
+            let next = r.next;
+            self.request(next);
+            return;
+        }
+        let item = crate::mav::mission::from_item_int(m);
+        let seq = usize::from(r.next);
+        r.next += 1;
+        r.asks = 1;
+        r.asked_at = Instant::now();
+        let done = r.next >= r.count;
+        let count = r.count;
+        if self.shared.cfg.flavour == Autopilot::ArduPilot {
+            let mut events = Vec::new();
+            if let Ok(mut v) = self.shared.vehicle.lock() {
+                // Item 0 is home: the vehicle keeps its own.
+                let item = if seq == 0 { v.home_item() } else { item };
+                if seq < v.items.len() {
+                    v.items[seq] = item;
+                } else {
+                    v.items.push(item);
+                }
+                v.item_written(seq, &mut events);
+            }
+            for e in events {
+                let _ = self.shared.events.send(e);
+            }
+        } else {
+            r.items.push(item);
+        }
+        if !done {
+            let next = r.next;
+            self.request(next);
+            return;
+        }
+        let items = std::mem::take(&mut r.items);
+        self.accepted_count = Some(count);
+        self.receiving = None;
+        if self.shared.cfg.flavour != Autopilot::ArduPilot
+            && let Ok(mut v) = self.shared.vehicle.lock()
+        {
+            // PX4 switches to the new mission once it is complete.
+            v.items = items;
+        }
+        self.shared.stats.uploads_accepted.fetch_add(1, Ordering::Relaxed);
+        self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
     }
 
     fn upload_timeouts(&mut self) {
@@ -786,3 +796,38 @@ const STREAMABLE: &[u32] = &[1, 24, 30, 33, 42, 74, 147, 193, 242, 245];
 /// (asked for by interval or REQUEST_MESSAGE), as on ArduCopter.
 const STREAM_GROUPS: &[(u8, &[u32])] =
     &[(2, &[1, 42, 24]), (6, &[33]), (10, &[30]), (11, &[74]), (12, &[147, 193])];
+
+/// A legacy MISSION_ITEM as MISSION_ITEM_INT: positions of global frames in
+/// degrees × 10⁷, other frames' x and y as they are. (Deprecated in MAVLink,
+/// still sent by MAVProxy and older ground stations.)
+#[allow(deprecated)]
+fn legacy_item(m: &apm::MISSION_ITEM_DATA) -> apm::MISSION_ITEM_INT_DATA {
+    use apm::MavFrame as F;
+    let global = matches!(
+        m.frame,
+        F::MAV_FRAME_GLOBAL
+            | F::MAV_FRAME_GLOBAL_RELATIVE_ALT
+            | F::MAV_FRAME_GLOBAL_INT
+            | F::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+            | F::MAV_FRAME_GLOBAL_TERRAIN_ALT
+            | F::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+    );
+    let fixed = |v: f32| if global { (f64::from(v) * 1e7).round() as i32 } else { v as i32 };
+    apm::MISSION_ITEM_INT_DATA {
+        param1: m.param1,
+        param2: m.param2,
+        param3: m.param3,
+        param4: m.param4,
+        x: fixed(m.x),
+        y: fixed(m.y),
+        z: m.z,
+        seq: m.seq,
+        command: m.command,
+        target_system: m.target_system,
+        target_component: m.target_component,
+        frame: m.frame,
+        current: m.current,
+        autocontinue: m.autocontinue,
+        mission_type: m.mission_type,
+    }
+}

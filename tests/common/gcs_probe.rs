@@ -155,3 +155,80 @@ pub async fn probe(address: &str) -> Answers {
         command(&c, h, apm::MavCmd::MAV_CMD_REQUEST_MESSAGE, 148.0, 0.0, &mut a).await;
     a
 }
+
+/// Uploads `points` (lat, lon, rel. alt) as a mission of legacy float
+/// MISSION_ITEMs — home, a take-off, the waypoints — answering whichever
+/// request the autopilot sends (MISSION_REQUEST or MISSION_REQUEST_INT), as
+/// MAVProxy's `wp load` does. Returns the MISSION_ACK result.
+pub async fn upload_legacy(
+    address: &str,
+    points: &[(f64, f64, f32)],
+) -> Option<apm::MavMissionResult> {
+    let c = mavlink::connect_async::<MavMessage>(address).await.ok()?;
+    let h = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+    let n = points.len() + 2;
+    let item = |seq: u16| {
+        let (command, frame, (lat, lon, alt)) = match seq {
+            0 => (
+                apm::MavCmd::MAV_CMD_NAV_WAYPOINT,
+                apm::MavFrame::MAV_FRAME_GLOBAL,
+                (points[0].0, points[0].1, 0.0),
+            ),
+            1 => (
+                apm::MavCmd::MAV_CMD_NAV_TAKEOFF,
+                apm::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                (0.0, 0.0, 10.0),
+            ),
+            k => (
+                apm::MavCmd::MAV_CMD_NAV_WAYPOINT,
+                apm::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                points[usize::from(k) - 2],
+            ),
+        };
+        MavMessage::MISSION_ITEM(apm::MISSION_ITEM_DATA {
+            target_system: 1,
+            target_component: 1,
+            seq,
+            frame,
+            command,
+            autocontinue: 1,
+            x: lat as f32,
+            y: lon as f32,
+            z: alt,
+            ..Default::default()
+        })
+    };
+    let count = MavMessage::MISSION_COUNT(apm::MISSION_COUNT_DATA {
+        target_system: 1,
+        target_component: 1,
+        count: n as u16,
+        ..Default::default()
+    });
+    c.send(&h, &count).await.ok()?;
+    // Refused (ArduPilot's storage is not ready for a few seconds after
+    // boot): asked again every 2 s for 30 s, on the same connection.
+    let until = Instant::now() + Duration::from_secs(30);
+    let mut last = None;
+    while let Ok(Ok((_, m))) = tokio::time::timeout_at(until, c.recv()).await {
+        match m {
+            MavMessage::MISSION_REQUEST(r) => {
+                let _ = c.send(&h, &item(r.seq)).await;
+            }
+            MavMessage::MISSION_REQUEST_INT(r) => {
+                let _ = c.send(&h, &item(r.seq)).await;
+            }
+            MavMessage::MISSION_ACK(a)
+                if a.mavtype == apm::MavMissionResult::MAV_MISSION_ACCEPTED =>
+            {
+                return Some(a.mavtype);
+            }
+            MavMessage::MISSION_ACK(a) => {
+                last = Some(a.mavtype);
+                tokio::time::sleep(Duration::from_secs(2)).await;
+                c.send(&h, &count).await.ok()?;
+            }
+            _ => {}
+        }
+    }
+    last
+}

@@ -2,7 +2,7 @@
 //! gets from ArduCopter SITL, and from our simulator beside it: the same
 //! answers for everything the simulator claims to do.
 
-use crate::gcs_probe::{OURS, probe};
+use crate::gcs_probe::{OURS, probe, upload_legacy};
 use crate::harness::*;
 use mavlink::dialects::ardupilotmega as apm;
 
@@ -30,4 +30,32 @@ async fn a_ground_station_gets_the_same_answers_from_sitl_and_the_simulator() {
         assert!(caps.contains(apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
     }
     assert_eq!(ours.interval_unknown, real.interval_unknown, "an id neither can send");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn legacy_float_mission_items_are_accepted_by_sitl_and_the_simulator() {
+    use eecpp::mav::mission::{TransferConfig, download};
+    use eecpp::mav::{Link, LinkConfig};
+    let sitl = Sitl::start(10);
+    let twin = Twin::start(10).await;
+    let points = [(43.0010, -78.7890, 20.0f32), (43.0012, -78.7885, 20.0)];
+    // SITL boots once SERIAL0 has a client: the observer-free link does that.
+    let link = Link::start(LinkConfig::new(sitl.address(0))).unwrap();
+    link.wait_up(std::time::Duration::from_secs(30)).await.expect("SITL up");
+    let real = upload_legacy(&sitl.address(1), &points).await;
+    let ours = upload_legacy(&twin.sim.address(), &points).await;
+    println!("legacy upload: SITL {real:?}, simulator {ours:?}");
+    assert_eq!(real, Some(apm::MavMissionResult::MAV_MISSION_ACCEPTED));
+    assert_eq!(ours, real);
+    let (back, _) = download(&link, &TransferConfig::default()).await.expect("download");
+    assert_eq!(back.len(), points.len() + 2);
+    for (k, p) in points.iter().enumerate() {
+        let b = &back[k + 2];
+        assert!(
+            (b.lat - p.0).abs() < 1e-5 && (b.lon - p.1).abs() < 1e-5,
+            "SITL item {}: {b:?}",
+            k + 2
+        );
+    }
+    link.shutdown();
 }
