@@ -574,3 +574,29 @@ async fn mav_download_writes_the_speed_home_altitude_and_firmware_it_flies_with(
     assert_eq!(again.items.len(), m.items.len());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn parameters_list_read_and_set_and_mavftp_is_refused_at_once() {
+    let sim = SimAutopilot::start(SimConfig::default()).await.unwrap();
+    let a = gcs_probe::params_probe(&sim.address(), 1.0).await;
+    println!("{a:?}");
+    let n = a.count.expect("PARAM_VALUEs for the list");
+    assert_eq!(a.listed.len(), usize::from(n), "every index once: {:?}", a.listed);
+    assert!(a.listed.values().any(|p| p == "WPNAV_SPEED"));
+    let cruise = SimConfig::default().kinematics.cruise_m_s;
+    assert_eq!(
+        a.wpnav_speed,
+        Some((
+            (cruise * 100.0) as f32,
+            mavlink::dialects::ardupilotmega::MavParamType::MAV_PARAM_TYPE_REAL32
+        )),
+        "the vehicle's own cruise speed, in cm/s"
+    );
+    assert_eq!((a.after_set, a.read_again), (Some(800.0), Some(800.0)));
+    assert!(
+        sim.with_vehicle(|v| v.kin.cruise_m_s) == Some(8.0),
+        "the vehicle flies at the new speed"
+    );
+    assert!(!a.unknown_answered, "an unknown name gets no answer, as on ArduPilot");
+    assert_eq!(gcs_probe::ftp_probe(&sim.address()).await, Some(129), "MAVFTP: NAK at once");
+}

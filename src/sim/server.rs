@@ -306,6 +306,50 @@ impl Session {
         match msg {
             MavMessage::COMMAND_LONG(c) => self.command(c),
             MavMessage::REQUEST_DATA_STREAM(r) => self.request_data_stream(r),
+            MavMessage::PARAM_REQUEST_LIST(_) => {
+                for i in 0..super::params::count() {
+                    let p =
+                        self.shared.vehicle.lock().ok().and_then(|v| {
+                            super::params::by_index(&v, self.shared.cfg.system_id, i)
+                        });
+                    if let Some((name, value)) = p {
+                        self.param_value(name, value, i);
+                    }
+                }
+            }
+            MavMessage::PARAM_REQUEST_READ(r) => {
+                let sys = self.shared.cfg.system_id;
+                let name = param_name(&r.param_id);
+                let found = self.shared.vehicle.lock().ok().and_then(|v| {
+                    if r.param_index >= 0 {
+                        super::params::by_index(&v, sys, r.param_index as u16)
+                            .map(|(n, x)| (n.to_string(), x, r.param_index as u16))
+                    } else {
+                        super::params::by_name(&v, sys, &name).map(|(i, x)| (name.clone(), x, i))
+                    }
+                });
+                // An unknown name gets no answer, as on ArduPilot.
+                if let Some((n, x, i)) = found {
+                    self.param_value(&n, x, i);
+                }
+            }
+            MavMessage::PARAM_SET(p) => {
+                let sys = self.shared.cfg.system_id;
+                let name = param_name(&p.param_id);
+                let now = self
+                    .shared
+                    .vehicle
+                    .lock()
+                    .ok()
+                    .and_then(|mut v| super::params::set(&mut v, sys, &name, p.param_value));
+                if let Some((i, x)) = now {
+                    self.param_value(&name, x, i);
+                }
+            }
+            // No MAVFTP here (AUTOPILOT_VERSION does not claim it): every
+            // request is refused at once, so a client falls back to the
+            // parameter protocol instead of waiting out its timeouts.
+            MavMessage::FILE_TRANSFER_PROTOCOL(f) => self.ftp_nak(f),
             MavMessage::MISSION_COUNT(c) if c.mission_type == Self::mission_type() => {
                 if c.count == 0 {
                     if let Ok(mut v) = self.shared.vehicle.lock() {
@@ -617,6 +661,40 @@ impl Session {
         }
     }
 
+    fn param_value(&self, name: &str, value: f32, index: u16) {
+        let mut id = [0u8; 16];
+        for (d, c) in id.iter_mut().zip(name.bytes()) {
+            *d = c;
+        }
+        self.send(MavMessage::PARAM_VALUE(apm::PARAM_VALUE_DATA {
+            param_value: value,
+            param_count: super::params::count(),
+            param_index: index,
+            param_id: id.into(),
+            param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+        }));
+    }
+
+    /// A MAVFTP NAK "UnknownCommand" (error code 7) for any request, echoing
+    /// its sequence number and opcode.
+    fn ftp_nak(&self, f: &apm::FILE_TRANSFER_PROTOCOL_DATA) {
+        let req = &f.payload;
+        let mut payload = [0u8; 251];
+        let seq = u16::from_le_bytes([req[0], req[1]]).wrapping_add(1);
+        payload[0..2].copy_from_slice(&seq.to_le_bytes());
+        payload[2] = req[2]; // session
+        payload[3] = 129; // NAK
+        payload[4] = 1; // one data byte: the error
+        payload[5] = req[3]; // the opcode refused
+        payload[12] = 7; // UnknownCommand
+        self.send(MavMessage::FILE_TRANSFER_PROTOCOL(apm::FILE_TRANSFER_PROTOCOL_DATA {
+            target_network: 0,
+            target_system: self.client.0,
+            target_component: self.client.1,
+            payload,
+        }));
+    }
+
     /// REQUEST_DATA_STREAM, as ArduPilot's GCS link takes it: every message
     /// of the stream group (or of all groups) at the rate asked, or stopped
     /// (`start_stop` 0); a start with rate 0 changes nothing.
@@ -830,4 +908,9 @@ fn legacy_item(m: &apm::MISSION_ITEM_DATA) -> apm::MISSION_ITEM_INT_DATA {
         autocontinue: m.autocontinue,
         mission_type: m.mission_type,
     }
+}
+
+/// A parameter name from its 16-byte, NUL-padded field.
+fn param_name(id: &mavlink::types::CharArray<16>) -> String {
+    id.to_str().unwrap_or("").trim_end_matches('\0').to_string()
 }

@@ -232,3 +232,140 @@ pub async fn upload_legacy(
     }
     last
 }
+
+/// What the parameter protocol answered.
+#[derive(Debug, Default)]
+pub struct ParamAnswers {
+    /// PARAM_VALUEs after PARAM_REQUEST_LIST (index → name), and the count they gave.
+    pub listed: std::collections::BTreeMap<u16, String>,
+    pub count: Option<u16>,
+    /// WPNAV_SPEED read by name: (value, type).
+    pub wpnav_speed: Option<(f32, apm::MavParamType)>,
+    /// The value echoed after PARAM_SET WPNAV_SPEED = 800, and read again.
+    pub after_set: Option<f32>,
+    pub read_again: Option<f32>,
+    /// Whether a read of a name no autopilot has got any answer.
+    pub unknown_answered: bool,
+}
+
+fn param_id(name: &str) -> mavlink::types::CharArray<16> {
+    let mut id = [0u8; 16];
+    for (d, c) in id.iter_mut().zip(name.bytes()) {
+        *d = c;
+    }
+    id.into()
+}
+
+fn name_of(id: &mavlink::types::CharArray<16>) -> String {
+    id.to_str().unwrap_or("").trim_end_matches('\0').to_string()
+}
+
+/// Lists, reads and sets parameters as a ground station does on connecting.
+/// `list_for_s`: how long to collect the list (SITL's has ~1,300 entries).
+pub async fn params_probe(address: &str, list_for_s: f64) -> ParamAnswers {
+    let t0 = Instant::now();
+    let c = loop {
+        match mavlink::connect_async::<MavMessage>(address).await {
+            Ok(c) => break c,
+            Err(e) if t0.elapsed() > Duration::from_secs(20) => panic!("{address}: {e}"),
+            Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+        }
+    };
+    let h = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+    let mut a = ParamAnswers::default();
+    // Once the autopilot is up (its first heartbeat), and a moment more.
+    let until = Instant::now() + Duration::from_secs(30);
+    while let Ok(Ok((_, m))) = tokio::time::timeout_at(until, c.recv()).await {
+        if matches!(m, MavMessage::HEARTBEAT(_)) {
+            break;
+        }
+    }
+    listen(&c, 1.0, |_| {}).await;
+    let list = MavMessage::PARAM_REQUEST_LIST(apm::PARAM_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+    });
+    let _ = c.send(&h, &list).await;
+    listen(&c, list_for_s, |m| {
+        // Index 65535 is ArduPilot's "not part of a list" (a value sent unasked).
+        if let MavMessage::PARAM_VALUE(p) = m
+            && p.param_index != u16::MAX
+        {
+            a.count = Some(p.param_count);
+            a.listed.insert(p.param_index, name_of(&p.param_id));
+        }
+    })
+    .await;
+    let read = |name: &str| {
+        MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
+            target_system: 1,
+            target_component: 1,
+            param_id: param_id(name),
+            param_index: -1,
+        })
+    };
+    let _ = c.send(&h, &read("WPNAV_SPEED")).await;
+    listen(&c, 2.0, |m| {
+        if let MavMessage::PARAM_VALUE(p) = m
+            && name_of(&p.param_id) == "WPNAV_SPEED"
+        {
+            a.wpnav_speed = Some((p.param_value, p.param_type));
+        }
+    })
+    .await;
+    let set = MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+        target_system: 1,
+        target_component: 1,
+        param_id: param_id("WPNAV_SPEED"),
+        param_value: 800.0,
+        param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+    });
+    let _ = c.send(&h, &set).await;
+    listen(&c, 2.0, |m| {
+        if let MavMessage::PARAM_VALUE(p) = m
+            && name_of(&p.param_id) == "WPNAV_SPEED"
+        {
+            a.after_set = Some(p.param_value);
+        }
+    })
+    .await;
+    let _ = c.send(&h, &read("WPNAV_SPEED")).await;
+    let _ = c.send(&h, &read("NO_SUCH_PARAM_X")).await;
+    listen(&c, 2.0, |m| {
+        if let MavMessage::PARAM_VALUE(p) = m {
+            match name_of(&p.param_id).as_str() {
+                "WPNAV_SPEED" => a.read_again = Some(p.param_value),
+                "NO_SUCH_PARAM_X" => a.unknown_answered = true,
+                _ => {}
+            }
+        }
+    })
+    .await;
+    a
+}
+
+/// Sends a MAVFTP request (list the root directory) and returns the opcode
+/// of the reply, if one came within 2 s (128 ACK, 129 NAK).
+pub async fn ftp_probe(address: &str) -> Option<u8> {
+    let c = mavlink::connect_async::<MavMessage>(address).await.ok()?;
+    let h = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+    let mut payload = [0u8; 251];
+    payload[0..2].copy_from_slice(&7u16.to_le_bytes());
+    payload[3] = 3; // ListDirectory
+    payload[4] = 1;
+    payload[12] = b'/';
+    let req = MavMessage::FILE_TRANSFER_PROTOCOL(apm::FILE_TRANSFER_PROTOCOL_DATA {
+        target_network: 0,
+        target_system: 1,
+        target_component: 1,
+        payload,
+    });
+    c.send(&h, &req).await.ok()?;
+    let until = Instant::now() + Duration::from_secs(2);
+    while let Ok(Ok((_, m))) = tokio::time::timeout_at(until, c.recv()).await {
+        if let MavMessage::FILE_TRANSFER_PROTOCOL(f) = m {
+            return Some(f.payload[3]);
+        }
+    }
+    None
+}

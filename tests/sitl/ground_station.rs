@@ -59,3 +59,31 @@ async fn legacy_float_mission_items_are_accepted_by_sitl_and_the_simulator() {
     }
     link.shutdown();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn parameters_answer_alike_on_sitl_and_the_simulator() {
+    use crate::gcs_probe::params_probe;
+    let sitl = Sitl::start(10);
+    let twin = Twin::start(10).await;
+    let (real_at, ours_at) = (sitl.address(0), twin.sim.address());
+    let (real, ours) = tokio::join!(params_probe(&real_at, 8.0), params_probe(&ours_at, 1.0));
+    println!(
+        "SITL: {} of {:?} listed in 8 s, WPNAV_SPEED {:?}, set → {:?}, read → {:?}, unknown answered {}",
+        real.listed.len(),
+        real.count,
+        real.wpnav_speed,
+        real.after_set,
+        real.read_again,
+        real.unknown_answered
+    );
+    println!("simulator: {ours:?}");
+    for (who, a) in [("SITL", &real), ("simulator", &ours)] {
+        let n = a.count.unwrap_or_else(|| panic!("{who}: no PARAM_VALUE for the list"));
+        assert!(!a.listed.is_empty() && a.listed.keys().all(|&i| i < n), "{who}");
+        let (v, t) = a.wpnav_speed.unwrap_or_else(|| panic!("{who}: WPNAV_SPEED not read"));
+        assert!(v > 0.0, "{who}: WPNAV_SPEED {v}");
+        assert_eq!(t, apm::MavParamType::MAV_PARAM_TYPE_REAL32, "{who}");
+        assert_eq!((a.after_set, a.read_again), (Some(800.0), Some(800.0)), "{who}");
+        assert!(!a.unknown_answered, "{who}: an unknown name answered");
+    }
+}
