@@ -600,3 +600,21 @@ async fn parameters_list_read_and_set_and_mavftp_is_refused_at_once() {
     assert!(!a.unknown_answered, "an unknown name gets no answer, as on ArduPilot");
     assert_eq!(gcs_probe::ftp_probe(&sim.address()).await, Some(129), "MAVFTP: NAK at once");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_streams_its_defaults_without_being_asked() {
+    let cfg = SimConfig {
+        flavour: Autopilot::Px4,
+        time_scale: 5.0,
+        ekf_ready_after: Duration::from_secs(1),
+        ..SimConfig::default()
+    };
+    let sim = SimAutopilot::start(cfg).await.unwrap();
+    let a = gcs_probe::probe(&sim.address()).await;
+    // Heard in the first 3 s, before anything was asked for.
+    for id in [1, 24, 30, 33, 74, 245] {
+        assert!(a.unasked.contains(&id), "PX4 streams {id} unasked: {:?}", a.unasked);
+    }
+    // An ArduPilot-only message is not among them.
+    assert!(!a.unasked.contains(&193), "{:?}", a.unasked);
+}

@@ -137,7 +137,13 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
         id: shared.stats.clients.load(Ordering::Relaxed),
         shared: shared.clone(),
         out: tx,
-        streams: HashMap::new(),
+        streams: match shared.cfg.flavour {
+            Autopilot::Px4 => PX4_DEFAULT_STREAMS
+                .iter()
+                .map(|&(id, hz)| (id, (Duration::from_secs_f64(1.0 / hz), Duration::ZERO)))
+                .collect(),
+            _ => HashMap::new(),
+        },
         receiving: None,
         accepted_count: None,
         rng: ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0xc11e),
@@ -865,6 +871,22 @@ const AUTOPILOT_VERSION: u32 = 148;
 /// Every message this simulator can stream (SET_MESSAGE_INTERVAL for any
 /// other is DENIED, as ArduCopter SITL answers for a message it does not know).
 const STREAMABLE: &[u32] = &[1, 24, 30, 33, 42, 74, 147, 193, 242, 245];
+
+/// What PX4 streams on a link without being asked (its MAVLink "normal"
+/// mode, `configure_streams_to_default`), cut to the messages this
+/// simulator sends: (message id, Hz). MISSION_CURRENT comes from its
+/// mission manager at about 1 Hz.
+const PX4_DEFAULT_STREAMS: &[(u32, f64)] = &[
+    (1, 1.0),
+    (24, 1.0),
+    (30, 15.0),
+    (33, 5.0),
+    (42, 1.0),
+    (74, 4.0),
+    (147, 0.5),
+    (242, 0.5),
+    (245, 1.0),
+];
 
 /// ArduCopter 4.5's stream groups (GCS_Mavlink.cpp `all_stream_entries`),
 /// cut to the messages this simulator sends: EXTENDED_STATUS (2) SYS_STATUS,
