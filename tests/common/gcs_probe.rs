@@ -40,6 +40,18 @@ pub struct Answers {
 /// The ids this project's autopilot simulator streams.
 pub const OURS: &[u32] = &[1, 24, 30, 33, 42, 74, 147, 193];
 
+/// Connects to `address`, retrying for 20 s (SITL opens its port a moment after it starts).
+async fn connect(address: &str) -> impl AsyncMavConnection<MavMessage> {
+    let t0 = Instant::now();
+    loop {
+        match mavlink::connect_async::<MavMessage>(address).await {
+            Ok(c) => break c,
+            Err(e) if t0.elapsed() > Duration::from_secs(20) => panic!("{address}: {e}"),
+            Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+        }
+    }
+}
+
 fn id(m: &MavMessage) -> u32 {
     mavlink::Message::message_id(m)
 }
@@ -94,15 +106,7 @@ async fn command(
 
 /// Talks to the autopilot at `address` (connecting starts SITL) once it has a position.
 pub async fn probe(address: &str) -> Answers {
-    // SITL opens its port a moment after it starts: try for 20 s.
-    let t0 = Instant::now();
-    let c = loop {
-        match mavlink::connect_async::<MavMessage>(address).await {
-            Ok(c) => break c,
-            Err(e) if t0.elapsed() > Duration::from_secs(20) => panic!("{address}: {e}"),
-            Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
-        }
-    };
+    let c = connect(address).await;
     let h = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
     let mut a = Answers::default();
     // Wait for the vehicle, and note what it sends unasked.
@@ -164,7 +168,7 @@ pub async fn upload_legacy(
     address: &str,
     points: &[(f64, f64, f32)],
 ) -> Option<apm::MavMissionResult> {
-    let c = mavlink::connect_async::<MavMessage>(address).await.ok()?;
+    let c = connect(address).await;
     let h = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
     let n = points.len() + 2;
     let item = |seq: u16| {
@@ -263,14 +267,7 @@ fn name_of(id: &mavlink::types::CharArray<16>) -> String {
 /// Lists, reads and sets parameters as a ground station does on connecting.
 /// `list_for_s`: how long to collect the list (SITL's has ~1,300 entries).
 pub async fn params_probe(address: &str, list_for_s: f64) -> ParamAnswers {
-    let t0 = Instant::now();
-    let c = loop {
-        match mavlink::connect_async::<MavMessage>(address).await {
-            Ok(c) => break c,
-            Err(e) if t0.elapsed() > Duration::from_secs(20) => panic!("{address}: {e}"),
-            Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
-        }
-    };
+    let c = connect(address).await;
     let h = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
     let mut a = ParamAnswers::default();
     // Once the autopilot is up (its first heartbeat), and a moment more.
@@ -347,7 +344,7 @@ pub async fn params_probe(address: &str, list_for_s: f64) -> ParamAnswers {
 /// Sends a MAVFTP request (list the root directory) and returns the opcode
 /// of the reply, if one came within 2 s (128 ACK, 129 NAK).
 pub async fn ftp_probe(address: &str) -> Option<u8> {
-    let c = mavlink::connect_async::<MavMessage>(address).await.ok()?;
+    let c = connect(address).await;
     let h = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
     let mut payload = [0u8; 251];
     payload[0..2].copy_from_slice(&7u16.to_le_bytes());
