@@ -67,39 +67,10 @@ pub fn samples_jsonl<W: Write>(samples: &[SampleRecord], mut out: W) -> std::io:
     out.flush()
 }
 
-/// One leg as exported: times in seconds on the same clock as the samples' `t_s`.
-#[derive(Serialize)]
-struct SegmentRow<'a> {
-    seq: u32,
-    t_start_s: f64,
-    t_end_s: f64,
-    energy_kj: f64,
-    distance_m: f64,
-    turn_deg: f64,
-    speed_m_s: f64,
-    tag: &'a str,
-    source: &'static str,
-    climb_m: Option<f64>,
-}
-
-fn segment_row(s: &SegmentRecord) -> SegmentRow<'_> {
-    SegmentRow {
-        seq: s.seq,
-        t_start_s: s.t_start_us as f64 / 1e6,
-        t_end_s: s.t_end_us as f64 / 1e6,
-        energy_kj: s.energy_kj,
-        distance_m: s.distance_m,
-        turn_deg: s.turn_deg,
-        speed_m_s: s.speed_m_s,
-        tag: s.tag.as_deref().unwrap_or(""),
-        source: s.source.unwrap_or(super::EnergySource::Ads1115).name(),
-        climb_m: s.climb_m,
-    }
-}
-
-/// A leg read back from [`segments_csv`] (what `calibrate fit` does through the API).
-#[derive(serde::Deserialize)]
-struct SegmentRowIn {
+/// One leg as exported and read back (what `calibrate fit` does through
+/// the API): times in seconds on the same clock as the samples' `t_s`.
+#[derive(Serialize, serde::Deserialize)]
+struct SegmentRow {
     seq: u32,
     t_start_s: f64,
     t_end_s: f64,
@@ -112,10 +83,25 @@ struct SegmentRowIn {
     climb_m: Option<f64>,
 }
 
+fn segment_row(s: &SegmentRecord) -> SegmentRow {
+    SegmentRow {
+        seq: s.seq,
+        t_start_s: s.t_start_us as f64 / 1e6,
+        t_end_s: s.t_end_us as f64 / 1e6,
+        energy_kj: s.energy_kj,
+        distance_m: s.distance_m,
+        turn_deg: s.turn_deg,
+        speed_m_s: s.speed_m_s,
+        tag: s.tag.clone().unwrap_or_default(),
+        source: s.source.unwrap_or(super::EnergySource::Ads1115).name().to_string(),
+        climb_m: s.climb_m,
+    }
+}
+
 /// Reads legs written by [`segments_csv`]; the error names the row.
 pub fn read_segments_csv(text: &str) -> Result<Vec<SegmentRecord>, String> {
     let mut r = csv::Reader::from_reader(text.as_bytes());
-    r.deserialize::<SegmentRowIn>()
+    r.deserialize::<SegmentRow>()
         .enumerate()
         .map(|(k, row)| {
             let row = row.map_err(|e| format!("segments CSV row {}: {e}", k + 1))?;
