@@ -253,6 +253,60 @@ async fn px4_has_no_home_item_and_its_own_modes() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_takes_off_on_auto_mission_and_arming_without_mission_start() {
+    // PX4 flies its mission as soon as it is armed in AUTO.MISSION, whichever
+    // came first; ArduPilot stays on the ground until MISSION_START.
+    for (flavour, arm_first) in
+        [(Autopilot::Px4, false), (Autopilot::Px4, true), (Autopilot::ArduPilot, false)]
+    {
+        let cfg = SimConfig { flavour, time_scale: 5.0, ..SimConfig::default() };
+        let (_sim, link) = connect(cfg).await;
+        let m = Mission::survey(HOME, &waypoints(4), &MissionSettings::default());
+        upload_mission(&link, &m, &TransferConfig::default()).await.unwrap();
+        let mut t = link.telemetry();
+        tokio::time::timeout(Duration::from_secs(20), t.wait_for(|t| t.position.is_some()))
+            .await
+            .expect("a position")
+            .unwrap();
+        let cfg = CommandConfig::default();
+        if flavour == Autopilot::ArduPilot {
+            command::set_mode_guided(&link, &cfg).await.unwrap();
+            command::arm(&link, &cfg).await.unwrap();
+            command::set_mode_auto(&link, &cfg).await.unwrap();
+        } else if arm_first {
+            command::arm(&link, &cfg).await.unwrap();
+            command::set_mode_auto(&link, &cfg).await.unwrap();
+        } else {
+            command::set_mode_auto(&link, &cfg).await.unwrap();
+            command::arm(&link, &cfg).await.unwrap();
+        }
+        // 1.2 s here is 6 simulated seconds: short of ArduCopter's disarm
+        // of a vehicle left armed on the ground (10 s).
+        let climbed = tokio::time::timeout(
+            Duration::from_millis(1200),
+            t.wait_for(|t| t.position.is_some_and(|p| p.rel_alt_m > 2.0)),
+        )
+        .await
+        .is_ok();
+        assert_eq!(
+            climbed,
+            flavour == Autopilot::Px4,
+            "{flavour:?} (armed first: {arm_first}) took off without MISSION_START: {climbed}"
+        );
+        if flavour == Autopilot::ArduPilot {
+            command::mission_start(&link, &cfg).await.unwrap();
+            tokio::time::timeout(
+                Duration::from_secs(5),
+                t.wait_for(|t| t.position.is_some_and(|p| p.rel_alt_m > 2.0)),
+            )
+            .await
+            .expect("ArduPilot climbs after MISSION_START")
+            .unwrap();
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn link_loss_is_reported_and_recovered_without_restarting() {
     let (sim, link) = connect(SimConfig::default()).await;
     let before = link.telemetry().borrow().connections;
@@ -479,6 +533,18 @@ async fn a_ground_station_gets_what_it_asks_for_and_truthful_answers() {
     let caps = a.capabilities.expect("AUTOPILOT_VERSION");
     assert!(caps.contains(apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2));
     assert!(caps.contains(apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
+    // Sensor health as SITL reports it once it has a position (MAVSDK's
+    // health checks read these bits): GPS, AHRS and the pre-arm checks good.
+    let (present, enabled, healthy) = a.sensors.expect("SYS_STATUS");
+    for bit in [0x20, 0x20_0000, 0x1000_0000] {
+        assert!(
+            present & bit != 0 && healthy & bit != 0,
+            "bit {bit:#x}: {present:#x} {healthy:#x}"
+        );
+    }
+    assert!(enabled & 0x20 != 0, "GPS enabled: {enabled:#x}");
+    assert_eq!(a.battery_faults, Some(0), "a battery without faults");
+    assert_eq!(a.fence_count, Some(0), "an empty geofence list, at once");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

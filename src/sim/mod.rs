@@ -10,6 +10,7 @@
 //! model and drives a simulated ADC ([`SimAutopilot::adc_signal`]), so the
 //! daemon can be tested end to end — in accelerated time via `time_scale`.
 
+mod geofence_rally;
 mod params;
 mod physics;
 mod server;

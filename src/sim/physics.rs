@@ -248,23 +248,41 @@ impl Vehicle {
             matches!(
                 self.items[i as usize].command,
                 cmd::NAV_WAYPOINT | cmd::NAV_TAKEOFF | cmd::NAV_LAND | cmd::NAV_RETURN_TO_LAUNCH
-            ) && i > 0
+            ) && (i > 0 || self.px4)
         })
     }
 
     /// Starts the mission at the current item (MISSION_START).
     pub fn start_mission(&mut self, events: &mut Vec<Event>) -> bool {
-        if !self.armed || self.items.len() < 2 {
+        // ArduPilot's item 0 is home; PX4's missions start at item 0.
+        let first = if self.px4 { 0 } else { 1 };
+        if !self.armed || self.items.len() <= first {
             return false;
         }
-        self.current = self.current.max(1);
+        if self.phase != Phase::ArmedOnGround {
+            // Already flying it: PX4 accepts the start again, nothing changes.
+            return self.px4 && self.auto_mode;
+        }
+        self.current = self.current.max(first as u16);
         self.phase = Phase::TakingOff;
-        if let Some(to) = self.items.iter().find(|i| i.command == cmd::NAV_TAKEOFF) {
-            self.target_alt = to.alt.max(1.0);
+        // Without a take-off item PX4 climbs to the first waypoint's altitude.
+        match self.items.iter().find(|i| i.command == cmd::NAV_TAKEOFF) {
+            Some(to) => self.target_alt = to.alt.max(1.0),
+            None => self.target_alt = self.items[first].alt.max(1.0),
         }
         self.new_leg();
         events.push(Event::Text(Severity::Info, "Mission: 1 Takeoff"));
         true
+    }
+
+    /// PX4 takes off as soon as it is armed on the ground in AUTO.MISSION
+    /// with a mission on board (whichever came first, the arming or the
+    /// mode); ArduPilot waits for MISSION_START. True when it started.
+    pub fn px4_auto_start(&mut self, events: &mut Vec<Event>) -> bool {
+        self.px4
+            && self.auto_mode
+            && self.phase == Phase::ArmedOnGround
+            && self.start_mission(events)
     }
 
     /// Runs the DO items at the current position of the mission (they act

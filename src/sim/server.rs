@@ -309,8 +309,27 @@ impl Session {
     }
 
     fn handle(&mut self, msg: &MavMessage) {
+        if let Some(reply) = super::geofence_rally::answer(msg, self.client) {
+            self.send(reply);
+            return;
+        }
         match msg {
             MavMessage::COMMAND_LONG(c) => self.command(c),
+            // The older SET_MODE message (Mission Planner, DroneKit): taken as
+            // DO_SET_MODE, and answered with its COMMAND_ACK as ArduPilot does.
+            MavMessage::SET_MODE(m) => {
+                let (p2, p3) = match self.shared.cfg.flavour {
+                    Autopilot::Px4 => ((m.custom_mode >> 16) & 0xff, (m.custom_mode >> 24) & 0xff),
+                    _ => (m.custom_mode, 0),
+                };
+                self.command(&apm::COMMAND_LONG_DATA {
+                    command: apm::MavCmd::MAV_CMD_DO_SET_MODE,
+                    param1: m.base_mode.bits() as f32,
+                    param2: p2 as f32,
+                    param3: p3 as f32,
+                    ..Default::default()
+                });
+            }
             MavMessage::REQUEST_DATA_STREAM(r) => self.request_data_stream(r),
             MavMessage::PARAM_REQUEST_LIST(_) => {
                 for i in 0..super::params::count() {
@@ -518,12 +537,18 @@ impl Session {
         self.shared.advance();
         match c.command {
             C::MAV_CMD_COMPONENT_ARM_DISARM => {
-                let r = self
-                    .shared
-                    .vehicle
-                    .lock()
-                    .map(|mut v| if c.param1 > 0.5 { v.arm() } else { v.disarm() });
+                let mut events = Vec::new();
+                let r = self.shared.vehicle.lock().map(|mut v| {
+                    let r = if c.param1 > 0.5 { v.arm() } else { v.disarm() };
+                    if r.is_ok() {
+                        v.px4_auto_start(&mut events);
+                    }
+                    r
+                });
                 self.answer(c.command, r.unwrap_or(Err("internal error")));
+                for e in events {
+                    self.event(e);
+                }
             }
             C::MAV_CMD_DO_SET_MODE => {
                 let px4 = self.shared.cfg.flavour == Autopilot::Px4;
@@ -535,8 +560,18 @@ impl Session {
                     let m = c.param2 as u32;
                     (m, m == 3, m == 6)
                 };
-                let r = self.shared.vehicle.lock().map(|mut v| v.set_mode(custom, auto, rtl));
+                let mut events = Vec::new();
+                let r = self.shared.vehicle.lock().map(|mut v| {
+                    let r = v.set_mode(custom, auto, rtl);
+                    if r.is_ok() {
+                        v.px4_auto_start(&mut events);
+                    }
+                    r
+                });
                 self.answer(c.command, r.unwrap_or(Err("internal error")));
+                for e in events {
+                    self.event(e);
+                }
             }
             C::MAV_CMD_MISSION_START => {
                 let mut events = Vec::new();
@@ -785,6 +820,18 @@ impl Session {
                 ..Default::default()
             }),
             1 => MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
+                onboard_control_sensors_present: apm::MavSysStatusSensor::from_bits_truncate(
+                    SENSORS_PRESENT,
+                ),
+                onboard_control_sensors_enabled: apm::MavSysStatusSensor::from_bits_truncate(
+                    if ready { SENSORS_ENABLED_READY } else { SENSORS_ENABLED_BOOT },
+                ),
+                onboard_control_sensors_health: apm::MavSysStatusSensor::from_bits_truncate(
+                    if ready { SENSORS_HEALTHY_READY } else { SENSORS_HEALTHY_BOOT },
+                ),
+                onboard_control_sensors_present_extended: apm::MavSysStatusSensorExtended::empty(),
+                onboard_control_sensors_enabled_extended: apm::MavSysStatusSensorExtended::empty(),
+                onboard_control_sensors_health_extended: apm::MavSysStatusSensorExtended::empty(),
                 voltage_battery: (v.battery_v * 1000.0) as u16,
                 current_battery: (amps * 100.0).round() as i16,
                 battery_remaining: (100.0 - v.energy_j / (10.0 * 22.2 * 3600.0) * 100.0)
@@ -804,6 +851,8 @@ impl Session {
                 id: 0,
                 battery_remaining: (100.0 - v.energy_j / (10.0 * 22.2 * 3600.0) * 100.0)
                     .clamp(0.0, 100.0) as i8,
+                // No fault (the dialect's default for a flag set is its first flag).
+                fault_bitmask: apm::MavBatteryFault::empty(),
                 ..Default::default()
             }),
             42 => {
@@ -889,6 +938,16 @@ const PX4_DEFAULT_STREAMS: &[(u32, f64)] = &[
 ];
 
 /// ArduCopter 4.5's stream groups (GCS_Mavlink.cpp `all_stream_entries`),
+/// SYS_STATUS sensor bits as ArduCopter 4.5.7 SITL reports them (measured
+/// with pymavlink): present never changes; at boot GPS (0x20) and AHRS
+/// (0x200000) are not yet enabled or healthy and the pre-arm bit
+/// (0x10000000) is not healthy; once the EKF has a position all three are.
+const SENSORS_PRESENT: u32 = 0x5371_fc2f;
+const SENSORS_ENABLED_BOOT: u32 = 0x5241_9c0f;
+const SENSORS_HEALTHY_BOOT: u32 = 0x4751_9c0f;
+const SENSORS_ENABLED_READY: u32 = 0x5261_9c2f;
+const SENSORS_HEALTHY_READY: u32 = 0x5771_9c2f;
+
 /// cut to the messages this simulator sends: EXTENDED_STATUS (2) SYS_STATUS,
 /// MISSION_CURRENT, GPS_RAW_INT; POSITION (6) GLOBAL_POSITION_INT; EXTRA1
 /// (10) ATTITUDE; EXTRA2 (11) VFR_HUD; EXTRA3 (12) BATTERY_STATUS,

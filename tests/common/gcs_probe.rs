@@ -35,6 +35,12 @@ pub struct Answers {
     pub landed_state: Option<apm::MavLandedState>,
     /// AUTOPILOT_VERSION's capabilities.
     pub capabilities: Option<apm::MavProtocolCapability>,
+    /// SYS_STATUS sensor bits (present, enabled, healthy) once streaming.
+    pub sensors: Option<(u32, u32, u32)>,
+    /// BATTERY_STATUS fault bits.
+    pub battery_faults: Option<u32>,
+    /// MISSION_COUNT answering a geofence list request.
+    pub fence_count: Option<u16>,
 }
 
 /// The ids this project's autopilot simulator streams.
@@ -137,6 +143,14 @@ pub async fn probe(address: &str) -> Answers {
         a.streamed.insert(id(m));
         if let MavMessage::SYS_STATUS(s) = m {
             a.battery_v = Some(f64::from(s.voltage_battery) / 1000.0);
+            a.sensors = Some((
+                s.onboard_control_sensors_present.bits(),
+                s.onboard_control_sensors_enabled.bits(),
+                s.onboard_control_sensors_health.bits(),
+            ));
+        }
+        if let MavMessage::BATTERY_STATUS(b) = m {
+            a.battery_faults = Some(b.fault_bitmask.bits());
         }
     })
     .await;
@@ -157,6 +171,22 @@ pub async fn probe(address: &str) -> Answers {
     a.interval_unknown = command(&c, h, cmd, 9999.0, 250_000.0, &mut a).await;
     a.request_version =
         command(&c, h, apm::MavCmd::MAV_CMD_REQUEST_MESSAGE, 148.0, 0.0, &mut a).await;
+    // The geofence list, as MAVProxy and QGC ask for it when SYS_STATUS shows a fence.
+    let fence = MavMessage::MISSION_REQUEST_LIST(apm::MISSION_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+        mission_type: apm::MavMissionType::MAV_MISSION_TYPE_FENCE,
+    });
+    let _ = c.send(&h, &fence).await;
+    let until = Instant::now() + Duration::from_secs(3);
+    while let Ok(Ok((_, m))) = tokio::time::timeout_at(until, c.recv()).await {
+        if let MavMessage::MISSION_COUNT(n) = m
+            && n.mission_type == apm::MavMissionType::MAV_MISSION_TYPE_FENCE
+        {
+            a.fence_count = Some(n.count);
+            break;
+        }
+    }
     a
 }
 

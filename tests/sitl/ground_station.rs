@@ -30,6 +30,12 @@ async fn a_ground_station_gets_the_same_answers_from_sitl_and_the_simulator() {
         assert!(caps.contains(apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
     }
     assert_eq!(ours.interval_unknown, real.interval_unknown, "an id neither can send");
+    // The same sensors present (health follows the EKF's progress, which
+    // differs in time), no battery fault, an empty geofence list on both.
+    let present = |a: &crate::gcs_probe::Answers| a.sensors.map(|s| s.0);
+    assert_eq!(present(&ours), present(&real), "SYS_STATUS sensors present");
+    assert_eq!((ours.battery_faults, real.battery_faults), (Some(0), Some(0)));
+    assert_eq!((ours.fence_count, real.fence_count), (Some(0), Some(0)));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
