@@ -151,6 +151,8 @@ fn fleet_plan_writes_missions_picture_and_summary() {
         dir.to_str().unwrap(),
         "--alt",
         "40",
+        "--home-amsl",
+        "183.5",
         "--json",
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -167,7 +169,10 @@ fn fleet_plan_writes_missions_picture_and_summary() {
         assert!(m.waypoints().len() > 5);
         assert!(m.items.iter().all(|i| i.command != 16 || i.alt == 40.0));
         let wpl = std::fs::read_to_string(dir.join(format!("drone-{k}.waypoints"))).unwrap();
-        assert_eq!(eecpp::mission::read_wpl(&wpl).unwrap().waypoints().len(), m.waypoints().len());
+        let wpl = eecpp::mission::read_wpl(&wpl).unwrap();
+        assert_eq!(wpl.waypoints().len(), m.waypoints().len());
+        // The ground elevation given is home's AMSL altitude in both files.
+        assert_eq!((m.home_alt_m, wpl.home_alt_m), (183.5, 183.5));
     }
     let svg = std::fs::read_to_string(dir.join("plan.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("Drone 3") && svg.contains("max/mean"));
@@ -303,6 +308,7 @@ fn out_of_range_numbers_and_huge_inputs_are_refused_at_once() {
     fails_with(&["plan", "--map", area, "--gamma", "1e308"], "gamma (kJ/deg)");
     fails_with(&["plan", "--map", area, "--cell-m", "1e9"], "use 0.1 to 1000 m");
     fails_with(&["plan", "--map", area, "--cell-m", "1e308"], "--cell-m");
+    fails_with(&["plan", "--map", area, "--home-amsl", "12000"], "-500 to 9000 m");
     // Fleets larger than the area, before anything is allocated for them.
     fails_with(&["plan", "--map", area, "--drones", "18446744073709551615"], "drones but only");
     fails_with(&["plan", "--map", area, "--drones", "5000000000"], "drones but only");

@@ -62,11 +62,28 @@ fn plan_round_trip_and_schema() {
     assert_eq!(back.home, m.home);
     assert_eq!(back.waypoints(), m.waypoints());
     assert_eq!(back.items.len(), m.items.len());
-    for (x, y) in back.items.iter().zip(&m.items) {
+    // An unset parameter (a waypoint's yaw) comes back as ArduPilot stores
+    // it, 0; from a PX4 plan as unset (null, NaN).
+    let px4 = read_qgc_plan(
+        &serde_json::to_string(&eecpp::mission::write_qgc_plan_for(
+            &m,
+            eecpp::mission::FIRMWARE_PX4,
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    for ((x, y), z) in back.items.iter().zip(&m.items).zip(&px4.items) {
         assert_eq!((x.command, x.frame, x.alt), (y.command, y.frame, y.alt));
-        for (p, q) in x.params.iter().zip(&y.params) {
-            assert!(p == q || (p.is_nan() && q.is_nan()));
+        for ((p, q), r) in x.params.iter().zip(&y.params).zip(&z.params) {
+            assert!(p == q || (q.is_nan() && *p == 0.0), "{p} for {q}");
+            assert!(r == q || (r.is_nan() && q.is_nan()), "{r} for {q} in the PX4 plan");
         }
+    }
+    // The .plan and .waypoints of one mission carry the same items, yaw included.
+    let wpl = read_wpl(&write_wpl(&m)).unwrap();
+    assert_eq!(wpl.items.len(), back.items.len());
+    for (x, y) in wpl.items.iter().zip(&back.items) {
+        assert_eq!((x.command, x.frame, x.params), (y.command, y.frame, y.params));
     }
     // One waypoint per turn point of the flown path, home (first and last)
     // included: RTL flies to where the copter armed, so the home cell is a

@@ -76,6 +76,11 @@ pub struct PlanArgs {
     /// Mission altitude above home, metres.
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub alt: f64,
+    /// The launch point's ground elevation above mean sea level, metres, written as the
+    /// missions' home altitude (QGroundControl's planned home, the .waypoints home row).
+    /// Without it home is written at 0 m AMSL; the autopilot replaces it with its own on arming.
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub home_amsl: Option<f64>,
     /// Mission ground speed, m/s.
     #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     pub speed: f64,
@@ -98,6 +103,11 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     let model = EnergyModel::new(args.lambda, args.gamma)?;
     let settings = MissionSettings { alt_m: args.alt, speed_m_s: args.speed, end: args.end };
     settings.check().map_err(|e| anyhow!("--alt/--speed: {e}"))?;
+    if let Some(h) = args.home_amsl
+        && !(h.is_finite() && (-500.0..=9000.0).contains(&h))
+    {
+        bail!("--home-amsl {h} is not a ground elevation: use -500 to 9000 m above mean sea level");
+    }
     let opts = LoadOptions {
         cell_m: args.cell_m,
         neighbourhood: args.neighbourhood,
@@ -156,7 +166,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     };
     let mut summary = summary_json(&area, &model, &outcome, args);
     if let Some(dir) = &args.out {
-        let written = write_outputs(dir, &area, &outcome, &settings, &model)?;
+        let written = write_outputs(dir, &area, &outcome, &settings, &model, args.home_amsl)?;
         summary["files"] = json!(written);
         let text = serde_json::to_string_pretty(&summary)?;
         std::fs::write(dir.join("summary.json"), text + "\n")
@@ -332,6 +342,7 @@ fn write_outputs(
     o: &Outcome,
     s: &MissionSettings,
     model: &EnergyModel,
+    home_amsl: Option<f64>,
 ) -> Result<Vec<String>> {
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow!("cannot create the output directory {}: {e}", dir.display()))?;
@@ -340,7 +351,8 @@ fn write_outputs(
     match g.frame() {
         Some(frame) => {
             for (k, d) in o.drones.iter().enumerate() {
-                let m = mission_for_path(g, frame, &d.solution.path, s);
+                let mut m = mission_for_path(g, frame, &d.solution.path, s);
+                m.home_alt_m = home_amsl.unwrap_or(0.0);
                 let plan = serde_json::to_string_pretty(&write_qgc_plan(&m))?;
                 written
                     .push(write_file(&dir.join(format!("drone-{}.plan", k + 1)), &(plan + "\n"))?);

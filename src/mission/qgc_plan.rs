@@ -9,6 +9,15 @@ fn num(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
 }
 
+/// An unset parameter (NaN, e.g. a waypoint's yaw): `null` for PX4, where
+/// NaN means "keep the current yaw behaviour" and 0 would mean north; 0 for
+/// ArduPilot, which ignores these fields, stores them as 0 and gives 0 back
+/// on download — so an ArduPilot `.plan` carries exactly what its
+/// `.waypoints` twin carries.
+fn param(x: f64, firmware_type: u8) -> Value {
+    if x.is_nan() && firmware_type != FIRMWARE_PX4 { json!(0.0) } else { num(x) }
+}
+
 /// `firmwareType` of a `.plan` for ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA):
 /// QGroundControl warns when a plan's firmware is not the vehicle's, and 0
 /// (generic) is neither ArduPilot's nor PX4's.
@@ -34,7 +43,15 @@ pub fn write_qgc_plan_for(m: &Mission, firmware_type: u8) -> Value {
                 "command": it.command,
                 "doJumpId": k + 1,
                 "frame": it.frame,
-                "params": [num(it.params[0]), num(it.params[1]), num(it.params[2]), num(it.params[3]), it.lat, it.lon, it.alt],
+                "params": [
+                    param(it.params[0], firmware_type),
+                    param(it.params[1], firmware_type),
+                    param(it.params[2], firmware_type),
+                    param(it.params[3], firmware_type),
+                    it.lat,
+                    it.lon,
+                    it.alt,
+                ],
             });
             if it.frame == super::frame::GLOBAL_RELATIVE_ALT {
                 v["AMSLAltAboveTerrain"] = Value::Null;
