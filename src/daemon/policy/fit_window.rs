@@ -1,0 +1,197 @@
+//! The window of legs and the refit of λ, γ after each new one (adopted
+//! only by `energy::fit`'s rule), with the autopilot monitor's scale and
+//! each source's scatter.
+
+use super::*;
+
+/// How the autopilot's battery monitor reads against the ADC, from the
+/// latest flight that had both long enough: its legs enter fits scaled by
+/// `factor` (ADC-equivalent energy per autopilot energy).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AutopilotScale {
+    pub factor: f64,
+    /// The autopilot's energy per ADC energy, when measured.
+    pub ratio: Option<f64>,
+    pub from_flight: Option<u64>,
+    pub overlap_s: f64,
+    pub note: String,
+}
+
+impl Default for AutopilotScale {
+    fn default() -> Self {
+        AutopilotScale {
+            factor: 1.0,
+            ratio: None,
+            from_flight: None,
+            overlap_s: 0.0,
+            note: "no flight with both the ADC and the autopilot's battery monitor yet: autopilot legs enter fits as measured".into(),
+        }
+    }
+}
+
+/// Both sources must have measured together this long for their ratio to count (s).
+const SCALE_MIN_OVERLAP_S: f64 = 30.0;
+
+impl AutopilotScale {
+    /// From a closed flight, when it had both sources long enough.
+    pub fn from_flight(meta: &FlightMeta) -> Option<AutopilotScale> {
+        let c = meta.comparison?;
+        let ratio = c.ratio().filter(|r| r.is_finite() && *r > 0.5 && *r < 2.0)?;
+        (c.overlap_s >= SCALE_MIN_OVERLAP_S).then(|| AutopilotScale {
+            factor: 1.0 / ratio,
+            ratio: Some(ratio),
+            from_flight: Some(meta.id),
+            overlap_s: c.overlap_s,
+            note: format!(
+                "the autopilot's battery monitor read {:+.1} % against the ADC over {:.0} s of flight {}: its legs enter fits × {:.4}",
+                (ratio - 1.0) * 100.0,
+                c.overlap_s,
+                meta.id,
+                1.0 / ratio
+            ),
+        })
+    }
+}
+
+/// How each energy source's legs scattered in the last fit.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct SourceScatter {
+    /// Relative RMS residual of the ADC's legs and of the autopilot's, and how many.
+    pub ads1115: Option<f64>,
+    pub autopilot: Option<f64>,
+    pub ads1115_legs: usize,
+    pub autopilot_legs: usize,
+    /// Weight of an autopilot leg against an ADC leg in the fit (1 / noise²).
+    pub autopilot_weight: f64,
+}
+
+/// Legs of a source needed before its scatter is trusted for weighting.
+const SCATTER_MIN_LEGS: usize = 5;
+
+impl Policy {
+    pub(super) async fn on_segment(&mut self, flight: u64, seg: SegmentRecord) {
+        self.segments_this_flight += 1;
+        self.vertical.learn(&seg, &self.st.model);
+        self.window.push_back((flight, seg));
+        // Keep the configured number of flights and segments.
+        let mut flights: Vec<u64> = self.window.iter().map(|(f, _)| *f).collect();
+        flights.dedup();
+        if flights.len() > self.p.cfg.fit.window_flights {
+            let keep_from = flights[flights.len() - self.p.cfg.fit.window_flights];
+            self.window.retain(|(f, _)| *f >= keep_from);
+        }
+        while self.window.len() > self.p.cfg.fit.window_segments {
+            self.window.pop_front();
+        }
+        self.st.window_segments = self.window.len();
+        let adopted = self.refit();
+        if adopted && self.p.cfg.replan.enabled && self.ratio_changed() && self.assignment.is_some()
+        {
+            if let Err(e) = self.replan("refit").await {
+                tracing::warn!("replan after the refit: {e}");
+            }
+        } else {
+            self.check_reserve().await;
+        }
+        self.publish();
+    }
+
+    /// Fits the window; returns whether the fit was adopted. Legs the
+    /// autopilot's battery monitor measured are scaled to the ADC's
+    /// calibration when a flight with both told the ratio, and weighted by
+    /// how much more they scatter than the ADC's when both have enough legs.
+    pub(super) fn refit(&mut self) -> bool {
+        let legs: Vec<&SegmentRecord> =
+            self.window.iter().filter(|(_, s)| usable_for_fit(s)).map(|(_, s)| s).collect();
+        let scale = self.st.autopilot_scale.factor;
+        let from_autopilot = |s: &SegmentRecord| s.source == Some(EnergySource::Autopilot);
+        let obs: Vec<Observation> = legs
+            .iter()
+            .map(|s| Observation {
+                energy_kj: s.energy_kj * if from_autopilot(s) { scale } else { 1.0 },
+                distance_m: s.distance_m,
+                turn_deg: s.turn_deg,
+            })
+            .collect();
+        let opts = self.p.cfg.fit.options();
+        let Ok(pre) = fit(&obs, &opts) else { return false };
+        // Each source's relative scatter about the preliminary fit.
+        let scatter_of = |autopilot: bool| -> (Option<f64>, usize) {
+            let rel: Vec<f64> = legs
+                .iter()
+                .zip(&obs)
+                .enumerate()
+                .filter(|(i, (s, _))| from_autopilot(s) == autopilot && !pre.outliers.contains(i))
+                .map(|(i, (_, o))| {
+                    let e = pre.lambda_kj_per_m * o.distance_m + pre.gamma_kj_per_deg * o.turn_deg;
+                    pre.residuals[i] / e.max(1e-9)
+                })
+                .collect();
+            let n = rel.len();
+            let rms = (n >= SCATTER_MIN_LEGS)
+                .then(|| (rel.iter().map(|r| r * r).sum::<f64>() / n as f64).sqrt());
+            (rms, n)
+        };
+        let (adc, adc_n) = scatter_of(false);
+        let (ap, ap_n) = scatter_of(true);
+        let ap_noise = match (adc, ap) {
+            (Some(a), Some(b)) if a > 0.0 => b / a,
+            _ => 1.0,
+        };
+        let noise: Vec<f64> =
+            legs.iter().map(|s| if from_autopilot(s) { ap_noise } else { 1.0 }).collect();
+        self.st.source_scatter = Some(SourceScatter {
+            ads1115: adc,
+            autopilot: ap,
+            ads1115_legs: adc_n,
+            autopilot_legs: ap_n,
+            autopilot_weight: 1.0 / (ap_noise * ap_noise),
+        });
+        let Ok(f) = fit_with_noise(&obs, &noise, &opts) else { return false };
+        let verdict = judge(&obs, &f, &self.st.model, &opts);
+        let record = FitRecord {
+            unix_ms: unix_ms(),
+            lambda_kj_per_m: f.lambda_kj_per_m,
+            gamma_kj_per_deg: f.gamma_kj_per_deg,
+            lambda_se: f.lambda_se,
+            gamma_se: f.gamma_se,
+            segments: f.used as u32,
+            adopted: verdict.adopt,
+            note: verdict.reason.clone(),
+        };
+        if let Err(e) = self.p.store.record_fit(&record) {
+            tracing::error!("cannot record the fit: {e}");
+        }
+        self.st.fits += 1;
+        let adopt = verdict.adopt;
+        if adopt {
+            let new = EnergyModel {
+                lambda_kj_per_m: f.lambda_kj_per_m,
+                gamma_kj_per_deg: f.gamma_kj_per_deg,
+            };
+            tracing::info!(
+                "adopted λ = {:.4} ± {:.4} kJ/m, γ = {:.5} ± {:.5} kJ/deg from {} legs ({})",
+                new.lambda_kj_per_m,
+                f.lambda_ci95,
+                new.gamma_kj_per_deg,
+                f.gamma_ci95,
+                f.used,
+                verdict.reason
+            );
+            self.st.model = new;
+            self.st.model_source = format!("fit of {} legs", f.used);
+            self.st.adopted_fits += 1;
+        }
+        self.st.last_fit = Some(FitReport { fit: f, verdict, unix_ms: record.unix_ms });
+        adopt
+    }
+
+    pub(super) fn ratio_changed(&self) -> bool {
+        let Some(plan) = self.st.plan_model else { return true };
+        let r0 = plan.gamma_kj_per_deg / plan.lambda_kj_per_m;
+        let r1 = self.st.model.gamma_kj_per_deg / self.st.model.lambda_kj_per_m;
+        ((r1 - r0) / r0).abs() > self.p.cfg.replan.ratio_change
+    }
+
+    // ----- replan -----
+}

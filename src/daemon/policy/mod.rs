@@ -1,0 +1,266 @@
+//! The policy task: what the daemon decides. It keeps the window of legs and
+//! refits λ, γ after each new one (adopting a fit only by the rule in
+//! `energy::fit`), knows the vehicle's mission (downloaded at arming, or the
+//! one it uploaded), replans the remaining cells with LKH-D when a refit
+//! changes γ/λ enough, when asked through the API or when the assignment
+//! file changes, and checks after every leg that the battery will last —
+//! dropping the farthest cells or returning home when it will not. Every
+//! mission transfer goes through this one task, so two never overlap.
+//!
+//! This file holds the task's state and its event loop (`run`); each concern
+//! is a file of its own: `fit_window` (legs and refits), `assignment`,
+//! `mission_sync`, `flight` (arming to landing), `replan`, `upload`,
+//! `reserve_watch`, `calibration`, and `reports` (what the API serves).
+
+use super::continuation::{self, Anchor};
+use super::ingest::{EnergyStatus, FromIngest, ToIngest};
+use super::monitor::CoverageView;
+use super::reserve::{self, ReserveCheck};
+use super::segmenter::usable_for_fit;
+use super::{DaemonConfig, ReserveAction, Shutdown};
+use crate::area::{Cell, CellId, LatLon};
+use crate::clock::Clock;
+use crate::energy::EnergyModel;
+use crate::energy::fit::{Fit, Observation, Verdict, fit, fit_with_noise, judge};
+use crate::mav::command::{self, CommandConfig};
+use crate::mav::mission::{TransferConfig, download, items_for, upload};
+use crate::mav::{Autopilot, Link, Telemetry};
+use crate::mission::{MissionItem, cmd};
+use crate::plan::replan::{order_along, plan_remaining, remaining_cells};
+use crate::plan::{Algo, Assignment, LkhdOptions, SolveOptions};
+use crate::store::{EnergySource, FitRecord, FlightMeta, SegmentRecord, Store};
+use serde::Serialize;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime};
+use tokio::sync::{mpsc, oneshot, watch};
+
+mod assignment;
+mod calibration;
+mod fit_window;
+mod flight;
+mod mission_sync;
+mod replan;
+mod reports;
+mod reserve_watch;
+mod upload;
+
+pub use assignment::uploaded_assignment_path;
+pub use fit_window::{AutopilotScale, SourceScatter};
+pub use reports::*;
+
+/// The vehicle's mission as this daemon knows it (seq 0 first).
+#[derive(Clone, Debug, Default)]
+pub struct KnownMission {
+    pub items: Vec<MissionItem>,
+    pub autopilot: Option<Autopilot>,
+    /// Bumped on every change.
+    pub version: u64,
+}
+
+/// A request from the control API.
+pub enum Request {
+    Replan {
+        reply: oneshot::Sender<Result<ReplanReport, String>>,
+    },
+    /// Use this assignment (the text of a `drone-<k>.assignment.json`) from now
+    /// on, kept next to the store; replan at once when flying.
+    Assign {
+        text: String,
+        reply: oneshot::Sender<Result<AssignReport, String>>,
+    },
+    /// Upload a calibration flight and tag its legs; with `start`, arm and fly it.
+    Calibrate {
+        mission: crate::mission::Mission,
+        table: crate::calib::LegTable,
+        start: bool,
+        reply: oneshot::Sender<Result<CalibrationReport, String>>,
+    },
+}
+
+pub struct PolicyParts {
+    pub link: Link,
+    pub store: Arc<Store>,
+    pub cfg: DaemonConfig,
+    pub clock: Arc<dyn Clock>,
+    pub to_ingest: std::sync::mpsc::Sender<ToIngest>,
+    pub from_ingest: mpsc::UnboundedReceiver<FromIngest>,
+    pub requests: mpsc::Receiver<Request>,
+    pub energy: watch::Receiver<EnergyStatus>,
+    pub coverage: watch::Receiver<CoverageView>,
+    pub mission: watch::Sender<Arc<KnownMission>>,
+    pub assignment: watch::Sender<Option<(u64, Arc<Assignment>)>>,
+    pub status: watch::Sender<PolicyStatus>,
+    pub shutdown: Shutdown,
+    /// Segments of earlier flights, oldest first, for the fit window.
+    pub history: Vec<(u64, SegmentRecord)>,
+    pub model: EnergyModel,
+    pub model_source: String,
+    /// What the previous daemon knew of a flight it left open.
+    pub resume: Option<super::resume::FlightState>,
+    /// Tells the monitor that a LOITER is the policy's own hold for an upload.
+    pub upload_hold: super::monitor::UploadHold,
+}
+
+struct Policy {
+    p: PolicyParts,
+    window: VecDeque<(u64, SegmentRecord)>,
+    st: PolicyStatus,
+    assignment: Option<(u64, Arc<Assignment>, Option<SystemTime>)>,
+    dropped: Vec<CellId>,
+    was_armed: bool,
+    home: Option<LatLon>,
+    segments_this_flight: usize,
+    tcfg: TransferConfig,
+    ccfg: CommandConfig,
+    reserve_acted: bool,
+    uploaded_at: Option<Instant>,
+    /// When `calibration.json` was last looked at (its modification time).
+    calibration_seen: Option<SystemTime>,
+    /// The assignment file last read and its modification time.
+    assignment_seen: Option<(PathBuf, Option<SystemTime>)>,
+    /// When the open flight's state was last kept for a restart.
+    state_saved: Option<Instant>,
+    /// The calibration mission whose legs the segmenter tags (one flight).
+    calibration_items: Option<Vec<MissionItem>>,
+    vertical: super::vertical::VerticalModel,
+}
+
+/// How often the open flight's state is kept for a restart of the daemon.
+const STATE_EVERY: Duration = Duration::from_secs(2);
+
+fn unix_ms() -> u64 {
+    SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
+}
+
+pub async fn run(p: PolicyParts) {
+    let p_vertical = p.cfg.model.vertical;
+    let mut window: VecDeque<(u64, SegmentRecord)> = p.history.iter().cloned().collect();
+    while window.len() > p.cfg.fit.window_segments {
+        window.pop_front();
+    }
+    let st = PolicyStatus {
+        model: p.model,
+        model_source: p.model_source.clone(),
+        window_segments: window.len(),
+        ..Default::default()
+    };
+    let mut pol = Policy {
+        p,
+        window,
+        st,
+        assignment: None,
+        dropped: Vec::new(),
+        was_armed: false,
+        home: None,
+        segments_this_flight: 0,
+        tcfg: TransferConfig::default(),
+        ccfg: CommandConfig::default(),
+        reserve_acted: false,
+        uploaded_at: None,
+        calibration_seen: None,
+        assignment_seen: None,
+        state_saved: None,
+        calibration_items: None,
+        vertical: super::vertical::VerticalModel::new(p_vertical),
+    };
+    for (_, seg) in &pol.p.history {
+        pol.vertical.learn(seg, &pol.st.model);
+    }
+    if let Some(scale) =
+        pol.p.store.flights().unwrap_or_default().iter().rev().find_map(AutopilotScale::from_flight)
+    {
+        pol.st.autopilot_scale = scale;
+    }
+    // The starting model already weighed the calibration file as it is now.
+    pol.calibration_seen = pol.calibration_mtime();
+    pol.reload_assignment();
+    pol.publish();
+    let mut telemetry = pol.p.link.telemetry();
+    let mut tick = tokio::time::interval(Duration::from_secs(1));
+    let mut shutdown = pol.p.shutdown.clone();
+    loop {
+        tokio::select! {
+            _ = shutdown.wait() => {
+                // The next daemon may carry on with the flight from here.
+                pol.keep_flight_state();
+                break;
+            }
+            m = pol.p.from_ingest.recv() => match m {
+                Some(FromIngest::Segment { flight, segment }) => pol.on_segment(flight, segment).await,
+                Some(FromIngest::FlightOpened { id, resumed }) => pol.on_flight_opened(id, resumed),
+                Some(FromIngest::FlightClosed { meta }) => pol.on_flight_closed(&meta),
+                None => break,
+            },
+            r = pol.p.requests.recv() => {
+                match r {
+                    Some(Request::Replan { reply }) => {
+                        let result = pol.replan("api").await;
+                        let _ = reply.send(result);
+                    }
+                    Some(Request::Assign { text, reply }) => {
+                        let result = pol.assign(&text).await;
+                        let _ = reply.send(result);
+                    }
+                    Some(Request::Calibrate { mission, table, start, reply }) => {
+                        let result = pol.calibrate(mission, table, start).await;
+                        let _ = reply.send(result);
+                    }
+                    None => {}
+                }
+            }
+            c = telemetry.changed() => {
+                if c.is_err() {
+                    break;
+                }
+                let t = telemetry.borrow_and_update().clone();
+                pol.on_telemetry(&t).await;
+            }
+            _ = tick.tick() => {
+                pol.reload_calibration_if_applied();
+                if pol.assignment_file_changed() {
+                    pol.reload_assignment();
+                    if pol.flying() {
+                        let r = pol.replan("assignment changed").await;
+                        if let Err(e) = r {
+                            tracing::warn!("replan after the assignment changed: {e}");
+                        }
+                    }
+                }
+                pol.check_mission_total().await;
+                if pol.state_saved.is_none_or(|t| t.elapsed() >= STATE_EVERY) {
+                    pol.keep_flight_state();
+                }
+                pol.publish();
+            }
+        }
+    }
+}
+
+impl Policy {
+    fn publish(&mut self) {
+        self.st.vertical = Some(self.vertical.terms(&self.st.model));
+        self.st.covered_cells = self.p.coverage.borrow().count;
+        self.st.dropped_cells = match &self.assignment {
+            Some((_, a, _)) => self.dropped.iter().map(|&c| a.grid.cell(c)).collect(),
+            None => Vec::new(),
+        };
+        self.p.status.send_replace(self.st.clone());
+    }
+
+    fn now_s(&self) -> f64 {
+        self.p.clock.now().as_secs_f64()
+    }
+
+    fn telemetry(&self) -> Telemetry {
+        self.p.link.telemetry().borrow().clone()
+    }
+
+    fn flying(&self) -> bool {
+        let t = self.telemetry();
+        t.armed && t.position.is_some_and(|p| p.rel_alt_m >= self.p.cfg.replan.coverage_min_alt_m)
+    }
+
+    // ----- calibration applied while running -----
+}
