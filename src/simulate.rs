@@ -272,7 +272,7 @@ fn check_final(
     assignment: &std::path::Path,
     items: &[crate::mission::MissionItem],
 ) -> Option<String> {
-    let a = Assignment::load(assignment).ok()?;
+    let a = crate::daemon::assignment_file::load(assignment).ok()?;
     let mut cells: Vec<CellId> = items
         .iter()
         .skip(1) // home

@@ -1,10 +1,11 @@
 //! `eecpp calibrate plan|fly|fit|report`: calibration flights end to end.
 
 use super::api_client::ApiClient;
+use super::choices::EndArg;
 use crate::area::LatLon;
 use crate::calib::applied::{AppliedCalibration, path_for};
 use crate::calib::{self, CalibFit, CalibSettings, LegTable};
-use crate::mission::{MissionEnd, read_qgc_plan, write_qgc_plan};
+use crate::mission::{read_qgc_plan, write_qgc_plan};
 use crate::store::{SegmentRecord, Store, StoreConfig, StoreError};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand};
@@ -48,8 +49,8 @@ pub struct PlanArgs {
     /// Hover before each pattern, s.
     #[arg(long, default_value_t = 3.0)]
     pub pause: f64,
-    #[arg(long, value_enum, default_value_t = MissionEnd::Rtl)]
-    pub end: MissionEnd,
+    #[arg(long, value_enum, default_value_t = EndArg::Rtl)]
+    pub end: EndArg,
     /// The mission (QGC .plan); the leg table goes next to it.
     #[arg(long)]
     pub out: PathBuf,
@@ -124,7 +125,7 @@ fn run_plan(a: &PlanArgs) -> Result<()> {
         alt_m: a.alt,
         box_m: a.box_m,
         pause_s: a.pause,
-        end: a.end,
+        end: a.end.into(),
     };
     let p = calib::plan_calibration(&s).map_err(|m| anyhow!(m))?;
     let text = serde_json::to_string_pretty(&write_qgc_plan(&p.mission))?;

@@ -3,6 +3,7 @@
 
 mod api_client;
 mod calibrate_cmd;
+mod choices;
 mod daemon_cmd;
 mod draw;
 mod gen_map;

@@ -1,18 +1,17 @@
 //! `eecpp plan`: load an area, split it among the drones, plan each tour,
 //! validate, report, and (with `--out`) write missions, a picture and a summary.
 
+use super::choices::{AlgoArg, EndArg, SplitArg};
 use super::draw::draw_path;
 use crate::area::{
     self, Area, BoundaryRule, CellId, Grid, LatLon, LoadOptions, LocalFrame, Neighbourhood,
 };
 use crate::energy::EnergyModel;
-use crate::mission::{
-    MissionEnd, MissionSettings, mission_for_path, turn_points, write_qgc_plan, write_wpl,
-};
+use crate::mission::{MissionSettings, mission_for_path, turn_points, write_qgc_plan, write_wpl};
 use crate::picture::{DroneLayer, plan_svg};
 use crate::plan::{
-    Algo, Assignment, DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split,
-    plan_fleet, solve,
+    Assignment, DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split, plan_fleet,
+    solve,
 };
 use crate::render;
 use anyhow::{Context, Result, anyhow, bail};
@@ -38,11 +37,11 @@ pub struct PlanArgs {
     #[arg(long, value_name = "ROW,COL|LAT,LON", allow_hyphen_values = true)]
     pub start: Vec<String>,
     /// Planner for each drone's tour.
-    #[arg(long, value_enum, default_value_t = Algo::Lkhd)]
-    pub algo: Algo,
+    #[arg(long, value_enum, default_value_t = AlgoArg::Lkhd)]
+    pub algo: AlgoArg,
     /// How the area is divided among drones.
-    #[arg(long, value_enum, default_value_t = Split::Grow)]
-    pub split: Split,
+    #[arg(long, value_enum, default_value_t = SplitArg::Grow)]
+    pub split: SplitArg,
     /// Seed of LKH-D's kicks (same seed, same tours).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -85,8 +84,8 @@ pub struct PlanArgs {
     #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     pub speed: f64,
     /// How missions end.
-    #[arg(long, value_enum, default_value_t = MissionEnd::Rtl)]
-    pub end: MissionEnd,
+    #[arg(long, value_enum, default_value_t = EndArg::Rtl)]
+    pub end: EndArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -101,7 +100,7 @@ struct Outcome {
 
 pub fn run(args: &PlanArgs) -> Result<()> {
     let model = EnergyModel::new(args.lambda, args.gamma)?;
-    let settings = MissionSettings { alt_m: args.alt, speed_m_s: args.speed, end: args.end };
+    let settings = MissionSettings { alt_m: args.alt, speed_m_s: args.speed, end: args.end.into() };
     settings.check().map_err(|e| anyhow!("--alt/--speed: {e}"))?;
     if let Some(h) = args.home_amsl
         && !(h.is_finite() && (-500.0..=9000.0).contains(&h))
@@ -131,7 +130,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     }
     let homes = pick_homes(&area, &args.start, args.drones)?;
     let tours = SolveOptions {
-        algo: args.algo,
+        algo: args.algo.into(),
         lkhd: LkhdOptions {
             seed: args.seed,
             kicks: args.kicks,
@@ -153,7 +152,8 @@ pub fn run(args: &PlanArgs) -> Result<()> {
             split: None,
         }
     } else {
-        let fleet_opts = FleetOptions { tours, split: args.split, ..FleetOptions::default() };
+        let fleet_opts =
+            FleetOptions { tours, split: args.split.into(), ..FleetOptions::default() };
         let fleet = with_progress(fleet_opts.max_rounds + fleet_opts.polish_rounds, |report| {
             plan_fleet(&area.grid, &homes, model, &fleet_opts, report)
         })

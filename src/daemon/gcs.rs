@@ -10,7 +10,7 @@
 use super::Shutdown;
 use super::config::{GcsSection, ReserveSection};
 use super::ingest::{AdcState, EnergyStatus};
-use super::policy::PolicyStatus;
+use super::reports::PolicyStatus;
 use crate::mav::Link;
 use crate::mav::dialect::{self as apm, MavMessage};
 use std::time::{Duration, Instant};

@@ -17,6 +17,7 @@
 pub mod api;
 pub mod api_guard;
 pub mod api_server;
+pub mod assignment_file;
 pub mod boot_clock;
 pub mod config;
 pub mod continuation;
@@ -26,9 +27,11 @@ mod gcs;
 pub mod ingest;
 pub mod monitor;
 pub mod policy;
+pub mod reports;
 pub mod reserve;
 pub mod resume;
 pub mod segmenter;
+pub mod shared;
 pub mod vertical;
 pub mod voltage;
 pub mod watchdog;
@@ -39,7 +42,7 @@ pub use config::{ClockSource, DaemonConfig, ReserveAction};
 /// How long a daemon with `source = "ads1115"` waits for the ADC's first scan.
 const ADC_START_WAIT: Duration = Duration::from_secs(2);
 pub use ingest::EnergyStatus;
-pub use policy::PolicyStatus;
+pub use reports::PolicyStatus;
 
 use crate::clock::Clock;
 use crate::energy::EnergyModel;
@@ -303,11 +306,11 @@ impl Daemon {
         let (from_tx, from_rx) = mpsc::unbounded_channel();
         let (energy_tx, energy) = watch::channel(EnergyStatus::default());
         let (policy_tx, policy) = watch::channel(PolicyStatus::default());
-        let (mission_tx, mission_rx) = watch::channel(Arc::new(policy::KnownMission::default()));
+        let (mission_tx, mission_rx) = watch::channel(Arc::new(shared::KnownMission::default()));
         let (assign_tx, assign_rx) = watch::channel(None);
-        let (coverage_tx, coverage_rx) = watch::channel(monitor::CoverageView::default());
+        let (coverage_tx, coverage_rx) = watch::channel(shared::CoverageView::default());
         let (req_tx, req_rx) = mpsc::channel(8);
-        let upload_hold: monitor::UploadHold = Default::default();
+        let upload_hold: shared::UploadHold = Default::default();
         let ingest_pulse = Arc::new(AtomicU64::new(0));
         let energy_pulse = Arc::new(AtomicU64::new(0));
         let energy_active = Arc::new(std::sync::atomic::AtomicBool::new(false));

@@ -13,7 +13,8 @@ use super::Shutdown;
 use super::boot_clock::BootClock;
 use super::coverage::Coverage;
 use super::ingest::ToIngest;
-use super::policy::{KnownMission, PolicyStatus};
+use super::reports::PolicyStatus;
+use super::shared::{CoverageView, KnownMission, UploadHold};
 use crate::area::{LatLon, LocalFrame};
 use crate::clock::Clock;
 use crate::mav::dialect::{self as apm, MavMessage};
@@ -24,18 +25,6 @@ use crate::plan::Assignment;
 use std::sync::Arc;
 use std::sync::mpsc::Sender;
 use tokio::sync::{broadcast, watch};
-
-/// The covered cells of the present flight, as the replanner sees them.
-#[derive(Clone, Debug, Default)]
-pub struct CoverageView {
-    pub mask: Arc<Vec<bool>>,
-    pub count: usize,
-    /// Which assignment (version) the mask belongs to.
-    pub assignment_version: u64,
-    /// The first mission item not yet passed (the one being flown), from
-    /// every REACHED and MISSION_CURRENT seen — fresher than MISSION_CURRENT alone.
-    pub mission_next: Option<u16>,
-}
 
 pub struct MonitorParts {
     pub link: Link,
@@ -54,10 +43,6 @@ pub struct MonitorParts {
     /// Until when the policy holds the vehicle in LOITER for an upload.
     pub upload_hold: UploadHold,
 }
-
-/// The policy's own hold for an upload, until a moment: the monitor does
-/// not take it for the vehicle leaving its mission.
-pub type UploadHold = Arc<std::sync::Mutex<Option<std::time::Instant>>>;
 
 struct Monitor {
     p: MonitorParts,

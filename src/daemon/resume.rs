@@ -7,7 +7,7 @@
 //! cells — when the autopilot is still armed in the same boot. Otherwise
 //! the flight is closed from its samples, saying why.
 
-use super::policy::ReplanReport;
+use super::reports::ReplanReport;
 use crate::area::{CellId, LatLon};
 use crate::energy::EnergyModel;
 use serde::{Deserialize, Serialize};

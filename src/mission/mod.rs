@@ -31,7 +31,7 @@ pub mod frame {
 }
 
 /// How the drone ends its mission.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MissionEnd {
     /// NAV_RETURN_TO_LAUNCH: the autopilot flies home and lands.

@@ -233,19 +233,6 @@ impl Assignment {
         Ok(Assignment { file, grid, frame, home, region, passable })
     }
 
-    /// Reads and checks an assignment file.
-    pub fn load(path: &std::path::Path) -> Result<Assignment, AssignmentError> {
-        let name = path.display().to_string();
-        let text = crate::limited::read_text(path, crate::limited::PLAN_BYTES).map_err(|e| {
-            AssignmentError {
-                source_name: name.clone(),
-                field: "(file)".into(),
-                message: format!("cannot read: {e}"),
-            }
-        })?;
-        Self::parse(&name, &text)
-    }
-
     /// Local (east, north) metres of a position.
     pub fn local(&self, p: LatLon) -> (f64, f64) {
         self.frame.to_local(p)

@@ -15,7 +15,7 @@ use serde::Serialize;
 use std::time::{Duration, Instant};
 
 /// Which planner to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Algo {
     /// LKH-D: turn-aware local search (the default).

@@ -57,7 +57,7 @@ async fn the_daemon_logs_segments_and_replans_a_survey_quietly() {
     let dir = work_dir("daemon-survey");
     let plan = plan_survey(&dir, "medium", MEDIUM, 10.0);
     let assignment = plan.join("drone-1.assignment.json");
-    let a = Assignment::load(&assignment).unwrap();
+    let a = eecpp::daemon::assignment_file::load(&assignment).unwrap();
     // Start from a model whose γ/λ is far from this airframe's, so that an
     // adopted fit replans the rest of the survey.
     let cfg = daemon_config(

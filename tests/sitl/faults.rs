@@ -3,7 +3,6 @@
 
 use crate::daemon::{MEDIUM, covered_by_track, until, work_dir};
 use crate::harness::*;
-use eecpp::plan::Assignment;
 use std::time::Duration;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -60,7 +59,7 @@ async fn a_daemon_restart_in_flight_carries_on_with_the_same_flight() {
     let dir = work_dir("restart");
     let plan = plan_survey(&dir, "medium", MEDIUM, 10.0);
     let assignment = plan.join("drone-1.assignment.json");
-    let a = Assignment::load(&assignment).unwrap();
+    let a = eecpp::daemon::assignment_file::load(&assignment).unwrap();
     let cfg = daemon_config(&dir, &sitl.address(1), Some(&assignment), "[model]\nresume = false\n");
     let mut daemon = DaemonProcess::start(&cfg);
     let fly = mav_fly(&sitl.address(0), &plan.join("drone-1.waypoints"));

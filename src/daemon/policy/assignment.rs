@@ -82,7 +82,7 @@ impl Policy {
         let mtime = modified(&path);
         // Remembered even when the file is bad, so it is not re-read every second.
         self.assignment_seen = Some((path.clone(), mtime));
-        match Assignment::load(&path) {
+        match crate::daemon::assignment_file::load(&path) {
             Ok(a) => {
                 let version = self.assignment.as_ref().map_or(1, |(v, _, _)| v + 1);
                 tracing::info!(

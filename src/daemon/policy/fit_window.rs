@@ -4,70 +4,6 @@
 
 use super::*;
 
-/// How the autopilot's battery monitor reads against the ADC, from the
-/// latest flight that had both long enough: its legs enter fits scaled by
-/// `factor` (ADC-equivalent energy per autopilot energy).
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct AutopilotScale {
-    pub factor: f64,
-    /// The autopilot's energy per ADC energy, when measured.
-    pub ratio: Option<f64>,
-    pub from_flight: Option<u64>,
-    pub overlap_s: f64,
-    pub note: String,
-}
-
-impl Default for AutopilotScale {
-    fn default() -> Self {
-        AutopilotScale {
-            factor: 1.0,
-            ratio: None,
-            from_flight: None,
-            overlap_s: 0.0,
-            note: "no flight with both the ADC and the autopilot's battery monitor yet: autopilot legs enter fits as measured".into(),
-        }
-    }
-}
-
-/// Both sources must have measured together this long for their ratio to count (s).
-const SCALE_MIN_OVERLAP_S: f64 = 30.0;
-
-impl AutopilotScale {
-    /// From a closed flight, when it had both sources long enough.
-    pub fn from_flight(meta: &FlightMeta) -> Option<AutopilotScale> {
-        let c = meta.comparison?;
-        let ratio = c.ratio().filter(|r| r.is_finite() && *r > 0.5 && *r < 2.0)?;
-        (c.overlap_s >= SCALE_MIN_OVERLAP_S).then(|| AutopilotScale {
-            factor: 1.0 / ratio,
-            ratio: Some(ratio),
-            from_flight: Some(meta.id),
-            overlap_s: c.overlap_s,
-            note: format!(
-                "the autopilot's battery monitor read {:+.1} % against the ADC over {:.0} s of flight {}: its legs enter fits × {:.4}",
-                (ratio - 1.0) * 100.0,
-                c.overlap_s,
-                meta.id,
-                1.0 / ratio
-            ),
-        })
-    }
-}
-
-/// How each energy source's legs scattered in the last fit.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct SourceScatter {
-    /// Relative RMS residual of the ADC's legs and of the autopilot's, and how many.
-    pub ads1115: Option<f64>,
-    pub autopilot: Option<f64>,
-    pub ads1115_legs: usize,
-    pub autopilot_legs: usize,
-    /// Weight of an autopilot leg against an ADC leg in the fit (1 / noise²).
-    pub autopilot_weight: f64,
-}
-
-/// Legs of a source needed before its scatter is trusted for weighting.
-const SCATTER_MIN_LEGS: usize = 5;
-
 impl Policy {
     pub(super) async fn on_segment(&mut self, flight: u64, seg: SegmentRecord) {
         self.segments_this_flight += 1;
@@ -128,7 +64,7 @@ impl Policy {
                 })
                 .collect();
             let n = rel.len();
-            let rms = (n >= SCATTER_MIN_LEGS)
+            let rms = (n >= crate::daemon::reports::SCATTER_MIN_LEGS)
                 .then(|| (rel.iter().map(|r| r * r).sum::<f64>() / n as f64).sqrt());
             (rms, n)
         };

@@ -14,14 +14,13 @@
 
 use super::continuation::{self, Anchor};
 use super::ingest::{EnergyStatus, FromIngest, ToIngest};
-use super::monitor::CoverageView;
 use super::reserve::{self, ReserveCheck};
 use super::segmenter::usable_for_fit;
 use super::{DaemonConfig, ReserveAction, Shutdown};
-use crate::area::{Cell, CellId, LatLon};
+use crate::area::{CellId, LatLon};
 use crate::clock::Clock;
 use crate::energy::EnergyModel;
-use crate::energy::fit::{Fit, Observation, Verdict, fit, fit_with_noise, judge};
+use crate::energy::fit::{Observation, fit, fit_with_noise, judge};
 use crate::mav::command::{self, CommandConfig};
 use crate::mav::mission::{TransferConfig, download, items_for, upload};
 use crate::mav::{Autopilot, Link, Telemetry};
@@ -29,7 +28,6 @@ use crate::mission::{MissionItem, cmd};
 use crate::plan::replan::{order_along, plan_remaining, remaining_cells};
 use crate::plan::{Algo, Assignment, LkhdOptions, SolveOptions};
 use crate::store::{EnergySource, FitRecord, FlightMeta, SegmentRecord, Store};
-use serde::Serialize;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -42,22 +40,12 @@ mod fit_window;
 mod flight;
 mod mission_sync;
 mod replan;
-mod reports;
 mod reserve_watch;
 mod upload;
 
+pub use super::reports::*;
+use super::shared::{CoverageView, KnownMission, UploadHold};
 pub use assignment::uploaded_assignment_path;
-pub use fit_window::{AutopilotScale, SourceScatter};
-pub use reports::*;
-
-/// The vehicle's mission as this daemon knows it (seq 0 first).
-#[derive(Clone, Debug, Default)]
-pub struct KnownMission {
-    pub items: Vec<MissionItem>,
-    pub autopilot: Option<Autopilot>,
-    /// Bumped on every change.
-    pub version: u64,
-}
 
 /// A request from the control API.
 pub enum Request {
@@ -100,7 +88,7 @@ pub struct PolicyParts {
     /// What the previous daemon knew of a flight it left open.
     pub resume: Option<super::resume::FlightState>,
     /// Tells the monitor that a LOITER is the policy's own hold for an upload.
-    pub upload_hold: super::monitor::UploadHold,
+    pub upload_hold: UploadHold,
 }
 
 struct Policy {

@@ -1,7 +1,13 @@
-//! What the policy reports: its status and the reports of each action,
-//! as the API serves them.
+//! What the policy publishes and reports — its status, the report of each
+//! action, the autopilot monitor's scale — as the API, the GCS display and
+//! the monitor read them. Plain data, shared without importing the policy.
 
-use super::*;
+use super::reserve::ReserveCheck;
+use crate::area::Cell;
+use crate::energy::EnergyModel;
+use crate::energy::fit::{Fit, Verdict};
+use crate::store::FlightMeta;
+use serde::Serialize;
 
 /// What `POST /assignment` did.
 #[derive(Clone, Debug, Serialize)]
@@ -110,3 +116,67 @@ pub struct PolicyStatus {
     /// mission, take-off and landing included), kJ.
     pub predicted_flight_kj: Option<f64>,
 }
+
+/// How the autopilot's battery monitor reads against the ADC, from the
+/// latest flight that had both long enough: its legs enter fits scaled by
+/// `factor` (ADC-equivalent energy per autopilot energy).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AutopilotScale {
+    pub factor: f64,
+    /// The autopilot's energy per ADC energy, when measured.
+    pub ratio: Option<f64>,
+    pub from_flight: Option<u64>,
+    pub overlap_s: f64,
+    pub note: String,
+}
+
+impl Default for AutopilotScale {
+    fn default() -> Self {
+        AutopilotScale {
+            factor: 1.0,
+            ratio: None,
+            from_flight: None,
+            overlap_s: 0.0,
+            note: "no flight with both the ADC and the autopilot's battery monitor yet: autopilot legs enter fits as measured".into(),
+        }
+    }
+}
+
+/// Both sources must have measured together this long for their ratio to count (s).
+const SCALE_MIN_OVERLAP_S: f64 = 30.0;
+
+impl AutopilotScale {
+    /// From a closed flight, when it had both sources long enough.
+    pub fn from_flight(meta: &FlightMeta) -> Option<AutopilotScale> {
+        let c = meta.comparison?;
+        let ratio = c.ratio().filter(|r| r.is_finite() && *r > 0.5 && *r < 2.0)?;
+        (c.overlap_s >= SCALE_MIN_OVERLAP_S).then(|| AutopilotScale {
+            factor: 1.0 / ratio,
+            ratio: Some(ratio),
+            from_flight: Some(meta.id),
+            overlap_s: c.overlap_s,
+            note: format!(
+                "the autopilot's battery monitor read {:+.1} % against the ADC over {:.0} s of flight {}: its legs enter fits × {:.4}",
+                (ratio - 1.0) * 100.0,
+                c.overlap_s,
+                meta.id,
+                1.0 / ratio
+            ),
+        })
+    }
+}
+
+/// How each energy source's legs scattered in the last fit.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct SourceScatter {
+    /// Relative RMS residual of the ADC's legs and of the autopilot's, and how many.
+    pub ads1115: Option<f64>,
+    pub autopilot: Option<f64>,
+    pub ads1115_legs: usize,
+    pub autopilot_legs: usize,
+    /// Weight of an autopilot leg against an ADC leg in the fit (1 / noise²).
+    pub autopilot_weight: f64,
+}
+
+/// Legs of a source needed before its scatter is trusted for weighting.
+pub(super) const SCATTER_MIN_LEGS: usize = 5;
