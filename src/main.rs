@@ -1,5 +1,6 @@
 //! The `eecpp` binary: see `eecpp --help`.
 
+#[allow(unsafe_code)]
 fn main() -> std::process::ExitCode {
     // Like any Unix filter, stop quietly when the reader goes away
     // (`eecpp plan … | head`) instead of panicking on the broken pipe. Not

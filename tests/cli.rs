@@ -287,9 +287,9 @@ fn a_daemon_told_to_use_the_adc_refuses_to_start_without_it_or_falls_back() {
         .unwrap();
     std::thread::sleep(std::time::Duration::from_secs(4));
     assert!(child.try_wait().unwrap().is_none(), "still running");
-    unsafe {
-        libc::kill(child.id() as i32, libc::SIGTERM);
-    }
+    // SIGTERM, as systemd stops it (kill(1): no unsafe code in the tests).
+    let sent = std::process::Command::new("kill").args(["-TERM", &child.id().to_string()]).status();
+    assert!(sent.is_ok_and(|s| s.success()), "SIGTERM sent");
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("using the autopilot's battery monitor"), "{err}");

@@ -171,9 +171,7 @@ fn sigterm_mid_flight_closes_the_flight_and_keeps_the_store_consistent() {
         std::thread::sleep(Duration::from_millis(50));
     }
     std::thread::sleep(Duration::from_millis(1500));
-    let pid = child.id() as i32;
-    // SAFETY: sending a signal to our own child process.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    assert!(sigterm(child.id()), "SIGTERM sent");
     let out = child.wait_with_output().unwrap();
     assert!(
         out.status.success(),
@@ -315,8 +313,7 @@ fn the_daemon_binary_notifies_systemd_and_stops_on_sigterm() {
     // The sampler (retrying a missing bus), the logger and the link all show
     // progress, so the watchdog is fed.
     assert!(got.iter().filter(|m| m.contains("WATCHDOG=1")).count() >= 2, "{got:?}");
-    // SAFETY: signalling our own child.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    assert!(sigterm(child.id()), "SIGTERM sent");
     let mut stopping = false;
     while let Ok(n) = sock.recv(&mut buf) {
         if String::from_utf8_lossy(&buf[..n]).contains("STOPPING=1") {
@@ -652,4 +649,12 @@ fn idle_and_slow_connections_cannot_hold_the_api() {
     assert!(after <= before + 2, "descriptors: {before} before, {after} after");
     println!("61 idle or slow connections closed within {closed_by:?}; fds {before} → {after}");
     rt.block_on(d.shutdown());
+}
+
+/// SIGTERM to a process, as systemd stops the daemon (kill(1): no unsafe code in the tests).
+fn sigterm(pid: u32) -> bool {
+    std::process::Command::new("kill")
+        .args(["-TERM", &pid.to_string()])
+        .status()
+        .is_ok_and(|s| s.success())
 }

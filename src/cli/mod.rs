@@ -47,7 +47,7 @@ pub enum Command {
     Status(daemon_cmd::StatusArgs),
     /// Ask a running daemon to replan the remaining cells now.
     Replan(daemon_cmd::StatusArgs),
-    /// Give a running daemon its drone's assignment (drone-<k>.assignment.json from plan --out).
+    /// Give a running daemon its drone's assignment (`drone-<k>.assignment.json` from `plan --out`).
     Assign(daemon_cmd::AssignArgs),
     /// Calibration flights: plan the paper's patterns, fly them, fit λ and γ, plot.
     Calibrate(calibrate_cmd::CalibrateArgs),

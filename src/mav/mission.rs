@@ -167,7 +167,7 @@ const NO_SPACE_RETRY: Duration = Duration::from_secs(30);
 
 /// Uploads `items` (seq 0 first) and waits for the vehicle's acceptance.
 /// Answers the legacy MISSION_REQUEST too (ArduCopter uses it). A refusal
-/// for want of space is retried once a second for [`NO_SPACE_RETRY`] (the
+/// for want of space is retried once a second for `NO_SPACE_RETRY` (the
 /// storage of a vehicle that just booted); every refusal carries the
 /// autopilot's own words when it sends any.
 pub async fn upload(

@@ -53,7 +53,7 @@ impl Variants {
         s.push(v);
         s
     }
-    /// Adds a variant; ignored beyond [`MAX_VARIANTS`].
+    /// Adds a variant; ignored beyond `MAX_VARIANTS`.
     pub fn push(&mut self, v: Variant) {
         if (self.len as usize) < MAX_VARIANTS {
             self.items[self.len as usize] = v;

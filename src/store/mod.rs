@@ -2,7 +2,7 @@
 //! (`flights/<id>.log`): its metadata, sample batches, segments, gap notes
 //! and closing totals. Fits go to `fits.log` the same way. A `sled` database
 //! (`index/`) indexes them for fast listing — the user's choice of engine,
-//! kept behind [`index`] and never the only copy of anything: if it will
+//! kept behind `index` and never the only copy of anything: if it will
 //! not open it is set aside and rebuilt from the files, so earlier flights
 //! are never lost with it.
 //!

@@ -97,9 +97,7 @@ impl Sitl {
     /// Kills SITL (as a crash or power loss of the autopilot would).
     pub fn kill(&mut self) {
         if let Some(pid) = self.pid.take() {
-            unsafe {
-                libc::kill(pid as i32, libc::SIGKILL);
-            }
+            let _ = std::process::Command::new("kill").args(["-KILL", &pid.to_string()]).status();
             // Wait until its ports are free again.
             let t0 = Instant::now();
             while t0.elapsed() < Duration::from_secs(5)
@@ -365,9 +363,9 @@ impl DaemonProcess {
 
     /// SIGTERM, then wait for it to exit.
     pub fn stop(&mut self) -> std::process::ExitStatus {
-        unsafe {
-            libc::kill(self.child.id() as i32, libc::SIGTERM);
-        }
+        let _ = std::process::Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
         let t0 = Instant::now();
         loop {
             if let Ok(Some(s)) = self.child.try_wait() {
