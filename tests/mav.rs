@@ -303,6 +303,8 @@ async fn px4_takes_off_on_auto_mission_and_arming_without_mission_start() {
             .expect("ArduPilot climbs after MISSION_START")
             .unwrap();
         }
+        // Started again while flying it: accepted, as both autopilots do.
+        command::mission_start(&link, &cfg).await.expect("MISSION_START while flying");
     }
 }
 

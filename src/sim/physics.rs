@@ -260,8 +260,10 @@ impl Vehicle {
             return false;
         }
         if self.phase != Phase::ArmedOnGround {
-            // Already flying it: PX4 accepts the start again, nothing changes.
-            return self.px4 && self.auto_mode;
+            // Already flying it in the mission mode: accepted again and
+            // nothing changes (ArduCopter: start_or_resume only when not
+            // running; PX4 likewise).
+            return self.auto_mode;
         }
         self.current = self.current.max(first as u16);
         self.phase = Phase::TakingOff;
