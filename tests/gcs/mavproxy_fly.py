@@ -43,18 +43,24 @@ class Console:
         self.proc.stdin.write(command + "\n")
         self.proc.stdin.flush()
 
-    def expect(self, pattern, timeout=20.0):
-        """The first line (from now on) matching `pattern`."""
-        end = time.monotonic() + timeout
-        rx = re.compile(pattern)
-        while time.monotonic() < end:
+    def _line(self, until, waiting_for):
+        """The next line MAVProxy prints before `until`, or None at the deadline."""
+        while time.monotonic() < until:
             try:
                 line = self.lines.get(timeout=0.2)
             except queue.Empty:
                 continue
             if line is None:
-                self.fail(f"MAVProxy exited while waiting for /{pattern}/")
+                self.fail(f"MAVProxy exited while waiting for {waiting_for}")
             self.seen.append(line)
+            return line
+        return None
+
+    def expect(self, pattern, timeout=20.0):
+        """The first line (from now on) matching `pattern`."""
+        end = time.monotonic() + timeout
+        rx = re.compile(pattern)
+        while (line := self._line(end, f"/{pattern}/")) is not None:
             m = rx.search(line)
             if m:
                 step(f"  {line.strip()}")
@@ -65,14 +71,7 @@ class Console:
         """Every pattern, each on some line, in whatever order MAVProxy prints them."""
         end = time.monotonic() + timeout
         left = [re.compile(p) for p in patterns]
-        while left and time.monotonic() < end:
-            try:
-                line = self.lines.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            if line is None:
-                self.fail("MAVProxy exited while connecting")
-            self.seen.append(line)
+        while left and (line := self._line(end, "the connection")) is not None:
             for rx in left:
                 if rx.search(line):
                     step(f"  {line.strip()}")
@@ -88,15 +87,8 @@ class Console:
         while time.monotonic() < end:
             self.proc.stdin.write(command + "\n")
             self.proc.stdin.flush()
-            tick = time.monotonic() + 2
-            while time.monotonic() < tick:
-                try:
-                    line = self.lines.get(timeout=0.2)
-                except queue.Empty:
-                    continue
-                if line is None:
-                    self.fail(f"MAVProxy exited while waiting for /{pattern}/")
-                self.seen.append(line)
+            tick = min(end, time.monotonic() + 2)
+            while (line := self._line(tick, f"/{pattern}/")) is not None:
                 if rx.search(line):
                     step(f"> {command}")
                     step(f"  {line.strip()[:150]}")
