@@ -52,3 +52,140 @@ pub fn power_chart(title: &str, samples: &[SampleRecord]) -> Result<String, Stri
     }
     Ok(text)
 }
+
+/// One colour per drone, in order.
+const DRONE_COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+/// The fleet report's chart: each drone's λ and γ fits over time with
+/// their 95 % intervals, and each flight's predicted against logged
+/// energy of its coverage legs (on the diagonal: the model was right).
+pub fn fleet_chart(drones: &[crate::fleet_report::DroneReport]) -> Result<String, String> {
+    let times: Vec<u64> = drones
+        .iter()
+        .flat_map(|d| {
+            d.fits.iter().map(|f| f.unix_ms).chain(d.flights.iter().map(|f| f.started_unix_ms))
+        })
+        .collect();
+    let t0 = times.iter().copied().min().unwrap_or(0);
+    let span_h = times.iter().copied().max().map_or(0.0, |t| (t - t0) as f64 / 3.6e6);
+    let (unit, per) = if span_h > 48.0 { ("days", 86.4e6) } else { ("hours", 3.6e6) };
+    let x = |ms: u64| (ms.saturating_sub(t0)) as f64 / per;
+    let x_max = (span_h * 3.6e6 / per).max(1e-3) * 1.05;
+    let fits: Vec<(usize, &crate::store::FitRecord)> =
+        drones.iter().enumerate().flat_map(|(k, d)| d.fits.iter().map(move |f| (k, f))).collect();
+    let range = |v: Vec<(f64, f64)>| {
+        let lo = v.iter().map(|p| p.0 - p.1).fold(f64::INFINITY, f64::min);
+        let hi = v.iter().map(|p| p.0 + p.1).fold(f64::NEG_INFINITY, f64::max);
+        if lo.is_finite() && hi.is_finite() {
+            let pad = ((hi - lo) * 0.15).max(hi.abs() * 0.02).max(1e-6);
+            (lo - pad)..(hi + pad)
+        } else {
+            0.0..1.0
+        }
+    };
+    let l_range =
+        range(fits.iter().map(|(_, f)| (f.lambda_kj_per_m, 1.96 * f.lambda_se)).collect());
+    let g_range =
+        range(fits.iter().map(|(_, f)| (f.gamma_kj_per_deg, 1.96 * f.gamma_se)).collect());
+    let rows: Vec<(usize, &crate::fleet_report::FlightRow)> = drones
+        .iter()
+        .enumerate()
+        .flat_map(|(k, d)| d.flights.iter().filter(|f| f.legs > 0).map(move |f| (k, f)))
+        .collect();
+    let e_max = rows.iter().map(|(_, f)| f.legs_kj.max(f.predicted_kj)).fold(1.0, f64::max) * 1.1;
+    let when = crate::store::utc_text(t0);
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, (1100, 900)).into_drawing_area();
+        let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+        root.fill(&WHITE).map_err(e)?;
+        let title = format!(
+            "Fleet energy report: {} drone(s), {} flight(s), {} fit(s)",
+            drones.len(),
+            drones.iter().map(|d| d.flights.len()).sum::<usize>(),
+            fits.len()
+        );
+        let root = root.titled(&title, ("sans-serif", 22)).map_err(e)?;
+        let (top, bottom) = root.split_vertically(520);
+        let (lam, gam) = top.split_vertically(260);
+        let x_desc = format!("{unit} since {when} UTC");
+        for (area, y_desc, yr, value) in [
+            (&lam, "λ (kJ/m), 95 % interval", l_range, 0usize),
+            (&gam, "γ (kJ/deg), 95 % interval", g_range, 1usize),
+        ] {
+            let mut c = ChartBuilder::on(area)
+                .margin(10)
+                .x_label_area_size(32)
+                .y_label_area_size(80)
+                .build_cartesian_2d(0.0..x_max, yr)
+                .map_err(e)?;
+            c.configure_mesh().x_desc(x_desc.as_str()).y_desc(y_desc).draw().map_err(e)?;
+            for (k, d) in drones.iter().enumerate() {
+                let colour = DRONE_COLOURS[k % DRONE_COLOURS.len()];
+                let pts: Vec<(f64, f64, f64)> = d
+                    .fits
+                    .iter()
+                    .map(|f| {
+                        let (v, se) = if value == 0 {
+                            (f.lambda_kj_per_m, f.lambda_se)
+                        } else {
+                            (f.gamma_kj_per_deg, f.gamma_se)
+                        };
+                        (x(f.unix_ms), v, 1.96 * se)
+                    })
+                    .collect();
+                c.draw_series(pts.iter().map(|&(t, v, h)| {
+                    ErrorBar::new_vertical(t, v - h, v, v + h, colour.filled(), 8)
+                }))
+                .map_err(e)?
+                .label(d.drone.as_str())
+                .legend(move |(px, py)| Circle::new((px + 8, py), 4, colour.filled()));
+                c.draw_series(LineSeries::new(
+                    pts.iter().map(|p| (p.0, p.1)),
+                    colour.stroke_width(1),
+                ))
+                .map_err(e)?;
+            }
+            if value == 0 {
+                c.configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()
+                    .map_err(e)?;
+            }
+        }
+        let mut p = ChartBuilder::on(&bottom)
+            .margin(10)
+            .x_label_area_size(32)
+            .y_label_area_size(80)
+            .caption(
+                "each flight's coverage legs: predicted by its planning model against logged",
+                ("sans-serif", 16),
+            )
+            .build_cartesian_2d(0.0..e_max, 0.0..e_max)
+            .map_err(e)?;
+        p.configure_mesh().x_desc("logged (kJ)").y_desc("predicted (kJ)").draw().map_err(e)?;
+        p.draw_series(LineSeries::new([(0.0, 0.0), (e_max, e_max)], BLACK.mix(0.4))).map_err(e)?;
+        for (k, f) in &rows {
+            let colour = DRONE_COLOURS[k % DRONE_COLOURS.len()];
+            p.draw_series([Circle::new((f.legs_kj, f.predicted_kj), 5, colour.filled())])
+                .map_err(e)?;
+            p.draw_series([Text::new(
+                format!("{}", f.flight),
+                (f.legs_kj, f.predicted_kj),
+                ("sans-serif", 12).into_font().color(&colour),
+            )])
+            .map_err(e)?;
+        }
+        root.present().map_err(e)?;
+    }
+    Ok(text)
+}

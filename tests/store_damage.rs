@@ -284,7 +284,7 @@ fn logs_never_creates_a_store_and_asks_only_its_holder() {
     assert_eq!(code, Some(2));
     assert!(err.contains("serves no API"), "{err}");
     // Held by a daemon whose API is at port 9: that one is asked, and named.
-    store.note_holder_api("http://127.0.0.1:9").unwrap();
+    store.note_holder_api("http://127.0.0.1:9", None).unwrap();
     let (code, _, err) = logs(&dir, &["list"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("127.0.0.1:9"), "{err}");

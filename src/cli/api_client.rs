@@ -1,98 +1,96 @@
-//! A small blocking client of the daemon's control API, for `eecpp status`
-//! and for `eecpp logs` while the daemon holds the store.
+//! A small blocking client of the daemon's control API, for `eecpp status`,
+//! `replan`, `assign`, `calibrate fly` and for `eecpp logs` while the daemon
+//! holds the store. Over HTTPS the drone's certificate is pinned: the
+//! fingerprint given (`--fingerprint` or `EECPP_FINGERPRINT`), else — on the
+//! drone itself — that of the daemon's own certificate file.
 
-use anyhow::{Result, anyhow, bail};
+use crate::http_client::{Endpoint, Scheme, block_on};
+use crate::tls_pin::Fingerprint;
+use anyhow::{Result, anyhow};
+use std::path::Path;
 use std::time::Duration;
+
+/// Where the daemon keeps the certificate it made (its state directory).
+pub const DEFAULT_CERT: &str = "/var/lib/eecpp/api-cert.pem";
 
 /// Where the API is and how to authenticate.
 #[derive(Clone, Debug)]
 pub struct ApiClient {
-    pub base: String,
-    pub token: Option<String>,
+    endpoint: Endpoint,
 }
 
 impl ApiClient {
-    fn agent() -> ureq::Agent {
-        ureq::Agent::config_builder()
-            .http_status_as_error(false)
-            .timeout_global(Some(Duration::from_secs(35)))
-            .build()
-            .into()
+    /// A client of the API at `base`; `fingerprint` pins its certificate
+    /// over HTTPS (none: `EECPP_FINGERPRINT`, then the local daemon's own
+    /// certificate file, if readable).
+    pub fn new(base: &str, token: Option<String>, fingerprint: Option<&str>) -> Result<ApiClient> {
+        let mut endpoint = Endpoint::parse(base).map_err(|e| anyhow!("the daemon's API {e}"))?;
+        endpoint.token = token;
+        if endpoint.scheme == Scheme::Https {
+            let given =
+                fingerprint.map(str::to_string).or_else(|| std::env::var("EECPP_FINGERPRINT").ok());
+            endpoint.pin = match given {
+                Some(f) => Some(Fingerprint::parse(&f).map_err(|e| anyhow!("--fingerprint: {e}"))?),
+                None => certificate_fingerprint(Path::new(DEFAULT_CERT)).ok(),
+            };
+        }
+        Ok(ApiClient { endpoint })
     }
 
-    fn finish(
-        &self,
-        path: &str,
-        r: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
-    ) -> Result<String> {
-        self.finish_with_headers(path, r).map(|(body, _)| body)
+    /// The API's address.
+    pub fn base(&self) -> String {
+        self.endpoint.url()
     }
 
-    /// The body (any size: flight exports can be large) and the headers of
-    /// a successful answer; an error naming the API otherwise.
-    fn finish_with_headers(
-        &self,
-        path: &str,
-        r: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
-    ) -> Result<(String, ureq::http::HeaderMap)> {
-        let mut resp = r.map_err(|e| {
-            anyhow!("cannot reach the daemon's API at {}: {e} (is `eecpp daemon` running? see api.bind)", self.base)
-        })?;
-        let status = resp.status();
-        let body =
-            resp.body_mut().with_config().limit(u64::MAX).read_to_string().map_err(|e| {
-                anyhow!("{}{path}: the answer could not be read whole: {e}", self.base)
-            })?;
-        if status.as_u16() == 401 {
-            bail!("{}{path}: the daemon wants a bearer token (--token or EECPP_TOKEN)", self.base);
+    fn explain(&self, e: String) -> String {
+        if e.contains("cannot connect") {
+            format!("{e} (is `eecpp daemon` running? see api.bind)")
+        } else if e.contains("no certificate fingerprint pinned") {
+            format!(
+                "{e}: check it against `eecpp status` on the drone, then give --fingerprint or EECPP_FINGERPRINT"
+            )
+        } else {
+            e
         }
-        if !status.is_success() {
-            let msg = serde_json::from_str::<serde_json::Value>(&body)
-                .ok()
-                .and_then(|v| v["error"].as_str().map(str::to_string))
-                .unwrap_or(body);
-            bail!("{}{path}: {} {msg}", self.base, status.as_u16());
-        }
-        Ok((body, resp.headers().clone()))
+    }
+
+    fn wrap(&self, r: std::result::Result<String, String>) -> Result<String> {
+        r.map_err(|e| anyhow!(self.explain(e)))
     }
 
     /// GETs `path` and returns the body.
     pub fn get(&self, path: &str) -> Result<String> {
-        self.get_with_headers(path).map(|(body, _)| body)
+        let r = block_on(self.endpoint.get_text(path, Duration::from_secs(35)))
+            .map_err(|e| anyhow!(e))?;
+        self.wrap(r)
     }
 
-    /// GETs `path` and returns the body and the answer's headers.
-    pub fn get_with_headers(&self, path: &str) -> Result<(String, ureq::http::HeaderMap)> {
-        let mut req = Self::agent().get(format!("{}{path}", self.base));
-        if let Some(t) = &self.token {
-            req = req.header("Authorization", format!("Bearer {t}"));
-        }
-        self.finish_with_headers(path, req.call())
+    /// GETs `path`: the body and the answer's headers.
+    pub fn get_with_headers(&self, path: &str) -> Result<(String, hyper::HeaderMap)> {
+        let r = block_on(self.endpoint.get_with_headers(path, Duration::from_secs(35)))
+            .map_err(|e| anyhow!(e))?;
+        r.map_err(|e| anyhow!(self.explain(e)))
     }
 
     /// POSTs a JSON body to `path` and returns the body (waits up to 90 s).
     pub fn post_json(&self, path: &str, body: &serde_json::Value) -> Result<String> {
-        let agent: ureq::Agent = ureq::Agent::config_builder()
-            .http_status_as_error(false)
-            .timeout_global(Some(Duration::from_secs(90)))
-            .build()
-            .into();
-        let mut req =
-            agent.post(format!("{}{path}", self.base)).header("Content-Type", "application/json");
-        if let Some(t) = &self.token {
-            req = req.header("Authorization", format!("Bearer {t}"));
-        }
-        self.finish(path, req.send(body.to_string()))
+        let r = block_on(self.endpoint.post_json(path, body.to_string(), Duration::from_secs(90)))
+            .map_err(|e| anyhow!(e))?;
+        self.wrap(r)
     }
 
     /// POSTs an empty JSON object to `path` and returns the body.
     pub fn post(&self, path: &str) -> Result<String> {
-        let mut req = Self::agent()
-            .post(format!("{}{path}", self.base))
-            .header("Content-Type", "application/json");
-        if let Some(t) = &self.token {
-            req = req.header("Authorization", format!("Bearer {t}"));
-        }
-        self.finish(path, req.send("{}"))
+        self.post_json(path, &serde_json::json!({}))
     }
+}
+
+/// The SHA-256 fingerprint of the first certificate in a PEM file.
+pub fn certificate_fingerprint(path: &Path) -> Result<Fingerprint> {
+    use rustls::pki_types::CertificateDer;
+    use rustls::pki_types::pem::PemObject as _;
+    let pem = std::fs::read(path).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let cert = CertificateDer::from_pem_slice(&pem)
+        .map_err(|e| anyhow!("{}: no PEM certificate in it ({e})", path.display()))?;
+    Ok(Fingerprint::of(&cert))
 }

@@ -188,7 +188,7 @@ pub fn read_plan(plan: &Path) -> Result<(serde_json::Value, LegTable)> {
 
 fn run_fly(a: &FlyArgs) -> Result<()> {
     let (plan, legs) = read_plan(&a.plan)?;
-    let api = ApiClient { base: a.api.clone(), token: a.token.clone() };
+    let api = ApiClient::new(&a.api, a.token.clone(), None)?;
     let body = serde_json::json!({ "plan": plan, "legs": legs, "start": a.start });
     let reply = api.post_json("/calibration", &body)?;
     let v: serde_json::Value = serde_json::from_str(&reply).unwrap_or_default();
@@ -222,11 +222,11 @@ fn load_flights(src: &SourceArgs) -> Result<Vec<(u64, Vec<SegmentRecord>)>> {
             Ok(out)
         }
         Err(StoreError::Busy { .. }) => {
-            let api = super::daemon_cmd::fallback_client();
+            let api = super::daemon_cmd::fallback_client(&src.store)?;
             eprintln!(
                 "note: the daemon holds {}; asking its API at {}",
                 src.store.display(),
-                api.base
+                api.base()
             );
             let flights: Vec<serde_json::Value> = serde_json::from_str(&api.get("/flights")?)?;
             let mut out = Vec::new();
@@ -237,7 +237,7 @@ fn load_flights(src: &SourceArgs) -> Result<Vec<(u64, Vec<SegmentRecord>)>> {
                 }
                 let csv = api.get(&format!("/flights/{id}/segments.csv"))?;
                 let segs: Vec<SegmentRecord> = crate::store::export::read_segments_csv(&csv)
-                    .map_err(|e| anyhow!("{}/flights/{id}/segments.csv: {e}", api.base))?;
+                    .map_err(|e| anyhow!("{}/flights/{id}/segments.csv: {e}", api.base()))?;
                 if has_cal(&segs) || src.flights.contains(&id) {
                     out.push((id, segs));
                 }

@@ -91,6 +91,10 @@ pub struct StatusArgs {
     /// Bearer token (when the daemon has one).
     #[arg(long, env = "EECPP_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// The SHA-256 fingerprint of the daemon's certificate, over HTTPS
+    /// (as `eecpp status` prints it on the drone).
+    #[arg(long, env = "EECPP_FINGERPRINT")]
+    pub fingerprint: Option<String>,
     /// Print the raw JSON.
     #[arg(long)]
     pub json: bool,
@@ -380,12 +384,12 @@ fn print_report(r: &SimulationReport, store: &std::path::Path, keep: bool) {
     }
 }
 
-fn client(args: &StatusArgs) -> ApiClient {
-    ApiClient { base: args.api.trim_end_matches('/').to_string(), token: args.token.clone() }
+fn client(args: &StatusArgs) -> Result<ApiClient> {
+    ApiClient::new(&args.api, args.token.clone(), args.fingerprint.as_deref())
 }
 
 pub fn run_status(args: &StatusArgs) -> Result<()> {
-    let body = client(args).get("/status")?;
+    let body = client(args)?.get("/status")?;
     if args.json {
         println!("{body}");
         return Ok(());
@@ -399,6 +403,14 @@ pub fn run_status(args: &StatusArgs) -> Result<()> {
         v["version"].as_str().unwrap_or("?"),
         v["uptime_s"].as_f64().unwrap_or(0.0)
     );
+    let api = &v["api"];
+    match api["fingerprint_sha256"].as_str() {
+        Some(f) => println!(
+            "  api       TLS · certificate SHA-256 {f}{}",
+            if api["read_token"].as_bool() == Some(true) { " · read-only token set" } else { "" }
+        ),
+        None => println!("  api       plain HTTP (loopback)"),
+    }
     println!(
         "  link      {} · {} · {}",
         l["link"].as_str().unwrap_or("?"),
@@ -464,7 +476,7 @@ pub fn run_status(args: &StatusArgs) -> Result<()> {
 }
 
 pub fn run_replan(args: &StatusArgs) -> Result<()> {
-    let body = client(args).post("/replan")?;
+    let body = client(args)?.post("/replan")?;
     if args.json {
         println!("{body}");
         return Ok(());
@@ -488,7 +500,7 @@ pub fn run_assign(args: &AssignArgs) -> Result<()> {
     crate::plan::Assignment::parse(&name, &text)?;
     let body: Value =
         serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{name}: not JSON: {e}"))?;
-    let reply = client(&args.api).post_json("/assignment", &body)?;
+    let reply = client(&args.api)?.post_json("/assignment", &body)?;
     if args.api.json {
         println!("{reply}");
         return Ok(());
@@ -514,10 +526,13 @@ pub fn run_assign(args: &AssignArgs) -> Result<()> {
     Ok(())
 }
 
-/// The API client `eecpp logs` falls back on when the daemon holds the store.
-pub fn fallback_client() -> ApiClient {
-    ApiClient {
-        base: std::env::var("EECPP_API").unwrap_or_else(|_| "http://127.0.0.1:8787".into()),
-        token: std::env::var("EECPP_TOKEN").ok(),
-    }
+/// The API client a store reader falls back on when the daemon holds the
+/// store: the API that daemon recorded in the store (else `EECPP_API`, else
+/// the default address), its certificate pinned as recorded there.
+pub fn fallback_client(store: &std::path::Path) -> Result<ApiClient> {
+    let base = crate::store::Store::holder_api(store)
+        .or_else(|| std::env::var("EECPP_API").ok())
+        .unwrap_or_else(|| "http://127.0.0.1:8787".into());
+    let pin = crate::store::Store::holder_fingerprint(store);
+    ApiClient::new(&base, std::env::var("EECPP_TOKEN").ok(), pin.as_deref())
 }

@@ -1,6 +1,8 @@
-//! `eecpp logs`: list, export and plot flights in the energy log. The store
-//! is opened directly; while the daemon holds it, `list` and CSV `export`
-//! go through the daemon's API (`EECPP_API`, `EECPP_TOKEN`).
+//! `eecpp logs`: list, export and plot flights in the energy log, and the
+//! fleet report. The store is opened directly; while the daemon holds it,
+//! `list` and CSV `export` go through the daemon's API (`EECPP_API`,
+//! `EECPP_TOKEN`). A fleet store (`eecpp pull --to DIR`) is read drone by
+//! drone: `list` and `report` cover them all, `--drone` picks one.
 
 use crate::charts::power_chart;
 use crate::energy::EnergyModel;
@@ -11,16 +13,19 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-#[derive(Args, Debug)]
+#[derive(Args, Clone, Debug)]
 pub struct LogsArgs {
-    /// The energy store directory.
+    /// The energy store directory, or a fleet store made by `eecpp pull`.
     #[arg(long, env = "EECPP_STORE", default_value = "/var/lib/eecpp/store")]
     pub store: PathBuf,
+    /// In a fleet store: the drone whose flights to read.
+    #[arg(long)]
+    pub drone: Option<String>,
     #[command(subcommand)]
     pub command: LogsCommand,
 }
 
-#[derive(Subcommand, Debug)]
+#[derive(Subcommand, Clone, Debug)]
 pub enum LogsCommand {
     /// List the flights in the store.
     List {
@@ -41,6 +46,12 @@ pub enum LogsCommand {
     /// Draw a flight's power and cumulative energy against time (SVG, or PNG when --out ends in .png).
     Plot {
         flight: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Per drone and flight: energy, distance, turns, predicted against
+    /// logged energy, and λ and γ fits over time (.html, .svg or .png).
+    Report {
         #[arg(long)]
         out: PathBuf,
     },
@@ -120,8 +131,13 @@ fn via_api(args: &LogsArgs) -> Result<()> {
             args.store.display()
         );
     };
-    let api = super::api_client::ApiClient { base, token: std::env::var("EECPP_TOKEN").ok() };
-    eprintln!("note: the daemon holds {}; asking its API at {}", args.store.display(), api.base);
+    let pin = Store::holder_fingerprint(&args.store);
+    let api = super::api_client::ApiClient::new(
+        &base,
+        std::env::var("EECPP_TOKEN").ok(),
+        pin.as_deref(),
+    )?;
+    eprintln!("note: the daemon holds {}; asking its API at {}", args.store.display(), api.base());
     match &args.command {
         LogsCommand::List { json } => {
             let body = api.get("/flights")?;
@@ -170,7 +186,7 @@ fn print_list(flights: &[crate::store::FlightMeta]) {
         println!(
             "{:>6}  {:>20}  {:>9}  {:>9}  {:>10.2}  {:>9}  {}{}",
             m.id,
-            utc(m.started_unix_ms),
+            crate::store::utc_text(m.started_unix_ms),
             format!("{}:{:04.1}", (t.duration_s / 60.0).floor(), t.duration_s % 60.0),
             t.samples,
             t.energy_kj,
@@ -206,6 +222,12 @@ fn damage_warning(data: &crate::store::FlightData) -> Option<super::Incomplete> 
 }
 
 pub fn run(args: &LogsArgs) -> Result<()> {
+    if crate::pull::fleet_store::is_fleet_store(&args.store) {
+        return run_fleet(args);
+    }
+    if let Some(d) = &args.drone {
+        bail!("--drone {d}: {} is a drone's own store, not a fleet store", args.store.display());
+    }
     match run_direct(args) {
         Err(e)
             if !matches!(args.command, LogsCommand::Writer { .. } | LogsCommand::Open { .. })
@@ -218,8 +240,88 @@ pub fn run(args: &LogsArgs) -> Result<()> {
     }
 }
 
+/// A fleet store: `list` and `report` over every drone (or `--drone`),
+/// the rest on one drone's store.
+fn run_fleet(args: &LogsArgs) -> Result<()> {
+    use crate::pull::fleet_store;
+    let all = fleet_store::drones(&args.store).map_err(|e| anyhow!(e))?;
+    let chosen: Vec<String> = match &args.drone {
+        Some(d) if all.contains(d) => vec![d.clone()],
+        Some(d) => bail!(
+            "--drone {d}: no such drone in the fleet store {} (it holds: {})",
+            args.store.display(),
+            all.join(", ")
+        ),
+        None => all.clone(),
+    };
+    match &args.command {
+        LogsCommand::List { json } => {
+            let mut listing = serde_json::Map::new();
+            for d in &chosen {
+                let store = open(&fleet_store::drone_store(&args.store, d))?;
+                let flights = store.flights()?;
+                if *json {
+                    listing.insert(d.clone(), serde_json::to_value(&flights)?);
+                } else {
+                    println!("drone {d}");
+                    print_list(&flights);
+                }
+            }
+            if *json {
+                println!("{}", serde_json::to_string_pretty(&listing)?);
+            }
+            Ok(())
+        }
+        LogsCommand::Report { out } => {
+            let drones = chosen
+                .iter()
+                .map(|d| {
+                    crate::fleet_report::read_drone(d, &fleet_store::drone_store(&args.store, d))
+                })
+                .collect::<std::result::Result<Vec<_>, String>>()
+                .map_err(|e| anyhow!(e))?;
+            write_report(&drones, out)
+        }
+        _ => {
+            let [one] = chosen.as_slice() else {
+                bail!(
+                    "the fleet store {} holds drones {}: say which with --drone NAME",
+                    args.store.display(),
+                    chosen.join(", ")
+                );
+            };
+            let mut a = args.clone();
+            a.store = fleet_store::drone_store(&args.store, one);
+            a.drone = None;
+            run_direct(&a)
+        }
+    }
+}
+
+/// Writes the fleet report: HTML (chart and tables) or the chart alone.
+fn write_report(drones: &[crate::fleet_report::DroneReport], out: &std::path::Path) -> Result<()> {
+    let svg = crate::charts::fleet_chart(drones).map_err(|e| anyhow!("drawing the report: {e}"))?;
+    let html = out.extension().is_some_and(|e| e.eq_ignore_ascii_case("html"));
+    if html {
+        std::fs::write(out, crate::fleet_report::html(drones, &svg))
+            .map_err(|e| anyhow!("cannot write {}: {e}", out.display()))
+    } else {
+        crate::render::write_picture(out, &svg)
+            .map_err(|e| anyhow!("{e} (or .html for the chart with its tables)"))
+    }
+}
+
 fn run_direct(args: &LogsArgs) -> Result<()> {
     match &args.command {
+        LogsCommand::Report { out } => {
+            let name = args
+                .store
+                .parent()
+                .and_then(|p| p.file_name())
+                .map_or_else(|| "drone".to_string(), |n| n.to_string_lossy().into_owned());
+            let d = crate::fleet_report::read_drone(&name, &args.store).map_err(|e| anyhow!(e))?;
+            write_report(&[d], out)
+        }
         LogsCommand::List { json } => {
             let store = open(&args.store)?;
             let flights = store.flights()?;
@@ -284,22 +386,6 @@ fn run_direct(args: &LogsArgs) -> Result<()> {
             Ok(())
         }
     }
-}
-
-fn utc(ms: u64) -> String {
-    let s = ms / 1000;
-    let (days, rem) = (s / 86_400, s % 86_400);
-    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-    let z = days as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
 }
 
 /// The crash-test writer: samples at `rate` per second of real time.

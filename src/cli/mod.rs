@@ -10,6 +10,7 @@ mod gen_map;
 mod logs_cmd;
 mod mav_cmd;
 mod plan_cmd;
+mod pull_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -43,6 +44,8 @@ pub enum Command {
     Daemon(daemon_cmd::DaemonArgs),
     /// Fly the bundled example with the daemon against the simulated drone, in accelerated time.
     Simulate(daemon_cmd::SimulateArgs),
+    /// After landing: copy every closed flight from drones into a fleet store on the ground.
+    Pull(pull_cmd::PullArgs),
     /// Ask a running daemon how it is doing.
     Status(daemon_cmd::StatusArgs),
     /// Ask a running daemon to replan the remaining cells now.
@@ -92,6 +95,7 @@ pub fn run() -> ExitCode {
         Command::Mav(args) => mav_cmd::run_mav(&args),
         Command::Daemon(args) => daemon_cmd::run_daemon(&args),
         Command::Simulate(args) => daemon_cmd::run_simulate(&args),
+        Command::Pull(args) => pull_cmd::run(&args),
         Command::Status(args) => daemon_cmd::run_status(&args),
         Command::Replan(args) => daemon_cmd::run_replan(&args),
         Command::Assign(args) => daemon_cmd::run_assign(&args),

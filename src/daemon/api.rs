@@ -1,9 +1,12 @@
-//! The local control API (HTTP/JSON, axum): `GET /status`, `GET /flights`,
-//! `GET /flights/{id}/samples.csv`, `GET /flights/{id}/segments.csv`,
-//! `GET /fit`, `POST /replan`, `POST /assignment`, `POST /calibration`. It
-//! binds to loopback unless configured otherwise; beyond loopback the
-//! config must name a bearer token, and when a token is set every request
-//! must carry it (`Authorization: Bearer …`), or gets 401. Before that,
+//! The control API (HTTP/JSON, axum). Reading: `GET /status`, `/flights`,
+//! `/flights/{id}/samples.csv`, `/flights/{id}/segments.csv`, `/fit`, and
+//! the raw files for `eecpp pull` ([`super::api_files`]): `/flights/{id}/log`,
+//! `/fits.log`, `/calibration`. Control: `POST /replan`, `/assignment`,
+//! `/calibration`. It binds to loopback unless configured otherwise; beyond
+//! loopback the config must name a bearer token and the API is served over
+//! TLS ([`super::api_tls`]). When a token is set every request must carry
+//! it (`Authorization: Bearer …`), or gets 401; a read-only token
+//! (`api.read_token`) may GET but gets 403 on every POST. Before that,
 //! every request passes [`super::api_guard`] (no browser page can drive
 //! it) and its body must arrive within the server's limits
 //! ([`super::api_server`]).
@@ -37,7 +40,14 @@ pub struct ApiState {
     pub link: Link,
     pub sampler: Arc<SamplerStats>,
     pub requests: mpsc::Sender<Request>,
+    /// The control token: everything.
     pub token: Option<Arc<str>>,
+    /// The read-only token: GET only.
+    pub read_token: Option<Arc<str>>,
+    /// The served certificate's fingerprint, over TLS.
+    pub tls_fingerprint: Option<String>,
+    /// The applied calibration's file.
+    pub calibration_path: std::path::PathBuf,
     pub started: Instant,
     pub guard: Arc<RequestPolicy>,
     pub limits: Limits,
@@ -57,9 +67,11 @@ pub fn router(state: ApiState) -> Router {
         .route("/flights", get(flights))
         .route("/flights/{id}/samples.csv", get(samples_csv))
         .route("/flights/{id}/segments.csv", get(segments_csv))
+        .route("/flights/{id}/log", get(flight_log))
+        .route("/fits.log", get(fits_log))
         .route("/fit", get(fit))
         .route("/replan", post(replan))
-        .route("/calibration", post(calibration))
+        .route("/calibration", post(calibration).get(calibration_file))
         .route("/assignment", post(assignment))
         .fallback(not_found)
         .layer(middleware::from_fn_with_state(state.clone(), authorise))
@@ -67,10 +79,16 @@ pub fn router(state: ApiState) -> Router {
 }
 
 /// Serves until shutdown.
-pub async fn serve(listener: tokio::net::TcpListener, state: ApiState, mut shutdown: Shutdown) {
+pub async fn serve(
+    listener: tokio::net::TcpListener,
+    state: ApiState,
+    tls: Option<tokio_rustls::TlsAcceptor>,
+    mut shutdown: Shutdown,
+) {
     let limits = state.limits;
     let app = router(state);
-    super::api_server::serve(listener, app, limits, async move { shutdown.wait().await }).await;
+    super::api_server::serve(listener, app, limits, tls, async move { shutdown.wait().await })
+        .await;
 }
 
 fn same(a: &[u8], b: &[u8]) -> bool {
@@ -92,8 +110,21 @@ async fn authorise(
             .get(header::AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.strip_prefix("Bearer "))
-            .unwrap_or("");
-        if !same(given.trim().as_bytes(), token.as_bytes()) {
+            .unwrap_or("")
+            .trim();
+        let control = same(given.as_bytes(), token.as_bytes());
+        let reader = s.read_token.as_ref().is_some_and(|r| same(given.as_bytes(), r.as_bytes()));
+        if reader && !control && req.method() != axum::http::Method::GET {
+            return error(
+                StatusCode::FORBIDDEN,
+                format!(
+                    "{} {}: this token may only read (GET); replanning, assigning and flying need the control token (api.token)",
+                    req.method(),
+                    req.uri().path()
+                ),
+            );
+        }
+        if !(control || reader) {
             return (
                 StatusCode::UNAUTHORIZED,
                 [(header::WWW_AUTHENTICATE, "Bearer")],
@@ -132,7 +163,7 @@ fn error(code: StatusCode, msg: impl Into<String>) -> Response {
 async fn not_found() -> Response {
     error(
         StatusCode::NOT_FOUND,
-        "no such endpoint: GET /status, /flights, /flights/{id}/samples.csv, /flights/{id}/segments.csv, /fit; POST /replan, /assignment, /calibration",
+        "no such endpoint: GET /status, /flights, /flights/{id}/samples.csv, /flights/{id}/segments.csv, /flights/{id}/log, /fits.log, /fit, /calibration; POST /replan, /assignment, /calibration",
     )
 }
 
@@ -156,6 +187,11 @@ async fn status(State(s): State<ApiState>) -> Response {
         "energy": energy,
         "policy": policy,
         "sampler": s.sampler.report(),
+        "api": {
+            "tls": s.tls_fingerprint.is_some(),
+            "fingerprint_sha256": s.tls_fingerprint,
+            "read_token": s.read_token.is_some(),
+        },
         "store": {
             "flights": flights,
             "bytes": bytes,
@@ -233,6 +269,25 @@ async fn samples_csv(State(s): State<ApiState>, Path(id): Path<String>) -> Respo
 
 async fn segments_csv(State(s): State<ApiState>, Path(id): Path<String>) -> Response {
     flight_csv(s, id, true).await
+}
+
+async fn flight_log(
+    State(s): State<ApiState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+) -> Response {
+    match parse_id(&id) {
+        Ok(id) => super::api_files::flight_log(s.store.clone(), id, headers).await,
+        Err(r) => r,
+    }
+}
+
+async fn fits_log(State(s): State<ApiState>, headers: HeaderMap) -> Response {
+    super::api_files::fits_log(s.store.clone(), headers).await
+}
+
+async fn calibration_file(State(s): State<ApiState>, headers: HeaderMap) -> Response {
+    super::api_files::calibration_file(s.calibration_path.clone(), headers).await
 }
 
 async fn fit(State(s): State<ApiState>) -> Response {

@@ -9,7 +9,8 @@
 //!   idle keep-alive connections);
 //! - a request body must arrive within `body` (the API's middleware);
 //! - a response the client stops reading (a half-open connection) is
-//!   abandoned after `write_stall` without progress.
+//!   abandoned after `write_stall` without progress;
+//! - over TLS, the handshake must finish within `headers` too.
 
 use std::io;
 use std::pin::Pin;
@@ -47,6 +48,7 @@ pub async fn serve(
     listener: TcpListener,
     app: axum::Router,
     limits: Limits,
+    tls: Option<tokio_rustls::TlsAcceptor>,
     stop: impl std::future::Future<Output = ()>,
 ) {
     let slots = Arc::new(Semaphore::new(limits.max_connections));
@@ -75,24 +77,22 @@ pub async fn serve(
             );
             continue;
         };
-        let io = hyper_util::rt::TokioIo::new(Stalling::new(stream, slot, limits.write_stall));
-        let service = hyper_util::service::TowerToHyperService::new(app.clone());
-        let mut closing = closing.clone();
+        let stream = Stalling::new(stream, slot, limits.write_stall);
+        let app = app.clone();
+        let closing = closing.clone();
+        let tls = tls.clone();
         conns.spawn(async move {
-            let conn = hyper::server::conn::http1::Builder::new()
-                .timer(hyper_util::rt::TokioTimer::new())
-                .header_read_timeout(limits.headers)
-                .serve_connection(io, service);
-            tokio::pin!(conn);
-            tokio::select! {
-                r = conn.as_mut() => {
-                    if let Err(e) = r {
-                        tracing::debug!("control API: connection from {peer}: {e}");
+            match tls {
+                None => serve_one(stream, app, limits, closing, peer).await,
+                Some(acceptor) => {
+                    match tokio::time::timeout(limits.headers, acceptor.accept(stream)).await {
+                        Ok(Ok(tls)) => serve_one(tls, app, limits, closing, peer).await,
+                        Ok(Err(e)) => tracing::debug!("control API: TLS with {peer}: {e}"),
+                        Err(_) => tracing::debug!(
+                            "control API: TLS with {peer}: no handshake within {:?}",
+                            limits.headers
+                        ),
                     }
-                }
-                () = async { let _ = closing.wait_for(|c| *c).await; } => {
-                    conn.as_mut().graceful_shutdown();
-                    let _ = conn.await;
                 }
             }
         });
@@ -102,6 +102,36 @@ pub async fn serve(
         while conns.join_next().await.is_some() {}
     })
     .await;
+}
+
+/// Serves one connection (plain or TLS) until it ends or the server closes.
+async fn serve_one<IO>(
+    io: IO,
+    app: axum::Router,
+    limits: Limits,
+    mut closing: tokio::sync::watch::Receiver<bool>,
+    peer: std::net::SocketAddr,
+) where
+    IO: AsyncRead + AsyncWrite + Unpin + Send + 'static,
+{
+    let io = hyper_util::rt::TokioIo::new(io);
+    let service = hyper_util::service::TowerToHyperService::new(app);
+    let conn = hyper::server::conn::http1::Builder::new()
+        .timer(hyper_util::rt::TokioTimer::new())
+        .header_read_timeout(limits.headers)
+        .serve_connection(io, service);
+    tokio::pin!(conn);
+    tokio::select! {
+        r = conn.as_mut() => {
+            if let Err(e) = r {
+                tracing::debug!("control API: connection from {peer}: {e}");
+            }
+        }
+        () = async { let _ = closing.wait_for(|c| *c).await; } => {
+            conn.as_mut().graceful_shutdown();
+            let _ = conn.await;
+        }
+    }
 }
 
 /// One accepted connection: holds its slot; a write that makes no progress

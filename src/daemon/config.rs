@@ -236,6 +236,18 @@ pub struct ApiSection {
     pub token: Option<String>,
     /// Or read the token from this file (first line).
     pub token_file: Option<PathBuf>,
+    /// A second, read-only token (for `eecpp pull` and dashboards): it may
+    /// GET status, flights, logs and fits, but not replan, assign or fly.
+    pub read_token: Option<String>,
+    /// Or read the read-only token from this file (first line).
+    pub read_token_file: Option<PathBuf>,
+    /// `auto`: TLS when `bind` is not a loopback address; `on`: always.
+    pub tls: String,
+    /// The certificate (PEM) to serve; none: one made at first start and
+    /// kept beside the store (`api-cert.pem`, `api-key.pem`).
+    pub tls_cert: Option<PathBuf>,
+    /// Its private key (PEM, PKCS#8, RSA or SEC1).
+    pub tls_key: Option<PathBuf>,
     /// Host names clients may use to reach the API (the `Host` header),
     /// besides its IP addresses and, on loopback, `localhost`.
     pub hosts: Vec<String>,
@@ -253,11 +265,41 @@ impl Default for ApiSection {
             bind: "127.0.0.1:8787".into(),
             token: None,
             token_file: None,
+            read_token: None,
+            read_token_file: None,
+            tls: "auto".into(),
+            tls_cert: None,
+            tls_key: None,
             hosts: Vec::new(),
             max_connections: 32,
             request_timeout_s: 10.0,
         }
     }
+}
+
+/// A token given inline (`field`) or in a file (`field_file`, first line),
+/// at least 16 characters either way.
+fn token_from(
+    field: &str,
+    inline: &Option<String>,
+    file: &Option<PathBuf>,
+) -> Result<Option<String>, String> {
+    let (t, from) = match (inline, file) {
+        (Some(t), _) => (t.trim().to_string(), field.to_string()),
+        (None, Some(p)) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| format!("{field}_file {}: cannot read: {e}", p.display()))?;
+            (
+                text.lines().next().unwrap_or("").trim().to_string(),
+                format!("{field}_file {}", p.display()),
+            )
+        }
+        (None, None) => return Ok(None),
+    };
+    if t.len() < 16 {
+        return Err(format!("{from}: the token must be at least 16 characters"));
+    }
+    Ok(Some(t))
 }
 
 /// A setting that cannot be used, named as in the file.
@@ -393,26 +435,74 @@ impl DaemonConfig {
                     &format!("{e} (a readable file whose first line is the token)"),
                 ));
             }
+            self.validate_read_token()?;
+            if !["auto", "on"].contains(&self.api.tls.as_str()) {
+                return Err(bad(
+                    "api.tls",
+                    &self.api.tls,
+                    "use \"auto\" (TLS beyond loopback) or \"on\" (always)",
+                ));
+            }
+            if self.api.tls_cert.is_some() != self.api.tls_key.is_some() {
+                return Err(bad(
+                    "api.tls_cert",
+                    self.api.tls_cert.as_deref().unwrap_or(Path::new("(none)")).display(),
+                    "give api.tls_cert and api.tls_key together (or neither: a certificate is made at first start)",
+                ));
+            }
         }
         Ok(())
     }
 
-    /// The bearer token, read from `api.token` or `api.token_file`.
-    pub fn api_token(&self) -> Result<Option<String>, String> {
-        if let Some(t) = &self.api.token {
-            return Ok(Some(t.trim().to_string()));
+    fn validate_read_token(&self) -> Result<(), FieldError> {
+        if self.api.read_token.is_none() && self.api.read_token_file.is_none() {
+            return Ok(());
         }
-        let Some(p) = &self.api.token_file else { return Ok(None) };
-        let text = std::fs::read_to_string(p)
-            .map_err(|e| format!("api.token_file {}: cannot read: {e}", p.display()))?;
-        let t = text.lines().next().unwrap_or("").trim().to_string();
-        if t.len() < 16 {
-            return Err(format!(
-                "api.token_file {}: the token must be at least 16 characters",
-                p.display()
+        if self.api.token.is_none() && self.api.token_file.is_none() {
+            return Err(bad(
+                "api.read_token",
+                "(hidden)",
+                "a read-only token needs a control token beside it (api.token or api.token_file)",
             ));
         }
-        Ok(Some(t))
+        let field =
+            if self.api.read_token.is_some() { "api.read_token" } else { "api.read_token_file" };
+        match (self.api_read_token(), self.api_token()) {
+            (Err(e), _) => Err(bad(field, "(hidden)", &e)),
+            (Ok(r), Ok(c)) if r.is_some() && r == c => {
+                Err(bad(field, "(hidden)", "must differ from the control token"))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Whether the API is served over TLS.
+    pub fn api_tls(&self) -> bool {
+        let beyond = self.api.bind.parse::<SocketAddr>().is_ok_and(|a| !a.ip().is_loopback());
+        self.api.tls == "on" || beyond
+    }
+
+    /// The API's certificate and key files, and whether they are the
+    /// daemon's own (made at first start when missing).
+    pub fn api_tls_files(&self) -> (PathBuf, PathBuf, bool) {
+        match (&self.api.tls_cert, &self.api.tls_key) {
+            (Some(c), Some(k)) => (c.clone(), k.clone(), false),
+            _ => (
+                crate::store::beside(&self.store.dir, "api-cert.pem"),
+                crate::store::beside(&self.store.dir, "api-key.pem"),
+                true,
+            ),
+        }
+    }
+
+    /// The read-only token, from `api.read_token` or `api.read_token_file`.
+    pub fn api_read_token(&self) -> Result<Option<String>, String> {
+        token_from("api.read_token", &self.api.read_token, &self.api.read_token_file)
+    }
+
+    /// The bearer token, read from `api.token` or `api.token_file`.
+    pub fn api_token(&self) -> Result<Option<String>, String> {
+        token_from("api.token", &self.api.token, &self.api.token_file)
     }
 
     /// The starting model from the file.

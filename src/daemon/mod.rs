@@ -15,8 +15,10 @@
 //! ```
 
 pub mod api;
+pub mod api_files;
 pub mod api_guard;
 pub mod api_server;
+pub mod api_tls;
 pub mod assignment_file;
 pub mod boot_clock;
 pub mod config;
@@ -149,6 +151,17 @@ impl Daemon {
     {
         cfg.validate().map_err(|e| e.to_string())?;
         let token = cfg.api_token()?;
+        let read_token = cfg.api_read_token()?;
+        let api_tls = if cfg.api.enabled && cfg.api_tls() {
+            let (cert, key, ours) = cfg.api_tls_files();
+            let tls = api_tls::load_or_make(&cert, &key, ours)?;
+            if tls.made {
+                tracing::info!(cert = %cert.display(), fingerprint = %tls.fingerprint, "control API: made a self-signed certificate");
+            }
+            Some(tls)
+        } else {
+            None
+        };
         let mut sc = StoreConfig::new(&cfg.store.dir);
         sc.max_flights = (cfg.store.max_flights > 0).then_some(cfg.store.max_flights);
         sc.max_bytes = (cfg.store.max_mib > 0).then_some(cfg.store.max_mib << 20);
@@ -294,7 +307,11 @@ impl Daemon {
                 if a.ip().is_unspecified() {
                     a.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
                 }
-                store.note_holder_api(&format!("http://{a}"))
+                match &api_tls {
+                    Some(t) => store
+                        .note_holder_api(&format!("https://{a}"), Some(&t.fingerprint.to_string())),
+                    None => store.note_holder_api(&format!("http://{a}"), None),
+                }
             }
         {
             tracing::warn!("cannot note the API's address in the store's lock file: {e}");
@@ -405,6 +422,9 @@ impl Daemon {
                 sampler: sampler_stats.clone(),
                 requests: req_tx,
                 token: token.map(Arc::from),
+                read_token: read_token.map(Arc::from),
+                tls_fingerprint: api_tls.as_ref().map(|t| t.fingerprint.to_string()),
+                calibration_path: crate::calib::applied::path_for(&cfg.store.dir),
                 started: Instant::now(),
                 guard: Arc::new(api_guard::RequestPolicy {
                     bind: l.local_addr().map_err(|e| format!("api.bind {}: {e}", cfg.api.bind))?,
@@ -417,7 +437,14 @@ impl Daemon {
                     ..api_server::Limits::default()
                 },
             };
-            tasks.push(("control API", tokio::spawn(api::serve(l, state, shutdown.clone()))));
+            if let Some(t) = &api_tls {
+                tracing::info!(bind = %cfg.api.bind, fingerprint = %t.fingerprint, "control API over TLS");
+            }
+            let acceptor = api_tls.map(|t| t.acceptor);
+            tasks.push((
+                "control API",
+                tokio::spawn(api::serve(l, state, acceptor, shutdown.clone())),
+            ));
         }
         tasks.push((
             "watchdog",

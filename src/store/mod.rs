@@ -200,6 +200,23 @@ pub struct Store {
     max_id_on_disk: u64,
 }
 
+/// A Unix time in ms as `YYYY-MM-DD HH:MM:SS` (UTC).
+pub fn utc_text(ms: u64) -> String {
+    let s = ms / 1000;
+    let (days, rem) = (s / 86_400, s % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
 fn unix_ms() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -335,10 +352,18 @@ impl Store {
 
     /// Records in the store's lock file the API address of the process
     /// holding it, so `eecpp logs` asks that process and no other.
-    pub fn note_holder_api(&self, base_url: &str) -> Result<(), StoreError> {
+    /// Over HTTPS its certificate's fingerprint is recorded too.
+    pub fn note_holder_api(
+        &self,
+        base_url: &str,
+        fingerprint: Option<&str>,
+    ) -> Result<(), StoreError> {
         use std::os::unix::fs::FileExt as _;
         let path = self.cfg.dir.join("store.lock");
-        let text = format!("api={base_url}\n");
+        let mut text = format!("api={base_url}\n");
+        if let Some(f) = fingerprint {
+            text.push_str(&format!("fingerprint={f}\n"));
+        }
         self.lock
             .set_len(0)
             .and_then(|_| self.lock.write_all_at(text.as_bytes(), 0))
@@ -349,6 +374,12 @@ impl Store {
     pub fn holder_api(dir: &Path) -> Option<String> {
         let text = std::fs::read_to_string(dir.join("store.lock")).ok()?;
         text.lines().find_map(|l| l.strip_prefix("api=")).map(|a| a.trim().to_string())
+    }
+
+    /// The API certificate fingerprint the holder of the store in `dir` recorded, if any.
+    pub fn holder_fingerprint(dir: &Path) -> Option<String> {
+        let text = std::fs::read_to_string(dir.join("store.lock")).ok()?;
+        text.lines().find_map(|l| l.strip_prefix("fingerprint=")).map(|a| a.trim().to_string())
     }
 
     /// Flight files that could not be read when the store was opened (left untouched).
@@ -556,6 +587,42 @@ impl Store {
             segments: c.segments,
             gaps: c.gaps,
         })
+    }
+
+    /// A flight's log file as it is on disk now, and whether the flight is
+    /// still open (its file still growing): for copying the log elsewhere
+    /// byte for byte (`eecpp pull`).
+    pub fn flight_log_bytes(&self, id: u64) -> Result<(Vec<u8>, bool), StoreError> {
+        let meta =
+            self.flights()?.into_iter().find(|m| m.id == id).ok_or(StoreError::NoSuchFlight(id))?;
+        let path = self.flight_path(id);
+        let bytes = std::fs::read(&path).map_err(io(&path))?;
+        Ok((bytes, meta.totals.is_none()))
+    }
+
+    /// The fit history file as it is on disk (empty when no fit was made yet).
+    pub fn fits_log_bytes(&self) -> Result<Vec<u8>, StoreError> {
+        let path = self.fits_path();
+        match std::fs::read(&path) {
+            Ok(b) => Ok(b),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+            Err(e) => Err(StoreError::Io { path, source: e }),
+        }
+    }
+
+    /// The store's directory.
+    pub fn dir(&self) -> &Path {
+        &self.cfg.dir
+    }
+
+    /// Brings the index in line with the flight files again (after files
+    /// were added beside it, as `eecpp pull` does), repairing as opening does.
+    pub fn rescan(&mut self) -> Result<OpenReport, StoreError> {
+        let mut report = OpenReport::default();
+        self.unreadable.clear();
+        self.reconcile(&mut report)?;
+        self.index.flush()?;
+        Ok(report)
     }
 
     /// Bytes of flight logs and index on disk.
