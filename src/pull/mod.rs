@@ -163,7 +163,12 @@ async fn pull_into(
         )
         .await;
         s.bytes += moved;
-        match got.map_err(|e| e.to_string()).and_then(|f| keep_flight(&store, m.id, f)) {
+        let kept = got.map_err(|e| e.to_string()).and_then(|f| keep_flight(&store, m.id, f));
+        if kept.is_ok() || std::fs::metadata(&part).is_ok_and(|p| p.len() >= m.bytes) {
+            // Kept, or whole but unusable: a resumed attempt would only repeat it.
+            let _ = std::fs::remove_file(&part);
+        }
+        match kept {
             Ok(()) => s.pulled.push(m.id),
             Err(reason) => s.failed.push(Failed { flight: m.id, reason }),
         }
