@@ -67,17 +67,14 @@ const DRONE_COLOURS: [RGBColor; 6] = [
 /// their 95 % intervals, and each flight's predicted against logged
 /// energy of its coverage legs (on the diagonal: the model was right).
 pub fn fleet_chart(drones: &[crate::fleet_report::DroneReport]) -> Result<String, String> {
-    let times: Vec<u64> = drones
-        .iter()
-        .flat_map(|d| {
-            d.fits.iter().map(|f| f.unix_ms).chain(d.flights.iter().map(|f| f.started_unix_ms))
-        })
-        .collect();
+    // Time runs over the fits (flights are on the third panel, by energy).
+    let times: Vec<u64> = drones.iter().flat_map(|d| d.fits.iter().map(|f| f.unix_ms)).collect();
     let t0 = times.iter().copied().min().unwrap_or(0);
     let span_h = times.iter().copied().max().map_or(0.0, |t| (t - t0) as f64 / 3.6e6);
     let (unit, per) = if span_h > 48.0 { ("days", 86.4e6) } else { ("hours", 3.6e6) };
     let x = |ms: u64| (ms.saturating_sub(t0)) as f64 / per;
-    let x_max = (span_h * 3.6e6 / per).max(1e-3) * 1.05;
+    let x_span = (span_h * 3.6e6 / per).max(1e-3);
+    let x_range = (-0.05 * x_span)..(x_span * 1.05);
     let fits: Vec<(usize, &crate::store::FitRecord)> =
         drones.iter().enumerate().flat_map(|(k, d)| d.fits.iter().map(move |f| (k, f))).collect();
     let range = |v: Vec<(f64, f64)>| {
@@ -99,7 +96,16 @@ pub fn fleet_chart(drones: &[crate::fleet_report::DroneReport]) -> Result<String
         .enumerate()
         .flat_map(|(k, d)| d.flights.iter().filter(|f| f.legs > 0).map(move |f| (k, f)))
         .collect();
-    let e_max = rows.iter().map(|(_, f)| f.legs_kj.max(f.predicted_kj)).fold(1.0, f64::max) * 1.1;
+    let e_hi = rows.iter().map(|(_, f)| f.legs_kj.max(f.predicted_kj)).fold(f64::MIN, f64::max);
+    let e_lo = rows.iter().map(|(_, f)| f.legs_kj.min(f.predicted_kj)).fold(f64::MAX, f64::min);
+    let (e_lo, e_max) = if e_hi > e_lo {
+        let pad = (e_hi - e_lo).max(e_hi * 0.05) * 0.2;
+        ((e_lo - pad).max(0.0), e_hi + pad)
+    } else if e_hi > 0.0 {
+        (e_hi * 0.8, e_hi * 1.2)
+    } else {
+        (0.0, 1.0)
+    };
     let when = crate::store::utc_text(t0);
     let mut text = String::new();
     {
@@ -124,7 +130,7 @@ pub fn fleet_chart(drones: &[crate::fleet_report::DroneReport]) -> Result<String
                 .margin(10)
                 .x_label_area_size(32)
                 .y_label_area_size(80)
-                .build_cartesian_2d(0.0..x_max, yr)
+                .build_cartesian_2d(x_range.clone(), yr)
                 .map_err(e)?;
             c.configure_mesh().x_desc(x_desc.as_str()).y_desc(y_desc).draw().map_err(e)?;
             for (k, d) in drones.iter().enumerate() {
@@ -170,16 +176,17 @@ pub fn fleet_chart(drones: &[crate::fleet_report::DroneReport]) -> Result<String
                 "each flight's coverage legs: predicted by its planning model against logged",
                 ("sans-serif", 16),
             )
-            .build_cartesian_2d(0.0..e_max, 0.0..e_max)
+            .build_cartesian_2d(e_lo..e_max, e_lo..e_max)
             .map_err(e)?;
         p.configure_mesh().x_desc("logged (kJ)").y_desc("predicted (kJ)").draw().map_err(e)?;
-        p.draw_series(LineSeries::new([(0.0, 0.0), (e_max, e_max)], BLACK.mix(0.4))).map_err(e)?;
+        p.draw_series(LineSeries::new([(e_lo, e_lo), (e_max, e_max)], BLACK.mix(0.4)))
+            .map_err(e)?;
         for (k, f) in &rows {
             let colour = DRONE_COLOURS[k % DRONE_COLOURS.len()];
             p.draw_series([Circle::new((f.legs_kj, f.predicted_kj), 5, colour.filled())])
                 .map_err(e)?;
             p.draw_series([Text::new(
-                format!("{}", f.flight),
+                format!(" {} #{}", f.drone, f.flight),
                 (f.legs_kj, f.predicted_kj),
                 ("sans-serif", 12).into_font().color(&colour),
             )])

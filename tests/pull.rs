@@ -57,10 +57,11 @@ fn fill_store(dir: &Path, flights: u32, seed: f64) {
             })
             .unwrap();
         }
-        w.close(&store).unwrap();
+        let closed = w.close(&store).unwrap();
         store
             .record_fit(&FitRecord {
-                unix_ms: 1_765_000_000_000 + u64::from(f) * 3_600_000,
+                // A fit per flight, spread as if a day apart.
+                unix_ms: closed.ended_unix_ms.unwrap_or(0) + u64::from(f) * 86_400_000,
                 lambda_kj_per_m: 0.11 + seed * 0.001 + f64::from(f) * 0.001,
                 gamma_kj_per_deg: 0.018,
                 lambda_se: 0.002,
@@ -315,7 +316,7 @@ fn two_drones_pull_into_one_fleet_store_through_a_cut_and_a_corrupt_transfer() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 12_001);
-    // The fleet report draws both drones (looked at: docs/pictures/fleet-report.png).
+    // The fleet report draws both drones (the PNG is kept in target/tmp/).
     let report = dir.join("fleet.html");
     let out = common::eecpp()
         .args(["logs", "--store", fleet.to_str().unwrap(), "report", "--out"])
@@ -325,6 +326,15 @@ fn two_drones_pull_into_one_fleet_store_through_a_cut_and_a_corrupt_transfer() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let html = std::fs::read_to_string(&report).unwrap();
     assert!(html.contains("<svg") && html.matches("<tr><td>a</td>").count() >= 6, "{html}");
+    // And as a picture, kept for looking at.
+    let png = Path::new(env!("CARGO_TARGET_TMPDIR")).join("fleet-report.png");
+    let out = common::eecpp()
+        .args(["logs", "--store", fleet.to_str().unwrap(), "report", "--out"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    println!("fleet report picture: {}", png.display());
 
     // Pulled again: nothing new, nothing moved.
     let (ok, again, said) = pull(&[
