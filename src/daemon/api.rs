@@ -13,13 +13,14 @@
 
 use super::Shutdown;
 use super::api_guard::RequestPolicy;
+use super::api_reply::{error, store_error};
 use super::api_server::Limits;
 use super::ingest::EnergyStatus;
 use super::policy::Request;
 use super::reports::PolicyStatus;
 use crate::mav::Link;
 use crate::sense::SamplerStats;
-use crate::store::{Store, StoreError, export};
+use crate::store::{Store, export};
 use axum::Router;
 use axum::body::Body;
 use axum::extract::{Path, State};
@@ -156,10 +157,6 @@ async fn authorise(
     next.run(HttpRequest::from_parts(parts, Body::from(bytes))).await
 }
 
-fn error(code: StatusCode, msg: impl Into<String>) -> Response {
-    (code, axum::Json(json!({"error": msg.into()}))).into_response()
-}
-
 async fn not_found() -> Response {
     error(
         StatusCode::NOT_FOUND,
@@ -200,15 +197,6 @@ async fn status(State(s): State<ApiState>) -> Response {
         },
     }))
     .into_response()
-}
-
-fn store_error(e: StoreError) -> Response {
-    match e {
-        StoreError::NoSuchFlight(id) => {
-            error(StatusCode::NOT_FOUND, format!("no flight {id} in the store"))
-        }
-        other => error(StatusCode::INTERNAL_SERVER_ERROR, other.to_string()),
-    }
 }
 
 async fn flights(State(s): State<ApiState>) -> Response {

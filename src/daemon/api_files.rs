@@ -7,7 +7,8 @@
 //! true` — never to be kept as a complete copy. Files are read on the
 //! blocking pool: serving them never holds up logging.
 
-use crate::store::{Store, StoreError};
+use super::api_reply::{error, store_error};
+use crate::store::Store;
 use axum::http::{HeaderMap, HeaderName, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde_json::json;
@@ -19,19 +20,6 @@ use std::sync::Arc;
 pub static SHA256: HeaderName = HeaderName::from_static("x-eecpp-sha256");
 /// `true` while the flight is being written.
 pub static OPEN: HeaderName = HeaderName::from_static("x-eecpp-open");
-
-fn error(code: StatusCode, msg: impl Into<String>) -> Response {
-    (code, axum::Json(json!({"error": msg.into()}))).into_response()
-}
-
-fn store_error(e: StoreError) -> Response {
-    match e {
-        StoreError::NoSuchFlight(id) => {
-            error(StatusCode::NOT_FOUND, format!("no flight {id} in the store"))
-        }
-        other => error(StatusCode::INTERNAL_SERVER_ERROR, other.to_string()),
-    }
-}
 
 /// Hex of a SHA-256 digest.
 pub fn sha256_hex(bytes: &[u8]) -> String {

@@ -65,7 +65,7 @@ fn make(cert: &Path, key: &Path) -> Result<(), String> {
         .map_err(|e| format!("cannot make the API's certificate: {e}"))?;
     write_private(key, made.signing_key.serialize_pem().as_bytes())
         .map_err(|e| format!("api key {}: cannot write it: {e}", key.display()))?;
-    crate::store::write_atomically(cert, &made.cert.pem())
+    crate::store::write_atomically(cert, made.cert.pem())
         .map_err(|e| format!("api certificate: cannot write it: {e}"))?;
     Ok(())
 }

@@ -17,6 +17,7 @@
 pub mod api;
 pub mod api_files;
 pub mod api_guard;
+pub mod api_reply;
 pub mod api_server;
 pub mod api_tls;
 pub mod assignment_file;

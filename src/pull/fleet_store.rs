@@ -67,7 +67,7 @@ pub fn create(dir: &Path) -> Result<(), String> {
             }
             std::fs::create_dir_all(dir)
                 .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-            crate::store::write_atomically(&marker, &format!("{{\"schema\": {SCHEMA}}}\n"))
+            crate::store::write_atomically(&marker, format!("{{\"schema\": {SCHEMA}}}\n"))
         }
         Err(e) => Err(format!("{}: {e}", marker.display())),
     }

@@ -209,15 +209,24 @@ fn keep_flight(store: &Store, id: u64, f: transfer::Fetched) -> Result<(), Strin
         return Err("the copy has no closing record although the drone listed it closed".into());
     }
     let path = store.dir().join("flights").join(format!("{id:06}.log"));
-    let tmp = path.with_extension("log.tmp");
-    std::fs::write(&tmp, &f.bytes)
-        .and_then(|_| std::fs::File::open(&tmp)?.sync_all())
-        .and_then(|_| std::fs::rename(&tmp, &path))
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    if let Some(dir) = path.parent() {
-        let _ = std::fs::File::open(dir).and_then(|d| d.sync_all());
-    }
-    Ok(())
+    crate::store::write_atomically(&path, &f.bytes)
+}
+
+/// Fetches a small file whole (no part kept between pulls): `/fits.log`, `/calibration`.
+async fn fetch_whole(
+    ep: &Endpoint,
+    path: &str,
+    incoming: &Path,
+    opts: PullOptions,
+    s: &mut DroneSummary,
+) -> Result<transfer::Fetched, FetchError> {
+    let part = incoming.join(format!("{}.part", path.trim_start_matches('/')));
+    let _ = std::fs::remove_file(&part);
+    let mut moved = 0u64;
+    let got = fetch(ep, path, &part, opts.attempts, &mut s.retries, &mut |n| moved += n).await;
+    s.bytes += moved;
+    let _ = std::fs::remove_file(&part);
+    got
 }
 
 async fn pull_fits(
@@ -227,26 +236,23 @@ async fn pull_fits(
     opts: PullOptions,
     s: &mut DroneSummary,
 ) -> Result<(), String> {
-    let part = incoming.join("fits.log.part");
-    let _ = std::fs::remove_file(&part);
-    let mut moved = 0u64;
-    let got =
-        fetch(ep, "/fits.log", &part, opts.attempts, &mut s.retries, &mut |n| moved += n).await;
-    s.bytes += moved;
-    let _ = std::fs::remove_file(&part);
-    let remote = got.map_err(|e| format!("fits.log: {e}"))?.bytes;
+    let remote = fetch_whole(ep, "/fits.log", incoming, opts, s)
+        .await
+        .map_err(|e| format!("fits.log: {e}"))?
+        .bytes;
     let path = store.dir().join("fits.log");
     let local = std::fs::read(&path).unwrap_or_default();
     if remote.starts_with(&local) {
         if remote.len() > local.len() {
-            write_file(&path, &remote)?;
+            crate::store::write_atomically(&path, &remote)?;
         }
     } else {
+        let aside = path.with_extension("log.drone");
         s.warnings.push(format!(
             "fits.log: the drone's fit history does not continue the one pulled before (its store was reset?); kept the earlier one, the drone's is in {}",
-            path.with_extension("log.drone").display()
+            aside.display()
         ));
-        write_file(&path.with_extension("log.drone"), &remote)?;
+        crate::store::write_atomically(&aside, &remote)?;
     }
     Ok(())
 }
@@ -258,28 +264,14 @@ async fn pull_calibration(
     opts: PullOptions,
     s: &mut DroneSummary,
 ) -> Result<(), String> {
-    let part = incoming.join("calibration.json.part");
-    let _ = std::fs::remove_file(&part);
-    let mut moved = 0u64;
-    let got =
-        fetch(ep, "/calibration", &part, opts.attempts, &mut s.retries, &mut |n| moved += n).await;
-    s.bytes += moved;
-    let _ = std::fs::remove_file(&part);
-    match got {
+    match fetch_whole(ep, "/calibration", incoming, opts, s).await {
         Ok(f) => {
-            write_file(&crate::calib::applied::path_for(&here.join("store")), &f.bytes)?;
+            let path = crate::calib::applied::path_for(&here.join("store"));
+            crate::store::write_atomically(&path, &f.bytes)?;
             s.calibration = true;
             Ok(())
         }
         Err(FetchError::Refused { status: 404, .. }) => Ok(()),
         Err(e) => Err(format!("calibration: {e}")),
     }
-}
-
-fn write_file(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes)
-        .and_then(|_| std::fs::File::open(&tmp)?.sync_all())
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -43,16 +43,16 @@ pub fn beside(store_dir: &Path, name: &str) -> PathBuf {
     }
 }
 
-/// Writes `text` so that a reader finds the old file or the new one, never
+/// Writes `bytes` so that a reader finds the old file or the new one, never
 /// half of it, and so that it survives a power cut once this returns:
 /// written aside (`<name>.tmp`) and fsync'd, renamed over `path`, then the
 /// directory fsync'd. The error names the file.
-pub fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
+pub fn write_atomically(path: &Path, bytes: impl AsRef<[u8]>) -> Result<(), String> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = PathBuf::from(tmp);
     let written = File::create(&tmp).and_then(|mut f| {
-        f.write_all(text.as_bytes())?;
+        f.write_all(bytes.as_ref())?;
         f.sync_all()
     });
     written.map_err(|e| format!("{}: {e}", tmp.display()))?;
