@@ -85,12 +85,18 @@ impl SamplerStats {
         }
     }
 
+    /// A snapshot of the counters. The losses are read first (acquiring what the
+    /// sampler released with them) so a snapshot never shows more scans dropped
+    /// than scanned, however fast the thread runs meanwhile.
     pub fn report(&self) -> SamplerReport {
+        let dropped_scans = self.dropped_scans.load(Ordering::Acquire);
+        let dropped_batches = self.dropped_batches.load(Ordering::Acquire);
+        let batches = self.batches.load(Ordering::Acquire);
         SamplerReport {
             scans: self.scans.load(Ordering::Relaxed),
-            batches: self.batches.load(Ordering::Relaxed),
-            dropped_batches: self.dropped_batches.load(Ordering::Relaxed),
-            dropped_scans: self.dropped_scans.load(Ordering::Relaxed),
+            batches,
+            dropped_batches,
+            dropped_scans,
             faults: self.faults.load(Ordering::Relaxed),
             reconnects: self.reconnects.load(Ordering::Relaxed),
             supply_faults: self.supply_faults.load(Ordering::Relaxed),
@@ -313,11 +319,11 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
                             std::mem::replace(&mut batch, Vec::with_capacity(cfg.batch_scans));
                         match tx.try_send(full) {
                             Ok(()) => {
-                                stats.batches.fetch_add(1, Ordering::Relaxed);
+                                stats.batches.fetch_add(1, Ordering::Release);
                             }
                             Err(TrySendError::Full(lost)) => {
-                                stats.dropped_batches.fetch_add(1, Ordering::Relaxed);
-                                stats.dropped_scans.fetch_add(lost.len() as u64, Ordering::Relaxed);
+                                stats.dropped_batches.fetch_add(1, Ordering::Release);
+                                stats.dropped_scans.fetch_add(lost.len() as u64, Ordering::Release);
                                 gap = true;
                             }
                             Err(TrySendError::Disconnected(_)) => return,
