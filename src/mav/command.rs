@@ -1,12 +1,14 @@
-//! Commands to the autopilot (COMMAND_LONG), each waiting for its
-//! COMMAND_ACK with a timeout and resends: arm/disarm, AUTO, mission start,
-//! set current item, RTL, and the message-rate request.
+//! Commands to the autopilot (COMMAND_LONG), each an [`Exchange`] waiting
+//! for its COMMAND_ACK with a timeout and resends: arm/disarm, mode changes,
+//! mission start, set current item, RTL.
 
+use super::exchange::{
+    self, Exchange, LinkPort, REASON_MORE, REASON_WAIT, Reasons, Step, short_name,
+};
 use super::link::{Incoming, Link, LinkError};
-use super::telemetry::Autopilot;
+use super::telemetry::{Autopilot, Target};
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use std::time::Duration;
-use tokio::sync::broadcast;
 use tokio::time::Instant;
 
 #[derive(Debug, thiserror::Error)]
@@ -35,12 +37,110 @@ impl Default for CommandConfig {
 }
 
 fn name(c: apm::MavCmd) -> String {
-    format!("{c:?}").trim_start_matches("MAV_CMD_").to_string()
+    short_name(c, "MAV_CMD_")
 }
 
-/// How long the STATUSTEXT explaining a refusal may take to follow its
-/// COMMAND_ACK (ArduPilot sends the reason after the answer).
-const REASON_WAIT: Duration = Duration::from_millis(500);
+/// One COMMAND_LONG until its COMMAND_ACK: resent (with a growing
+/// `confirmation`) after each silent wait, IN_PROGRESS restarts the wait,
+/// an ACK for another command or from another system is not ours, and a
+/// refusal waits briefly for the autopilot's STATUSTEXT saying why.
+#[derive(Debug)]
+pub struct CommandExchange {
+    cmd: apm::MavCmd,
+    params: [f32; 7],
+    target: Target,
+    cfg: CommandConfig,
+    attempt: u32,
+    refused: Option<apm::MavResult>,
+    reasons: Reasons,
+}
+
+impl CommandExchange {
+    pub fn new(cmd: apm::MavCmd, params: [f32; 7], target: Target, cfg: CommandConfig) -> Self {
+        CommandExchange {
+            cmd,
+            params,
+            target,
+            cfg,
+            attempt: 0,
+            refused: None,
+            reasons: Reasons::default(),
+        }
+    }
+
+    fn message(&self) -> MavMessage {
+        let p = self.params;
+        MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+            command: self.cmd,
+            target_system: self.target.system,
+            target_component: self.target.component,
+            confirmation: u8::try_from(self.attempt).unwrap_or(u8::MAX),
+        })
+    }
+}
+
+type CommandStep = Step<(), CommandError>;
+
+impl Exchange for CommandExchange {
+    type Output = ();
+    type Error = CommandError;
+
+    fn start(&mut self) -> CommandStep {
+        Step::Send(vec![self.message()], self.cfg.timeout)
+    }
+
+    fn on_message(&mut self, inc: &Incoming) -> CommandStep {
+        if inc.header.system_id as u8 != self.target.system {
+            return Step::Keep;
+        }
+        if self.refused.is_some() {
+            return if self.reasons.after(&inc.msg) {
+                Step::Shorten(REASON_MORE)
+            } else {
+                Step::Keep
+            };
+        }
+        match &inc.msg {
+            MavMessage::COMMAND_ACK(a) if a.command == self.cmd => match a.result {
+                apm::MavResult::MAV_RESULT_ACCEPTED => Step::Done(Ok(())),
+                apm::MavResult::MAV_RESULT_IN_PROGRESS => Step::Send(vec![], self.cfg.timeout),
+                r => {
+                    self.refused = Some(r);
+                    Step::Send(vec![], REASON_WAIT)
+                }
+            },
+            m => {
+                self.reasons.before(m);
+                Step::Keep
+            }
+        }
+    }
+
+    fn on_timeout(&mut self) -> CommandStep {
+        if let Some(r) = self.refused {
+            return Step::Done(Err(CommandError::Refused {
+                command: name(self.cmd),
+                result: short_name(r, "MAV_RESULT_"),
+                reason: self.reasons.text(),
+            }));
+        }
+        self.attempt += 1;
+        if self.attempt > self.cfg.retries {
+            return Step::Done(Err(CommandError::Timeout {
+                command: name(self.cmd),
+                tries: self.cfg.retries + 1,
+            }));
+        }
+        Step::Send(vec![self.message()], self.cfg.timeout)
+    }
+}
 
 /// Sends a command and waits for its acknowledgement (IN_PROGRESS keeps waiting).
 pub async fn command(
@@ -50,90 +150,7 @@ pub async fn command(
     cfg: &CommandConfig,
 ) -> Result<(), CommandError> {
     let t = link.target().ok_or(CommandError::NoAutopilot)?;
-    let mut rx = link.subscribe();
-    let mut before: Option<String> = None;
-    for attempt in 0..=cfg.retries {
-        let msg = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
-            param1: params[0],
-            param2: params[1],
-            param3: params[2],
-            param4: params[3],
-            param5: params[4],
-            param6: params[5],
-            param7: params[6],
-            command: cmd,
-            target_system: t.system,
-            target_component: t.component,
-            confirmation: attempt.min(255) as u8,
-        });
-        link.send(&msg).await?;
-        let mut deadline = Instant::now() + cfg.timeout;
-        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
-            match tokio::time::timeout(left, rx.recv()).await {
-                Ok(Ok(inc)) => match inc.msg {
-                    MavMessage::COMMAND_ACK(a)
-                        if a.command == cmd && inc.header.system_id as u8 == t.system =>
-                    {
-                        match a.result {
-                            apm::MavResult::MAV_RESULT_ACCEPTED => return Ok(()),
-                            apm::MavResult::MAV_RESULT_IN_PROGRESS => {
-                                deadline = Instant::now() + cfg.timeout
-                            }
-                            r => {
-                                let after = reason_after(&mut rx, t.system).await;
-                                return Err(CommandError::Refused {
-                                    command: name(cmd),
-                                    result: format!("{r:?}")
-                                        .trim_start_matches("MAV_RESULT_")
-                                        .to_string(),
-                                    reason: after.or(before),
-                                });
-                            }
-                        }
-                    }
-                    MavMessage::STATUSTEXT(s) if inc.header.system_id as u8 == t.system => {
-                        before = status_text(&s);
-                    }
-                    _ => {}
-                },
-                Ok(Err(broadcast::error::RecvError::Lagged(_))) => {}
-                Ok(Err(broadcast::error::RecvError::Closed)) | Err(_) => break,
-            }
-        }
-    }
-    Err(CommandError::Timeout { command: name(cmd), tries: cfg.retries + 1 })
-}
-
-fn status_text(s: &apm::STATUSTEXT_DATA) -> Option<String> {
-    let t = s.text.to_str().ok()?.trim_end_matches('\0').trim().to_string();
-    (!t.is_empty()).then_some(t)
-}
-
-/// The STATUSTEXTs that follow a refusal (joined), waiting up to
-/// [`REASON_WAIT`] for the first and a little for any that come with it.
-pub(crate) async fn reason_after(
-    rx: &mut broadcast::Receiver<Incoming>,
-    system: u8,
-) -> Option<String> {
-    let mut texts: Vec<String> = Vec::new();
-    let mut deadline = Instant::now() + REASON_WAIT;
-    while let Some(left) = deadline.checked_duration_since(Instant::now()) {
-        match tokio::time::timeout(left, rx.recv()).await {
-            Ok(Ok(inc)) if inc.header.system_id as u8 == system => {
-                if let MavMessage::STATUSTEXT(s) = &inc.msg
-                    && let Some(t) = status_text(s)
-                {
-                    if !texts.contains(&t) {
-                        texts.push(t);
-                    }
-                    deadline = deadline.min(Instant::now() + Duration::from_millis(150));
-                }
-            }
-            Ok(Ok(_)) | Ok(Err(broadcast::error::RecvError::Lagged(_))) => {}
-            Ok(Err(broadcast::error::RecvError::Closed)) | Err(_) => break,
-        }
-    }
-    (!texts.is_empty()).then(|| texts.join("; "))
+    exchange::run(&mut LinkPort::new(link), CommandExchange::new(cmd, params, t, *cfg)).await
 }
 
 pub async fn arm(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError> {

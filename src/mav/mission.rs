@@ -1,21 +1,18 @@
-//! The MAVLink mission protocol, as a state machine per transfer: upload
-//! (MISSION_COUNT → the vehicle requests each item → MISSION_ITEM_INT →
-//! MISSION_ACK), download (MISSION_REQUEST_LIST → MISSION_COUNT → request
-//! each item → MISSION_ACK) and clear. Duplicate and out-of-order requests
-//! are answered, the legacy MISSION_REQUEST is treated like
-//! MISSION_REQUEST_INT (ArduCopter sends it), MISSION_ACK errors are
-//! reported by name. ArduPilot keeps home at seq 0 (we send a placeholder it
-//! overwrites, and drop it on download); PX4 does not.
+//! Mission transfers with the autopilot: their settings, reports and
+//! errors, our items as MISSION_ITEM_INT and back, and upload, download and
+//! clear over the live link (the protocol itself is in
+//! [`super::mission_exchange`]). ArduPilot keeps home at seq 0 (we send a
+//! placeholder it overwrites, and drop it on download); PX4 does not.
 
-use super::link::{Incoming, Link, LinkError};
+use super::exchange::{self, LinkPort};
+use super::link::{Link, LinkError};
+pub use super::mission_exchange::{Clear, Download, NO_SPACE_RETRIES, Upload};
 use super::telemetry::{Autopilot, Target};
 use crate::mission::{Mission, MissionItem, frame};
-use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+use mavlink::dialects::ardupilotmega as apm;
 use num_traits::{FromPrimitive as _, ToPrimitive as _};
 use serde::Serialize;
 use std::time::Duration;
-use tokio::sync::broadcast;
-use tokio::time::Instant;
 
 /// Timeouts and retries of transfers.
 #[derive(Clone, Copy, Debug)]
@@ -64,10 +61,6 @@ pub enum TransferError {
     BadRequest { seq: u16, count: u16 },
 }
 
-fn mission_type() -> apm::MavMissionType {
-    apm::MavMissionType::MAV_MISSION_TYPE_MISSION
-}
-
 /// Our item as MISSION_ITEM_INT (positions in GLOBAL_RELATIVE_ALT_INT, as
 /// the autopilots expect in MISSION_ITEM_INT even though the dialect now
 /// calls the `_INT` frames deprecated synonyms).
@@ -94,7 +87,7 @@ pub fn to_item_int(it: &MissionItem, seq: u16, t: &Target) -> apm::MISSION_ITEM_
         frame,
         current: 0,
         autocontinue: u8::from(it.autocontinue),
-        mission_type: mission_type(),
+        mission_type: apm::MavMissionType::MAV_MISSION_TYPE_MISSION,
     }
 }
 
@@ -141,136 +134,17 @@ pub fn items_for(m: &Mission, autopilot: Autopilot) -> Vec<MissionItem> {
     v
 }
 
-async fn next(
-    rx: &mut broadcast::Receiver<Incoming>,
-    system: u8,
-    deadline: Instant,
-) -> Option<MavMessage> {
-    loop {
-        let left = deadline.checked_duration_since(Instant::now())?;
-        match tokio::time::timeout(left, rx.recv()).await {
-            Ok(Ok(inc)) if inc.header.system_id as u8 == system => return Some(inc.msg),
-            Ok(Ok(_)) | Ok(Err(broadcast::error::RecvError::Lagged(_))) => {}
-            Ok(Err(broadcast::error::RecvError::Closed)) | Err(_) => return None,
-        }
-    }
-}
-
-fn result_name(r: apm::MavMissionResult) -> String {
-    format!("{r:?}").trim_start_matches("MAV_MISSION_").to_string()
-}
-
-/// How long an upload refused with MAV_MISSION_NO_SPACE is retried: right
-/// after boot ArduPilot's mission storage is not ready ("Only 0 items are
-/// supported") and the same upload succeeds seconds later.
-const NO_SPACE_RETRY: Duration = Duration::from_secs(30);
-
 /// Uploads `items` (seq 0 first) and waits for the vehicle's acceptance.
-/// Answers the legacy MISSION_REQUEST too (ArduCopter uses it). A refusal
-/// for want of space is retried once a second for `NO_SPACE_RETRY` (the
-/// storage of a vehicle that just booted); every refusal carries the
-/// autopilot's own words when it sends any.
+/// A refusal for want of space is retried once a second (see
+/// [`NO_SPACE_RETRIES`]: the storage of a vehicle that just booted); every
+/// refusal carries the autopilot's own words when it sends any.
 pub async fn upload(
     link: &Link,
     items: &[MissionItem],
     cfg: &TransferConfig,
 ) -> Result<TransferReport, TransferError> {
-    let started = Instant::now();
-    let mut retries = 0;
-    loop {
-        match upload_once(link, items, cfg).await {
-            Err(TransferError::Rejected(why))
-                if why.starts_with("NO_SPACE") && started.elapsed() < NO_SPACE_RETRY =>
-            {
-                tracing::info!("mission upload refused ({why}); retrying in 1 s");
-                retries += 1;
-                tokio::time::sleep(Duration::from_secs(1)).await;
-            }
-            Ok(mut r) => {
-                r.retries += retries;
-                return Ok(r);
-            }
-            Err(e) => return Err(e),
-        }
-    }
-}
-
-#[allow(deprecated)]
-async fn upload_once(
-    link: &Link,
-    items: &[MissionItem],
-    cfg: &TransferConfig,
-) -> Result<TransferReport, TransferError> {
     let t = link.target().ok_or(TransferError::NoAutopilot)?;
-    let count = items.len() as u16;
-    let mut rx = link.subscribe();
-    let mut report = TransferReport { items: items.len(), ..Default::default() };
-    let count_msg = MavMessage::MISSION_COUNT(apm::MISSION_COUNT_DATA {
-        count,
-        target_system: t.system,
-        target_component: t.component,
-        mission_type: mission_type(),
-        opaque_id: 0,
-    });
-    link.send(&count_msg).await?;
-    let mut last_sent: Option<u16> = None;
-    let mut sent = vec![false; items.len()];
-    let mut tries = 0;
-    // Only the mission protocol's own messages move the deadline: telemetry
-    // keeps arriving after a lost final ACK, and must not stall the retry.
-    let mut deadline = Instant::now() + cfg.timeout;
-    loop {
-        let Some(msg) = next(&mut rx, t.system, deadline).await else {
-            tries += 1;
-            report.retries += 1;
-            if tries > cfg.retries {
-                return Err(TransferError::Timeout {
-                    what: "the mission upload",
-                    retries: cfg.retries,
-                });
-            }
-            match last_sent {
-                Some(seq) => {
-                    link.send(&MavMessage::MISSION_ITEM_INT(to_item_int(
-                        &items[seq as usize],
-                        seq,
-                        &t,
-                    )))
-                    .await?
-                }
-                None => link.send(&count_msg).await?,
-            }
-            deadline = Instant::now() + cfg.timeout;
-            continue;
-        };
-        let seq = match msg {
-            MavMessage::MISSION_REQUEST_INT(r) if r.mission_type == mission_type() => r.seq,
-            MavMessage::MISSION_REQUEST(r) if r.mission_type == mission_type() => r.seq,
-            MavMessage::MISSION_ACK(a) if a.mission_type == mission_type() => {
-                if a.mavtype == apm::MavMissionResult::MAV_MISSION_ACCEPTED {
-                    return Ok(report);
-                }
-                let why = super::command::reason_after(&mut rx, t.system).await;
-                return Err(TransferError::Rejected(match why {
-                    Some(w) => format!("{} ({w})", result_name(a.mavtype)),
-                    None => result_name(a.mavtype),
-                }));
-            }
-            _ => continue,
-        };
-        if seq >= count {
-            return Err(TransferError::BadRequest { seq, count });
-        }
-        tries = 0;
-        if sent[seq as usize] {
-            report.duplicate_requests += 1;
-        }
-        sent[seq as usize] = true;
-        last_sent = Some(seq);
-        link.send(&MavMessage::MISSION_ITEM_INT(to_item_int(&items[seq as usize], seq, &t)))
-            .await?;
-        deadline = Instant::now() + cfg.timeout;
-    }
+    exchange::run(&mut LinkPort::new(link), Upload::new(items, t, *cfg)).await
 }
 
 /// Downloads the vehicle's mission (all items, seq 0 first).
@@ -279,128 +153,13 @@ pub async fn download(
     cfg: &TransferConfig,
 ) -> Result<(Vec<MissionItem>, TransferReport), TransferError> {
     let t = link.target().ok_or(TransferError::NoAutopilot)?;
-    let mut rx = link.subscribe();
-    let mut report = TransferReport::default();
-    let list = MavMessage::MISSION_REQUEST_LIST(apm::MISSION_REQUEST_LIST_DATA {
-        target_system: t.system,
-        target_component: t.component,
-        mission_type: mission_type(),
-    });
-    link.send(&list).await?;
-    let mut tries = 0;
-    let mut deadline = Instant::now() + cfg.timeout;
-    let count = loop {
-        match next(&mut rx, t.system, deadline).await {
-            Some(MavMessage::MISSION_COUNT(c)) if c.mission_type == mission_type() => {
-                break c.count;
-            }
-            // ArduPilot refuses a download while someone uploads (DENIED).
-            Some(MavMessage::MISSION_ACK(a))
-                if a.mission_type == mission_type()
-                    && a.mavtype != apm::MavMissionResult::MAV_MISSION_ACCEPTED =>
-            {
-                return Err(TransferError::Rejected(result_name(a.mavtype)));
-            }
-            Some(_) => continue,
-            None => {
-                tries += 1;
-                report.retries += 1;
-                if tries > cfg.retries {
-                    return Err(TransferError::Timeout {
-                        what: "the mission list request",
-                        retries: cfg.retries,
-                    });
-                }
-                link.send(&list).await?;
-                deadline = Instant::now() + cfg.timeout;
-            }
-        }
-    };
-    let mut items = Vec::with_capacity(usize::from(count));
-    for seq in 0..count {
-        let request = MavMessage::MISSION_REQUEST_INT(apm::MISSION_REQUEST_INT_DATA {
-            seq,
-            target_system: t.system,
-            target_component: t.component,
-            mission_type: mission_type(),
-        });
-        link.send(&request).await?;
-        let mut tries = 0;
-        let wait = if seq == 0 { cfg.timeout } else { cfg.item_timeout };
-        let mut deadline = Instant::now() + wait;
-        loop {
-            match next(&mut rx, t.system, deadline).await {
-                Some(MavMessage::MISSION_ITEM_INT(m)) if m.mission_type == mission_type() => {
-                    if m.seq == seq {
-                        items.push(from_item_int(&m));
-                        break;
-                    }
-                    report.duplicate_requests += 1;
-                }
-                Some(_) => {}
-                None => {
-                    tries += 1;
-                    report.retries += 1;
-                    if tries > cfg.retries {
-                        return Err(TransferError::Timeout {
-                            what: "a mission item request",
-                            retries: cfg.retries,
-                        });
-                    }
-                    link.send(&request).await?;
-                    deadline = Instant::now() + wait;
-                }
-            }
-        }
-    }
-    link.send(&MavMessage::MISSION_ACK(apm::MISSION_ACK_DATA {
-        target_system: t.system,
-        target_component: t.component,
-        mavtype: apm::MavMissionResult::MAV_MISSION_ACCEPTED,
-        mission_type: mission_type(),
-        opaque_id: 0,
-    }))
-    .await?;
-    report.items = items.len();
-    Ok((items, report))
+    exchange::run(&mut LinkPort::new(link), Download::new(t, *cfg)).await
 }
 
 /// Clears the vehicle's mission.
 pub async fn clear(link: &Link, cfg: &TransferConfig) -> Result<TransferReport, TransferError> {
     let t = link.target().ok_or(TransferError::NoAutopilot)?;
-    let mut rx = link.subscribe();
-    let mut report = TransferReport::default();
-    let msg = MavMessage::MISSION_CLEAR_ALL(apm::MISSION_CLEAR_ALL_DATA {
-        target_system: t.system,
-        target_component: t.component,
-        mission_type: mission_type(),
-    });
-    link.send(&msg).await?;
-    let mut tries = 0;
-    let mut deadline = Instant::now() + cfg.timeout;
-    loop {
-        match next(&mut rx, t.system, deadline).await {
-            Some(MavMessage::MISSION_ACK(a)) if a.mission_type == mission_type() => {
-                if a.mavtype == apm::MavMissionResult::MAV_MISSION_ACCEPTED {
-                    return Ok(report);
-                }
-                return Err(TransferError::Rejected(result_name(a.mavtype)));
-            }
-            Some(_) => {}
-            None => {
-                tries += 1;
-                report.retries += 1;
-                if tries > cfg.retries {
-                    return Err(TransferError::Timeout {
-                        what: "the mission clear",
-                        retries: cfg.retries,
-                    });
-                }
-                link.send(&msg).await?;
-                deadline = Instant::now() + cfg.timeout;
-            }
-        }
-    }
+    exchange::run(&mut LinkPort::new(link), Clear::new(t, *cfg)).await
 }
 
 /// Uploads a mission in the layout the autopilot expects.

@@ -5,9 +5,11 @@
 
 mod address;
 pub mod command;
+pub mod exchange;
 pub mod follow;
 mod link;
 pub mod mission;
+mod mission_exchange;
 pub mod progress;
 pub mod start;
 mod telemetry;
@@ -21,3 +23,6 @@ pub use telemetry::{
 
 /// The dialect every message goes through (ardupilotmega includes common).
 pub use mavlink::dialects::ardupilotmega as dialect;
+
+#[cfg(test)]
+mod exchange_tests;
