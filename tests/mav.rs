@@ -10,7 +10,7 @@ mod gcs_probe;
 use eecpp::area::LatLon;
 use eecpp::mav::command::{self, CommandConfig, CommandError};
 use eecpp::mav::mission::{TransferConfig, download, items_for, upload, upload_mission};
-use eecpp::mav::{Autopilot, Link, LinkConfig, LinkState, follow, start};
+use eecpp::mav::{Autopilot, FlightMode, Link, LinkConfig, LinkState, Px4Mode, follow, start};
 use eecpp::mission::{Mission, MissionSettings, cmd};
 use eecpp::sim::{SimAutopilot, SimConfig};
 use mavlink::dialects::ardupilotmega::MavMessage;
@@ -158,7 +158,7 @@ async fn a_flown_mission_is_followed_despite_coalesced_reports() {
     let t = link.telemetry().borrow().clone();
     assert!(!t.armed);
     // After the mission ArduCopter stays in AUTO and reports item 0 of a 10-item mission.
-    assert_eq!(t.mode, "AUTO");
+    assert_eq!(t.mode, FlightMode::AUTO);
     assert_eq!(t.mission_items(), Some(10));
 }
 
@@ -190,7 +190,7 @@ async fn commands_and_refusals_as_arducopter_gives_them() {
     let c = CommandConfig { timeout: Duration::from_millis(500), retries: 1 };
     // It boots in STABILIZE, which arms without a position...
     tokio::time::sleep(Duration::from_millis(1200)).await;
-    assert_eq!(link.telemetry().borrow().mode, "STABILIZE");
+    assert_eq!(link.telemetry().borrow().mode, FlightMode::STABILIZE);
     command::arm(&link, &c).await.expect("STABILIZE arms without a position");
     // ...and then refuses AUTO, the reason coming after the ACK.
     match command::set_mode_auto(&link, &c).await {
@@ -230,10 +230,13 @@ async fn a_start_that_fails_after_arming_disarms_with_the_autopilots_reason() {
     let text = e.to_string();
     assert!(text.contains("Missing Takeoff Cmd") && text.contains("disarmed again"), "{text}");
     let mut t = link.telemetry();
-    tokio::time::timeout(Duration::from_secs(3), t.wait_for(|t| !t.armed && t.mode == "GUIDED"))
-        .await
-        .expect("disarmed, in GUIDED")
-        .unwrap();
+    tokio::time::timeout(
+        Duration::from_secs(3),
+        t.wait_for(|t| !t.armed && t.mode == FlightMode::GUIDED),
+    )
+    .await
+    .expect("disarmed, in GUIDED")
+    .unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -249,7 +252,7 @@ async fn px4_has_no_home_item_and_its_own_modes() {
     same_items(&back, &items);
     command::set_mode_auto(&link, &CommandConfig::default()).await.unwrap();
     let mut t = link.telemetry();
-    t.wait_for(|t| t.mode == "AUTO.MISSION").await.unwrap();
+    t.wait_for(|t| t.mode == FlightMode::Px4(Px4Mode::Mission)).await.unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

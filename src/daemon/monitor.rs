@@ -19,7 +19,7 @@ use crate::area::{LatLon, LocalFrame};
 use crate::clock::Clock;
 use crate::mav::dialect::{self as apm, MavMessage};
 use crate::mav::progress::{MissionProgress, Passed};
-use crate::mav::{Autopilot, Link, is_autopilot};
+use crate::mav::{Autopilot, FlightMode, Link, is_autopilot};
 use crate::mission::{MissionItem, cmd};
 use crate::plan::Assignment;
 use std::sync::Arc;
@@ -71,7 +71,7 @@ struct Monitor {
     /// A disarm waiting for the autopilot's clock to tell reboot from landing.
     pending_disarm: Option<(std::time::Duration, std::time::Instant)>,
     /// The mode of the last disarmed heartbeat.
-    mode_disarmed: Option<String>,
+    mode_disarmed: Option<FlightMode>,
 }
 
 /// A heartbeat this much later than the last one is a link interruption.
@@ -282,8 +282,8 @@ impl Monitor {
         }
         let t = self.now();
         let tel = self.p.link.telemetry().borrow().clone();
-        let mode = tel.mode.clone();
-        let auto = mode == "AUTO" || mode == "AUTO.MISSION";
+        let mode = tel.mode;
+        let auto = mode.is_mission();
         let now = std::time::Instant::now();
         if self.armed == Some(true) && self.last_heartbeat.is_some_and(|h| now - h > HEARTBEAT_GAP)
         {
@@ -291,7 +291,7 @@ impl Monitor {
         }
         self.last_heartbeat = Some(now);
         if !armed {
-            self.mode_disarmed = Some(mode.clone());
+            self.mode_disarmed = Some(mode);
         }
         match (self.armed, armed) {
             (Some(false) | None, true) => {

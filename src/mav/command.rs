@@ -5,8 +5,9 @@
 use super::exchange::{
     self, Exchange, LinkPort, REASON_MORE, REASON_WAIT, Reasons, Step, short_name,
 };
+use super::flight_mode::FlightMode;
 use super::link::{Incoming, Link, LinkError};
-use super::telemetry::{Autopilot, Target};
+use super::telemetry::Target;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use std::time::Duration;
 use tokio::time::Instant;
@@ -201,32 +202,37 @@ pub async fn arm_when_ready(
     }
 }
 
-/// Switches to the mission mode: ArduCopter AUTO (custom mode 3), PX4 AUTO.MISSION.
+/// Switches to `mode` (MAV_CMD_DO_SET_MODE with its custom mode).
+pub async fn set_mode(
+    link: &Link,
+    mode: FlightMode,
+    cfg: &CommandConfig,
+) -> Result<(), CommandError> {
+    let [enabled, custom, sub] = mode.set_mode_params().ok_or_else(|| CommandError::Refused {
+        command: name(apm::MavCmd::MAV_CMD_DO_SET_MODE),
+        result: "NOT_SENT".to_string(),
+        reason: Some(format!("{mode} cannot be asked for")),
+    })?;
+    let params = [enabled, custom, sub, 0.0, 0.0, 0.0, 0.0];
+    command(link, apm::MavCmd::MAV_CMD_DO_SET_MODE, params, cfg).await
+}
+
+/// Switches to the mission mode: ArduCopter AUTO, PX4 AUTO.MISSION.
 pub async fn set_mode_auto(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError> {
     let t = link.target().ok_or(CommandError::NoAutopilot)?;
-    let custom = 1.0; // MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    let params = match t.autopilot {
-        Autopilot::Px4 => [custom, 4.0, 4.0, 0.0, 0.0, 0.0, 0.0],
-        _ => [custom, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    };
-    command(link, apm::MavCmd::MAV_CMD_DO_SET_MODE, params, cfg).await
+    set_mode(link, FlightMode::mission(t.autopilot), cfg).await
 }
 
 /// Switches to a mode ArduCopter arms in with a position and leaves for
-/// AUTO on the ground: GUIDED (custom mode 4). PX4 needs none.
+/// AUTO on the ground: GUIDED. PX4 needs none.
 pub async fn set_mode_guided(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError> {
-    command(link, apm::MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0], cfg).await
+    set_mode(link, FlightMode::GUIDED, cfg).await
 }
 
-/// Holds position: ArduCopter LOITER (custom mode 5), PX4 AUTO.LOITER.
+/// Holds position: ArduCopter LOITER, PX4 AUTO.LOITER.
 pub async fn set_mode_hold(link: &Link, cfg: &CommandConfig) -> Result<(), CommandError> {
     let t = link.target().ok_or(CommandError::NoAutopilot)?;
-    let custom = 1.0;
-    let params = match t.autopilot {
-        Autopilot::Px4 => [custom, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0],
-        _ => [custom, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    };
-    command(link, apm::MavCmd::MAV_CMD_DO_SET_MODE, params, cfg).await
+    set_mode(link, FlightMode::hold(t.autopilot), cfg).await
 }
 
 /// Starts the mission (needed after AUTO: AUTO alone does not take off).

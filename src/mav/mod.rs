@@ -6,8 +6,10 @@
 mod address;
 pub mod command;
 pub mod exchange;
+mod flight_mode;
 pub mod follow;
 mod link;
+pub mod message_ids;
 pub mod mission;
 mod mission_exchange;
 pub mod progress;
@@ -15,11 +17,9 @@ pub mod start;
 mod telemetry;
 
 pub use address::{Address, Transport, parse_address};
+pub use flight_mode::{FlightMode, Px4Mode};
 pub use link::{Incoming, Link, LinkConfig, LinkError, LinkStats, default_streams};
-pub use telemetry::{
-    Autopilot, Home, LinkState, Position, Target, Telemetry, copter_mode_name, is_autopilot,
-    px4_mode_name,
-};
+pub use telemetry::{Autopilot, Home, LinkState, Position, Target, Telemetry, is_autopilot};
 
 /// The dialect every message goes through (ardupilotmega includes common).
 pub use mavlink::dialects::ardupilotmega as dialect;

@@ -9,6 +9,7 @@
 //! on the ground. Every refusal carries the autopilot's own reason.
 
 use super::command::{self, CommandConfig, CommandError};
+use super::flight_mode::FlightMode;
 use super::link::Link;
 use super::telemetry::{Autopilot, Telemetry};
 use std::time::Duration;
@@ -21,7 +22,7 @@ pub struct StartReport {
     pub waited_for_position_s: f64,
     pub arm_attempts: u32,
     /// The mode the vehicle was in before the start.
-    pub mode_before: String,
+    pub mode_before: FlightMode,
 }
 
 /// Why a start failed, which step, and whether the motors were disarmed after it.
@@ -38,7 +39,7 @@ pub enum StartError {
     #[error("{step}: {error}{}", disarm_note(.disarmed))]
     Step { step: &'static str, error: CommandError, disarmed: Option<bool> },
     #[error("the vehicle did not switch to {want} (it reports {mode}){}", disarm_note(&Some(*.disarmed)))]
-    NotInMission { want: &'static str, mode: String, disarmed: bool },
+    NotInMission { want: FlightMode, mode: FlightMode, disarmed: bool },
     #[error("the vehicle disarmed right after the start{}", .reason.as_ref().map(|r| format!(" ({r})")).unwrap_or_default())]
     DisarmedAfterStart { reason: Option<String> },
 }
@@ -100,11 +101,11 @@ pub async fn start_mission(
     {
         return Err(StartError::Flying { alt_m: p.rel_alt_m });
     }
-    let mode_before = t.mode.clone();
+    let mode_before = t.mode;
     let started = Instant::now();
     let waited = wait_for_position(link, give_up_after).await?;
     let px4 = target.autopilot == Autopilot::Px4;
-    if !px4 && !t.armed && !matches!(t.mode.as_str(), "GUIDED" | "LOITER") {
+    if !px4 && !t.armed && t.mode != FlightMode::GUIDED && t.mode != FlightMode::LOITER {
         // AUTO is not armable and STABILIZE arms without a position: arm in GUIDED.
         command::set_mode_guided(link, cfg).await.map_err(|error| StartError::Step {
             step: "GUIDED",
@@ -146,7 +147,7 @@ pub async fn start_mission(
     if !shown || !now.in_mission_mode() {
         let disarmed = if now.armed { disarm_after_failure(link, cfg).await } else { true };
         return Err(StartError::NotInMission {
-            want: if px4 { "AUTO.MISSION" } else { "AUTO" },
+            want: FlightMode::mission(target.autopilot),
             mode: now.mode,
             disarmed,
         });

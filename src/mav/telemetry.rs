@@ -1,6 +1,7 @@
 //! The autopilot's state as the link sees it, typed, and how each message
 //! updates it.
 
+use super::flight_mode::FlightMode;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use serde::Serialize;
 
@@ -74,7 +75,7 @@ pub struct Telemetry {
     pub target: Option<Target>,
     pub armed: bool,
     pub custom_mode: u32,
-    pub mode: String,
+    pub mode: FlightMode,
     /// The last real position: GLOBAL_POSITION_INT reports 0,0 before the
     /// GPS fix, which is not one.
     pub position: Option<Position>,
@@ -110,44 +111,6 @@ pub struct Telemetry {
     pub heartbeats: u64,
     /// Transport (re)connections.
     pub connections: u64,
-}
-
-/// ArduCopter flight mode names by custom_mode.
-pub fn copter_mode_name(mode: u32) -> &'static str {
-    match mode {
-        0 => "STABILIZE",
-        1 => "ACRO",
-        2 => "ALT_HOLD",
-        3 => "AUTO",
-        4 => "GUIDED",
-        5 => "LOITER",
-        6 => "RTL",
-        7 => "CIRCLE",
-        9 => "LAND",
-        16 => "POSHOLD",
-        17 => "BRAKE",
-        21 => "SMART_RTL",
-        _ => "OTHER",
-    }
-}
-
-/// PX4 mode names from custom_mode (main mode in byte 2, sub mode in byte 3).
-pub fn px4_mode_name(mode: u32) -> &'static str {
-    let main = (mode >> 16) & 0xff;
-    let sub = (mode >> 24) & 0xff;
-    match (main, sub) {
-        (1, _) => "MANUAL",
-        (2, _) => "ALTCTL",
-        (3, _) => "POSCTL",
-        (4, 2) => "AUTO.TAKEOFF",
-        (4, 3) => "AUTO.LOITER",
-        (4, 4) => "AUTO.MISSION",
-        (4, 5) => "AUTO.RTL",
-        (4, 6) => "AUTO.LAND",
-        (4, _) => "AUTO",
-        (6, _) => "OFFBOARD",
-        _ => "OTHER",
-    }
 }
 
 /// Whether a heartbeat comes from a flight controller (not a GCS, camera, companion…).
@@ -224,7 +187,7 @@ impl Telemetry {
 
     /// Whether the vehicle flies its mission (ArduCopter AUTO, PX4 AUTO.MISSION).
     pub fn in_mission_mode(&self) -> bool {
-        self.mode == "AUTO" || self.mode == "AUTO.MISSION"
+        self.mode.is_mission()
     }
 
     /// Folds one message from `system`/`component` in. Returns true for an autopilot heartbeat.
@@ -247,11 +210,7 @@ impl Telemetry {
                 self.target = Some(Target { system, component, autopilot });
                 self.armed = hb.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
                 self.custom_mode = hb.custom_mode;
-                self.mode = match autopilot {
-                    Autopilot::Px4 => px4_mode_name(hb.custom_mode),
-                    _ => copter_mode_name(hb.custom_mode),
-                }
-                .to_string();
+                self.mode = FlightMode::from_heartbeat(autopilot, hb.custom_mode);
                 self.heartbeats += 1;
                 self.link = LinkState::Up;
                 return true;

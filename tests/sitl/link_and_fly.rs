@@ -4,7 +4,7 @@ use crate::harness::*;
 use eecpp::area::LatLon;
 use eecpp::mav::dialect::MavMessage;
 use eecpp::mav::mission::{TransferConfig, download, items_for, upload};
-use eecpp::mav::{Autopilot, Link, LinkConfig};
+use eecpp::mav::{Autopilot, FlightMode, Link, LinkConfig};
 use eecpp::mission::{cmd, read_wpl};
 use std::time::Duration;
 
@@ -40,7 +40,7 @@ async fn zeros_before_the_fix(link: &Link) -> (usize, usize) {
 }
 
 /// What a link sees once the vehicle has a position: (mode, home known, fix type).
-async fn after_the_fix(link: &Link) -> (String, bool, Option<u8>, Option<LatLon>) {
+async fn after_the_fix(link: &Link) -> (FlightMode, bool, Option<u8>, Option<LatLon>) {
     let mut t = link.telemetry();
     tokio::time::timeout(Duration::from_secs(90), t.wait_for(|t| t.position_ready()))
         .await
@@ -48,7 +48,7 @@ async fn after_the_fix(link: &Link) -> (String, bool, Option<u8>, Option<LatLon>
         .unwrap();
     let now = link.telemetry().borrow().clone();
     let pos = now.position.map(|p| LatLon { lat: p.lat, lon: p.lon });
-    (now.mode.clone(), now.home.is_some(), now.gps_fix, pos)
+    (now.mode, now.home.is_some(), now.gps_fix, pos)
 }
 
 /// Uploads the mission and waits for MISSION_CURRENT to report it; returns
@@ -90,10 +90,10 @@ async fn telemetry_after_the_fix_and_a_mission_round_trip() {
     let p = pos.unwrap();
     assert!(metres(HOME, p) < 5.0, "{p:?}");
     assert!(home && fix.is_some_and(|f| f >= 3), "home {home}, fix {fix:?}");
-    assert_eq!(mode, "STABILIZE", "ArduCopter boots in STABILIZE");
+    assert_eq!(mode, FlightMode::STABILIZE, "ArduCopter boots in STABILIZE");
     assert_eq!(
-        (sim_mode.as_str(), sim_home, sim_fix.is_some_and(|f| f >= 3)),
-        (mode.as_str(), home, true),
+        (sim_mode, sim_home, sim_fix.is_some_and(|f| f >= 3)),
+        (mode, home, true),
         "the simulator after its fix reports as SITL does"
     );
 
@@ -185,10 +185,14 @@ async fn mav_fly_from_a_cold_boot_and_again_while_still_in_auto() {
     let (twin_reached, twin_texts) = twin.obs.snapshot(|r| (r.reached.clone(), r.texts.len()));
     println!("simulator: REACHED {twin_reached:?}; {twin_texts} STATUSTEXTs");
     assert_eq!(twin_reached, reached, "the simulator reports REACHED as SITL did");
-    assert_eq!(twin.obs.link.telemetry().borrow().mode, "AUTO", "the simulator stays in AUTO too");
+    assert_eq!(
+        twin.obs.link.telemetry().borrow().mode,
+        FlightMode::AUTO,
+        "the simulator stays in AUTO too"
+    );
     let twin_second = mav_fly(&twin.sim.address(), &mission);
     // Again at once: the vehicle is still in AUTO, which is not armable.
-    assert_eq!(obs.link.telemetry().borrow().mode, "AUTO");
+    assert_eq!(obs.link.telemetry().borrow().mode, FlightMode::AUTO);
     obs.snapshot(|_| ());
     obs.record.lock().unwrap().track.clear();
     let second = mav_fly(&sitl.address(0), &mission);

@@ -2,6 +2,7 @@
 //! PX4's defaults) and each message as the vehicle's state gives it.
 
 use super::*;
+use crate::mav::message_ids as ids;
 
 #[allow(deprecated)]
 impl Session {
@@ -64,18 +65,20 @@ impl Session {
         };
         Some(match id {
             // 0,0 until the GPS has a fix, as ArduPilot reports it.
-            33 => MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
-                time_boot_ms: boot_ms,
-                lat: if ready { (p.lat * 1e7).round() as i32 } else { 0 },
-                lon: if ready { (p.lon * 1e7).round() as i32 } else { 0 },
-                alt: ((v.home_alt_amsl + v.alt) * 1000.0) as i32,
-                relative_alt: (v.alt * 1000.0) as i32,
-                vx: (vn * 100.0) as i16,
-                vy: (ve * 100.0) as i16,
-                vz: 0,
-                hdg: (v.heading_deg * 100.0) as u16,
-            }),
-            74 => MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
+            ids::GLOBAL_POSITION_INT => {
+                MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+                    time_boot_ms: boot_ms,
+                    lat: if ready { (p.lat * 1e7).round() as i32 } else { 0 },
+                    lon: if ready { (p.lon * 1e7).round() as i32 } else { 0 },
+                    alt: ((v.home_alt_amsl + v.alt) * 1000.0) as i32,
+                    relative_alt: (v.alt * 1000.0) as i32,
+                    vx: (vn * 100.0) as i16,
+                    vy: (ve * 100.0) as i16,
+                    vz: 0,
+                    hdg: (v.heading_deg * 100.0) as u16,
+                })
+            }
+            ids::VFR_HUD => MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
                 airspeed: v.speed as f32,
                 groundspeed: v.speed as f32,
                 alt: (v.home_alt_amsl + v.alt) as f32,
@@ -83,12 +86,12 @@ impl Session {
                 heading: v.heading_deg.round() as i16,
                 throttle: if v.armed { 50 } else { 0 },
             }),
-            30 => MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+            ids::ATTITUDE => MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
                 time_boot_ms: boot_ms,
                 yaw: v.heading_deg.to_radians() as f32,
                 ..Default::default()
             }),
-            1 => MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
+            ids::SYS_STATUS => MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
                 onboard_control_sensors_present: apm::MavSysStatusSensor::from_bits_truncate(
                     SENSORS_PRESENT,
                 ),
@@ -107,7 +110,7 @@ impl Session {
                     .clamp(0.0, 100.0) as i8,
                 ..Default::default()
             }),
-            147 => MavMessage::BATTERY_STATUS(apm::BATTERY_STATUS_DATA {
+            ids::BATTERY_STATUS => MavMessage::BATTERY_STATUS(apm::BATTERY_STATUS_DATA {
                 current_consumed: (v.energy_j / v.battery_v.max(1.0) / 3.6) as i32,
                 energy_consumed: (v.energy_j / 100.0) as i32,
                 current_battery: (amps * 100.0).round() as i16,
@@ -124,17 +127,17 @@ impl Session {
                 fault_bitmask: apm::MavBatteryFault::empty(),
                 ..Default::default()
             }),
-            42 => {
+            ids::MISSION_CURRENT => {
                 drop(v);
                 self.mission_current()
             }
-            242 if ready => MavMessage::HOME_POSITION(apm::HOME_POSITION_DATA {
+            ids::HOME_POSITION if ready => MavMessage::HOME_POSITION(apm::HOME_POSITION_DATA {
                 latitude: (v.home.lat * 1e7).round() as i32,
                 longitude: (v.home.lon * 1e7).round() as i32,
                 altitude: (v.home_alt_amsl * 1000.0) as i32,
                 ..Default::default()
             }),
-            24 => MavMessage::GPS_RAW_INT(apm::GPS_RAW_INT_DATA {
+            ids::GPS_RAW_INT => MavMessage::GPS_RAW_INT(apm::GPS_RAW_INT_DATA {
                 time_usec: now.as_micros() as u64,
                 fix_type: if ready {
                     apm::GpsFixType::GPS_FIX_TYPE_3D_FIX
@@ -146,7 +149,7 @@ impl Session {
                 satellites_visible: if ready { 12 } else { 0 },
                 ..Default::default()
             }),
-            193 => MavMessage::EKF_STATUS_REPORT(apm::EKF_STATUS_REPORT_DATA {
+            ids::EKF_STATUS_REPORT => MavMessage::EKF_STATUS_REPORT(apm::EKF_STATUS_REPORT_DATA {
                 flags: if ready {
                     apm::EkfStatusFlags::EKF_ATTITUDE
                         | apm::EkfStatusFlags::EKF_VELOCITY_HORIZ
@@ -158,20 +161,22 @@ impl Session {
                 },
                 ..Default::default()
             }),
-            245 => MavMessage::EXTENDED_SYS_STATE(apm::EXTENDED_SYS_STATE_DATA {
-                vtol_state: apm::MavVtolState::MAV_VTOL_STATE_MC,
-                landed_state: match v.phase {
-                    Phase::Landed | Phase::ArmedOnGround => {
-                        apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND
-                    }
-                    Phase::TakingOff => apm::MavLandedState::MAV_LANDED_STATE_TAKEOFF,
-                    Phase::Landing => apm::MavLandedState::MAV_LANDED_STATE_LANDING,
-                    Phase::Cruising | Phase::Returning => {
-                        apm::MavLandedState::MAV_LANDED_STATE_IN_AIR
-                    }
-                },
-            }),
-            AUTOPILOT_VERSION => MavMessage::AUTOPILOT_VERSION(apm::AUTOPILOT_VERSION_DATA {
+            ids::EXTENDED_SYS_STATE => {
+                MavMessage::EXTENDED_SYS_STATE(apm::EXTENDED_SYS_STATE_DATA {
+                    vtol_state: apm::MavVtolState::MAV_VTOL_STATE_MC,
+                    landed_state: match v.phase {
+                        Phase::Landed | Phase::ArmedOnGround => {
+                            apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND
+                        }
+                        Phase::TakingOff => apm::MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+                        Phase::Landing => apm::MavLandedState::MAV_LANDED_STATE_LANDING,
+                        Phase::Cruising | Phase::Returning => {
+                            apm::MavLandedState::MAV_LANDED_STATE_IN_AIR
+                        }
+                    },
+                })
+            }
+            ids::AUTOPILOT_VERSION => MavMessage::AUTOPILOT_VERSION(apm::AUTOPILOT_VERSION_DATA {
                 // Only what this simulator does: MAVLink 2 and MISSION_ITEM_INT.
                 capabilities: apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
                     | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT,
@@ -183,27 +188,37 @@ impl Session {
     }
 }
 
-/// AUTOPILOT_VERSION's message id.
-pub(super) const AUTOPILOT_VERSION: u32 = 148;
+pub(super) use crate::mav::message_ids::AUTOPILOT_VERSION;
 
 /// Every message this simulator can stream (SET_MESSAGE_INTERVAL for any
 /// other is DENIED, as ArduCopter SITL answers for a message it does not know).
-pub(super) const STREAMABLE: &[u32] = &[1, 24, 30, 33, 42, 74, 147, 193, 242, 245];
+pub(super) const STREAMABLE: &[u32] = &[
+    ids::SYS_STATUS,
+    ids::GPS_RAW_INT,
+    ids::ATTITUDE,
+    ids::GLOBAL_POSITION_INT,
+    ids::MISSION_CURRENT,
+    ids::VFR_HUD,
+    ids::BATTERY_STATUS,
+    ids::EKF_STATUS_REPORT,
+    ids::HOME_POSITION,
+    ids::EXTENDED_SYS_STATE,
+];
 
 /// What PX4 streams on a link without being asked (its MAVLink "normal"
 /// mode, `configure_streams_to_default`), cut to the messages this
 /// simulator sends: (message id, Hz). MISSION_CURRENT comes from its
 /// mission manager at about 1 Hz.
 pub(super) const PX4_DEFAULT_STREAMS: &[(u32, f64)] = &[
-    (1, 1.0),
-    (24, 1.0),
-    (30, 15.0),
-    (33, 5.0),
-    (42, 1.0),
-    (74, 4.0),
-    (147, 0.5),
-    (242, 0.5),
-    (245, 1.0),
+    (ids::SYS_STATUS, 1.0),
+    (ids::GPS_RAW_INT, 1.0),
+    (ids::ATTITUDE, 15.0),
+    (ids::GLOBAL_POSITION_INT, 5.0),
+    (ids::MISSION_CURRENT, 1.0),
+    (ids::VFR_HUD, 4.0),
+    (ids::BATTERY_STATUS, 0.5),
+    (ids::HOME_POSITION, 0.5),
+    (ids::EXTENDED_SYS_STATE, 1.0),
 ];
 
 /// SYS_STATUS sensor bits as ArduCopter 4.5.7 SITL reports them (measured
@@ -222,5 +237,10 @@ pub(super) const SENSORS_HEALTHY_READY: u32 = 0x5771_9c2f;
 /// (10) ATTITUDE; EXTRA2 (11) VFR_HUD; EXTRA3 (12) BATTERY_STATUS,
 /// EKF_STATUS_REPORT. EXTENDED_SYS_STATE and HOME_POSITION are in no group
 /// (asked for by interval or REQUEST_MESSAGE), as on ArduCopter.
-pub(super) const STREAM_GROUPS: &[(u8, &[u32])] =
-    &[(2, &[1, 42, 24]), (6, &[33]), (10, &[30]), (11, &[74]), (12, &[147, 193])];
+pub(super) const STREAM_GROUPS: &[(u8, &[u32])] = &[
+    (2, &[ids::SYS_STATUS, ids::MISSION_CURRENT, ids::GPS_RAW_INT]),
+    (6, &[ids::GLOBAL_POSITION_INT]),
+    (10, &[ids::ATTITUDE]),
+    (11, &[ids::VFR_HUD]),
+    (12, &[ids::BATTERY_STATUS, ids::EKF_STATUS_REPORT]),
+];
