@@ -530,7 +530,9 @@ impl Ingest {
                     tracing::warn!("cannot save zero offsets: {m}");
                 }
                 if self.status.zero.as_ref().is_none_or(|old| old.scans == 0) {
-                    tracing::info!("zero calibration: offsets {:?} V", z.volts);
+                    let offsets_v: Vec<String> =
+                        z.volts.iter().map(|v| format!("{v:.4}")).collect();
+                    tracing::info!(offsets_v = %offsets_v.join(" "), "zero calibration adopted");
                 }
                 self.converter.set_zero(z.clone());
                 self.status.zero = Some(z.clone());
@@ -561,7 +563,7 @@ impl Ingest {
                 }
                 match self.p.store.begin_flight(model, &note) {
                     Ok(w) => {
-                        tracing::info!("flight {} opened at arming", w.id());
+                        tracing::info!(flight = w.id(), note = %note, "flight opened at arming");
                         let _ = self
                             .p
                             .out
@@ -610,7 +612,7 @@ impl Ingest {
             ToIngest::CloseInterrupted { id, why } => {
                 match self.p.store.close_interrupted(id, &why) {
                     Ok(meta) => {
-                        tracing::info!("flight {id} closed: {why}");
+                        tracing::info!(flight = id, why = %why, "flight closed");
                         let _ = self.p.out.send(FromIngest::FlightClosed { meta: Box::new(meta) });
                     }
                     Err(e) => self.store_error(&format!("closing flight {id}"), e),
@@ -660,23 +662,19 @@ impl Ingest {
         let id = w.id();
         let out = match w.close_as(&self.p.store, Some(why)) {
             Ok(meta) => {
-                let autopilot = match (meta.autopilot_totals, meta.comparison) {
-                    (Some(a), Some(c)) => format!(
-                        "; the autopilot's battery monitor: {:.2} kJ, {:+.1} % against the ADC over {:.0} s",
-                        a.energy_kj,
-                        (c.ratio().unwrap_or(1.0) - 1.0) * 100.0,
-                        c.overlap_s
-                    ),
-                    (Some(a), None) => {
-                        format!("; the autopilot's battery monitor: {:.2} kJ", a.energy_kj)
-                    }
-                    _ => String::new(),
-                };
+                let autopilot_kj = meta.autopilot_totals.map(|a| format!("{:.2}", a.energy_kj));
+                let autopilot_vs_adc = meta
+                    .comparison
+                    .map(|c| format!("{:+.1}%", (c.ratio().unwrap_or(1.0) - 1.0) * 100.0));
                 tracing::info!(
-                    "flight {id} closed ({why}): {:.2} kJ over {:.1} s, {} samples{autopilot}",
-                    meta.totals.map_or(0.0, |t| t.energy_kj),
-                    meta.totals.map_or(0.0, |t| t.duration_s),
-                    meta.totals.map_or(0, |t| t.samples)
+                    flight = id,
+                    why,
+                    energy_kj = format_args!("{:.2}", meta.totals.map_or(0.0, |t| t.energy_kj)),
+                    duration_s = format_args!("{:.1}", meta.totals.map_or(0.0, |t| t.duration_s)),
+                    samples = meta.totals.map_or(0, |t| t.samples),
+                    autopilot_kj = autopilot_kj.as_deref().unwrap_or("-"),
+                    autopilot_vs_adc = autopilot_vs_adc.as_deref().unwrap_or("-"),
+                    "flight closed"
                 );
                 let _ = self.p.out.send(FromIngest::FlightClosed { meta: Box::new(meta.clone()) });
                 Some(meta)
@@ -713,7 +711,7 @@ impl Ingest {
                 if let Err(e) = w.mark_gap(now_us, &why) {
                     self.store_error(&format!("flight {id}"), e);
                 }
-                tracing::info!("carrying on with flight {id} ({why})");
+                tracing::info!(flight = id, why = %why, "flight resumed");
                 self.status.flight_kj = w.totals().energy_kj;
                 self.status.flight = Some(id);
                 self.status.segments = 0;

@@ -7,6 +7,7 @@
 //! counted and skipped; they never stop the reader.
 
 use super::address::{Address, parse_address};
+use super::message_ids as ids;
 use super::telemetry::{LinkState, Target, Telemetry};
 use crate::clock::AutopilotClock;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
@@ -69,14 +70,14 @@ impl LinkConfig {
 /// and EKF_STATUS_REPORT tell when the vehicle has a position to fly from.
 pub fn default_streams() -> Vec<(u32, f32)> {
     vec![
-        (33, 10.0),  // GLOBAL_POSITION_INT (10 Hz: legs are cut at the closest approach)
-        (74, 4.0),   // VFR_HUD
-        (1, 10.0),   // SYS_STATUS
-        (147, 10.0), // BATTERY_STATUS
-        (42, 4.0),   // MISSION_CURRENT
-        (242, 0.5),  // HOME_POSITION
-        (24, 1.0),   // GPS_RAW_INT
-        (193, 1.0),  // EKF_STATUS_REPORT
+        (ids::GLOBAL_POSITION_INT, 10.0), // legs are cut at the closest approach
+        (ids::VFR_HUD, 4.0),
+        (ids::SYS_STATUS, 10.0),
+        (ids::BATTERY_STATUS, 10.0),
+        (ids::MISSION_CURRENT, 4.0),
+        (ids::HOME_POSITION, 0.5),
+        (ids::GPS_RAW_INT, 1.0),
+        (ids::EKF_STATUS_REPORT, 1.0),
     ]
 }
 
@@ -129,6 +130,8 @@ struct Inner {
     pulse: AtomicU64,
     /// When each requested stream was last heard, and when it was last asked for.
     streams: std::sync::Mutex<HashMap<u32, StreamSeen>>,
+    /// When the autopilot was last declared lost (for the log line when it is back).
+    lost_at: std::sync::Mutex<Option<Instant>>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -165,6 +168,7 @@ impl Link {
             connections: AtomicU64::new(0),
             pulse: AtomicU64::new(0),
             streams: std::sync::Mutex::new(HashMap::new()),
+            lost_at: std::sync::Mutex::new(None),
         });
         tokio::spawn(supervise(inner.clone()));
         tokio::spawn(heartbeat(inner.clone()));
@@ -261,7 +265,7 @@ async fn supervise(inner: Arc<Inner>) {
             Ok(Ok(c)) => Arc::new(c),
             Ok(Err(e)) => {
                 if backoff == Duration::from_millis(100) {
-                    tracing::warn!("cannot connect to {}: {e}; retrying", inner.cfg.address);
+                    tracing::warn!(address = %inner.cfg.address, error = %e, "link down: cannot connect; retrying");
                 }
                 set_state(&inner, LinkState::Down);
                 inner.telemetry.send_modify(|t| {
@@ -300,9 +304,11 @@ async fn supervise(inner: Arc<Inner>) {
                 let was = inner.telemetry.borrow().link;
                 if was != LinkState::Lost {
                     tracing::warn!(
-                        "the autopilot has been silent for {:.1} s: link lost",
-                        silent.as_secs_f64()
+                        address = %inner.cfg.address,
+                        silent_s = format_args!("{:.1}", silent.as_secs_f64()),
+                        "link lost: the autopilot fell silent"
                     );
+                    note_lost(&inner);
                     set_state(&inner, LinkState::Lost);
                 }
                 if inner.address.reconnects() {
@@ -327,6 +333,7 @@ async fn supervise(inner: Arc<Inner>) {
         reader.abort();
         *inner.conn.write().await = None;
         if inner.telemetry.borrow().link == LinkState::Up {
+            note_lost(&inner);
             set_state(&inner, LinkState::Lost);
         }
         if !inner.stop.load(Ordering::SeqCst) {
@@ -334,6 +341,39 @@ async fn supervise(inner: Arc<Inner>) {
         }
     }
     set_state(&inner, LinkState::Down);
+}
+
+fn note_lost(inner: &Inner) {
+    if let Ok(mut at) = inner.lost_at.lock() {
+        at.get_or_insert_with(Instant::now);
+    }
+}
+
+/// The journal's line for an autopilot heartbeat after silence: up the first
+/// time, back (with the outage's length) after a loss.
+fn log_up(inner: &Inner, system: u8, component: u8, msg: &MavMessage) {
+    let connection = inner.connections.load(Ordering::Relaxed);
+    let autopilot = match msg {
+        MavMessage::HEARTBEAT(hb) => format!("{:?}", hb.autopilot),
+        _ => String::new(),
+    };
+    let autopilot = autopilot.strip_prefix("MAV_AUTOPILOT_").unwrap_or(&autopilot);
+    match inner.lost_at.lock().ok().and_then(|mut at| at.take()) {
+        Some(since) => tracing::info!(
+            system,
+            component,
+            connection,
+            lost_s = format_args!("{:.1}", since.elapsed().as_secs_f64()),
+            "link back: the autopilot answers again"
+        ),
+        None => tracing::info!(
+            address = %inner.cfg.address,
+            system,
+            component,
+            autopilot,
+            "link up: autopilot on the link"
+        ),
+    }
 }
 
 async fn sleep_or_stop(inner: &Inner, d: Duration) {
@@ -363,9 +403,14 @@ async fn read_loop(inner: Arc<Inner>, conn: Arc<Conn>, last_heard: Arc<std::sync
                 let system = header.system_id as u8;
                 let component = header.component_id;
                 let mut is_hb = false;
+                let mut was = LinkState::Up;
                 inner.telemetry.send_modify(|t| {
+                    was = t.link;
                     is_hb = t.apply(system, component, &msg, inner.cfg.our_battery_id)
                 });
+                if is_hb && was != LinkState::Up {
+                    log_up(&inner, system, component, &msg);
+                }
                 let from_target = requested_for == Some(system);
                 // Anything from the autopilot proves the link alive, not only
                 // its 1 Hz heartbeat: at 20 % loss four heartbeats in a row
@@ -389,7 +434,6 @@ async fn read_loop(inner: Arc<Inner>, conn: Arc<Conn>, last_heard: Arc<std::sync
                     inner.system_id.store(system, Ordering::Relaxed);
                     if requested_for != Some(system) {
                         requested_for = Some(system);
-                        tracing::info!("autopilot {system} (component {component}) on the link");
                         tokio::spawn(request_streams(inner.clone(), system, component, None));
                     }
                 }
@@ -403,7 +447,7 @@ async fn read_loop(inner: Arc<Inner>, conn: Arc<Conn>, last_heard: Arc<std::sync
                 | std::io::ErrorKind::TimedOut
                 | std::io::ErrorKind::Interrupted => {}
                 _ => {
-                    tracing::warn!("the link to the autopilot failed: {e}");
+                    tracing::warn!(address = %inner.cfg.address, error = %e, "link failed: the transport closed");
                     return;
                 }
             },

@@ -11,6 +11,7 @@ mod acs712;
 mod adc;
 mod config;
 mod convert;
+pub mod fault_log;
 #[cfg(feature = "rpi")]
 mod rpi;
 mod sampler;

@@ -11,6 +11,7 @@
 
 use super::adc::{AdcError, CurrentAdc};
 use super::config::{SUPPLY_PLAUSIBLE_V, SenseConfig, SupplyAdcConfig};
+use super::fault_log::{self, FaultLog};
 use crate::clock::Clock;
 use embedded_hal::i2c::I2c;
 use embedded_hal_bus::i2c::RcDevice;
@@ -50,6 +51,38 @@ pub struct SamplerStats {
     /// Latest good supply reading, millivolts (0 = none, or the last read failed).
     supply_mv: AtomicU64,
     last_fault: Mutex<Option<String>>,
+    /// What the journal has been told of each device's faults.
+    adc_log: DeviceLog,
+    supply_log: DeviceLog,
+}
+
+/// A device's [`FaultLog`], with a flag the sampling loop can read without a lock.
+#[derive(Default)]
+struct DeviceLog {
+    failing: AtomicBool,
+    log: Mutex<FaultLog>,
+}
+
+impl DeviceLog {
+    fn fault(&self, device: &str, msg: &str) {
+        if let Ok(mut log) = self.log.lock() {
+            if let Some(line) = log.fault(std::time::Instant::now(), msg) {
+                fault_log::emit(device, &line);
+            }
+            self.failing.store(true, Ordering::Relaxed);
+        }
+    }
+
+    fn ok(&self, device: &str) {
+        if self.failing.load(Ordering::Relaxed)
+            && let Ok(mut log) = self.log.lock()
+        {
+            if let Some(line) = log.ok(std::time::Instant::now()) {
+                fault_log::emit(device, &line);
+            }
+            self.failing.store(false, Ordering::Relaxed);
+        }
+    }
 }
 
 /// A snapshot of [`SamplerStats`].
@@ -70,11 +103,13 @@ pub struct SamplerReport {
 impl SamplerStats {
     /// Counts a fault of the current ADC or bus and keeps its message.
     fn fault(&self, msg: String) {
+        self.adc_log.fault("ADS1115", &msg);
         self.count_fault(&self.faults, msg);
     }
 
     /// Counts a fault of the supply ADC and keeps its message.
     fn supply_fault(&self, msg: String) {
+        self.supply_log.fault("supply ADC", &msg);
         self.count_fault(&self.supply_faults, msg);
     }
 
@@ -240,6 +275,7 @@ impl<I2C: I2c> SupplyReader<I2C> {
                     ));
                 }
                 stats.supply_mv.store((v * 1000.0).round() as u64, Ordering::Relaxed);
+                stats.supply_log.ok("supply ADC");
                 self.retry_after = self.cfg.every_scans;
                 self.last = Some(v);
                 self.last
@@ -314,6 +350,7 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
                     });
                     gap = false;
                     stats.scans.fetch_add(1, Ordering::Relaxed);
+                    stats.adc_log.ok("ADS1115");
                     if batch.len() >= cfg.batch_scans {
                         let full =
                             std::mem::replace(&mut batch, Vec::with_capacity(cfg.batch_scans));

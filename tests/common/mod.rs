@@ -73,3 +73,11 @@ pub async fn idle_daemon(
     };
     eecpp::daemon::Daemon::start(cfg, open, clock, std::time::Duration::from_micros(200)).await
 }
+
+/// A fresh directory for one test (removed first if a run left it).
+pub fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("eecpp-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("a temporary directory");
+    d
+}

@@ -106,13 +106,13 @@ impl Policy {
                 gamma_kj_per_deg: f.gamma_kj_per_deg,
             };
             tracing::info!(
-                "adopted λ = {:.4} ± {:.4} kJ/m, γ = {:.5} ± {:.5} kJ/deg from {} legs ({})",
-                new.lambda_kj_per_m,
-                f.lambda_ci95,
-                new.gamma_kj_per_deg,
-                f.gamma_ci95,
-                f.used,
-                verdict.reason
+                lambda_kj_per_m = format_args!("{:.4}", new.lambda_kj_per_m),
+                lambda_ci95 = format_args!("{:.4}", f.lambda_ci95),
+                gamma_kj_per_deg = format_args!("{:.5}", new.gamma_kj_per_deg),
+                gamma_ci95 = format_args!("{:.5}", f.gamma_ci95),
+                legs = f.used,
+                why = %verdict.reason,
+                "fit adopted"
             );
             self.st.model = new;
             self.st.model_source = format!("fit of {} legs", f.used);

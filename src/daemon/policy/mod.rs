@@ -33,6 +33,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime};
 use tokio::sync::{mpsc, oneshot, watch};
+use tracing::Instrument as _;
 
 mod assignment;
 mod calibration;
@@ -113,6 +114,9 @@ struct Policy {
     /// The calibration mission whose legs the segmenter tags (one flight).
     calibration_items: Option<Vec<MissionItem>>,
     vertical: super::vertical::VerticalModel,
+    /// The span of the flight being flown (none on the ground): every line
+    /// the policy logs in flight carries its id.
+    flight_span: tracing::Span,
 }
 
 /// How often the open flight's state is kept for a restart of the daemon.
@@ -152,6 +156,7 @@ pub async fn run(p: PolicyParts) {
         state_saved: None,
         calibration_items: None,
         vertical: super::vertical::VerticalModel::new(p_vertical),
+        flight_span: tracing::Span::none(),
     };
     for (_, seg) in &pol.p.history {
         pol.vertical.learn(seg, &pol.st.model);
@@ -169,60 +174,100 @@ pub async fn run(p: PolicyParts) {
     let mut tick = tokio::time::interval(Duration::from_secs(1));
     let mut shutdown = pol.p.shutdown.clone();
     loop {
-        tokio::select! {
-            _ = shutdown.wait() => {
-                // The next daemon may carry on with the flight from here.
-                pol.keep_flight_state();
-                break;
-            }
-            m = pol.p.from_ingest.recv() => match m {
-                Some(FromIngest::Segment { flight, segment }) => pol.on_segment(flight, segment).await,
-                Some(FromIngest::FlightOpened { id, resumed }) => pol.on_flight_opened(id, resumed),
-                Some(FromIngest::FlightClosed { meta }) => pol.on_flight_closed(&meta),
-                None => break,
+        let event = tokio::select! {
+            _ = shutdown.wait() => Event::Shutdown,
+            m = pol.p.from_ingest.recv() => m.map_or(Event::InputsClosed, Event::Ingest),
+            r = pol.p.requests.recv() => match r {
+                Some(r) => Event::Request(r),
+                None => continue,
             },
-            r = pol.p.requests.recv() => {
-                match r {
-                    Some(Request::Replan { reply }) => {
-                        let result = pol.replan("api").await;
-                        let _ = reply.send(result);
-                    }
-                    Some(Request::Assign { text, reply }) => {
-                        let result = pol.assign(&text).await;
-                        let _ = reply.send(result);
-                    }
-                    Some(Request::Calibrate { mission, table, start, reply }) => {
-                        let result = pol.calibrate(mission, table, start).await;
-                        let _ = reply.send(result);
-                    }
-                    None => {}
-                }
+            c = telemetry.changed() => match c {
+                Ok(()) => Event::Telemetry(Box::new(telemetry.borrow_and_update().clone())),
+                Err(_) => Event::InputsClosed,
+            },
+            _ = tick.tick() => Event::Tick,
+        };
+        let span = pol.flight_span.clone();
+        if pol.handle(event).instrument(span).await == Flow::Stop {
+            break;
+        }
+    }
+}
+
+/// Everything the policy reacts to.
+enum Event {
+    /// The daemon stops.
+    Shutdown,
+    /// The ingest thread or the link went away: nothing more will come.
+    InputsClosed,
+    Ingest(FromIngest),
+    Request(Request),
+    Telemetry(Box<Telemetry>),
+    /// Once a second: files to reload, the mission's size, state to keep.
+    Tick,
+}
+
+#[derive(Debug, PartialEq, Eq)]
+enum Flow {
+    Go,
+    Stop,
+}
+
+impl Policy {
+    async fn handle(&mut self, event: Event) -> Flow {
+        match event {
+            Event::Shutdown => {
+                // The next daemon may carry on with the flight from here.
+                self.keep_flight_state();
+                return Flow::Stop;
             }
-            c = telemetry.changed() => {
-                if c.is_err() {
-                    break;
-                }
-                let t = telemetry.borrow_and_update().clone();
-                pol.on_telemetry(&t).await;
+            Event::InputsClosed => return Flow::Stop,
+            Event::Ingest(FromIngest::Segment { flight, segment }) => {
+                self.on_segment(flight, segment).await
             }
-            _ = tick.tick() => {
-                pol.reload_calibration_if_applied();
-                if pol.assignment_file_changed() {
-                    pol.reload_assignment();
-                    if pol.flying() {
-                        let r = pol.replan("assignment changed").await;
-                        if let Err(e) = r {
-                            tracing::warn!("replan after the assignment changed: {e}");
-                        }
-                    }
+            Event::Ingest(FromIngest::FlightOpened { id, resumed }) => {
+                self.flight_span = tracing::info_span!("flight", id);
+                let _in = self.flight_span.clone().entered();
+                self.on_flight_opened(id, resumed)
+            }
+            Event::Ingest(FromIngest::FlightClosed { meta }) => {
+                self.on_flight_closed(&meta);
+                self.flight_span = tracing::Span::none();
+            }
+            Event::Request(Request::Replan { reply }) => {
+                let result = self.replan("api").await;
+                let _ = reply.send(result);
+            }
+            Event::Request(Request::Assign { text, reply }) => {
+                let result = self.assign(&text).await;
+                let _ = reply.send(result);
+            }
+            Event::Request(Request::Calibrate { mission, table, start, reply }) => {
+                let result = self.calibrate(mission, table, start).await;
+                let _ = reply.send(result);
+            }
+            Event::Telemetry(t) => self.on_telemetry(&t).await,
+            Event::Tick => self.on_tick().await,
+        }
+        Flow::Go
+    }
+
+    async fn on_tick(&mut self) {
+        self.reload_calibration_if_applied();
+        if self.assignment_file_changed() {
+            self.reload_assignment();
+            if self.flying() {
+                let r = self.replan("assignment changed").await;
+                if let Err(e) = r {
+                    tracing::warn!("replan after the assignment changed: {e}");
                 }
-                pol.check_mission_total().await;
-                if pol.state_saved.is_none_or(|t| t.elapsed() >= STATE_EVERY) {
-                    pol.keep_flight_state();
-                }
-                pol.publish();
             }
         }
+        self.check_mission_total().await;
+        if self.state_saved.is_none_or(|t| t.elapsed() >= STATE_EVERY) {
+            self.keep_flight_state();
+        }
+        self.publish();
     }
 }
 

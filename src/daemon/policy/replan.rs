@@ -139,22 +139,24 @@ impl Policy {
     }
 
     pub(super) async fn replan(&mut self, trigger: &str) -> Result<ReplanReport, String> {
-        let result = self.replan_inner(trigger).await;
+        let span = tracing::info_span!("replan", trigger);
+        let result = self.replan_inner(trigger).instrument(span.clone()).await;
+        let _in = span.entered();
         match &result {
             Ok(r) => {
                 tracing::info!(
-                    "replanned ({trigger}): {} cells from item {} in {:.1} ms, uploaded {} items in {:.0} ms; {:.1} kJ to finish",
-                    r.cells,
-                    r.anchor_seq,
-                    r.plan_ms,
-                    r.items,
-                    r.upload_ms,
-                    r.predicted_kj
+                    cells = r.cells,
+                    from_seq = r.anchor_seq,
+                    plan_ms = format_args!("{:.1}", r.plan_ms),
+                    items = r.items,
+                    upload_ms = format_args!("{:.0}", r.upload_ms),
+                    to_finish_kj = format_args!("{:.1}", r.predicted_kj),
+                    "replanned and uploaded"
                 );
                 self.st.last_replan_error = None;
             }
             Err(e) => {
-                tracing::warn!("no replan ({trigger}): {e}");
+                tracing::warn!(error = %e, "no replan");
                 self.st.last_replan_error = Some(e.clone());
             }
         }

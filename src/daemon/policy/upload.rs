@@ -23,13 +23,22 @@ impl Policy {
         let current_before = self.current_item(&self.telemetry());
         let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
         let mut sent = upload(&self.p.link, &items, &self.tcfg).await;
-        for _ in 0..2 {
-            if sent.is_ok() {
-                break;
+        for attempt in 2..=3 {
+            match &sent {
+                Ok(_) => break,
+                Err(e) => {
+                    tracing::warn!(attempt, error = %e, "mission upload failed; trying again")
+                }
             }
             sent = upload(&self.p.link, &items, &self.tcfg).await;
         }
-        sent.map_err(|e| format!("upload failed: {e}"))?;
+        let transfer = sent.map_err(|e| format!("upload failed: {e}"))?;
+        tracing::info!(
+            items = transfer.items,
+            retries = transfer.retries,
+            duplicate_requests = transfer.duplicate_requests,
+            "mission uploaded"
+        );
         self.uploaded_at = Some(Instant::now());
         let current_after = self.current_item(&self.telemetry());
         if autopilot == Autopilot::Px4 && current_after.is_some_and(|c| c > anchor.seq) {
