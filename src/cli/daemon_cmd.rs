@@ -158,7 +158,7 @@ pub fn run_daemon(args: &DaemonArgs) -> Result<()> {
     }
     runtime()?.block_on(async {
         let clock = crate::clock::MonotonicClock::new();
-        let daemon = Daemon::start(
+        let mut daemon = Daemon::start(
             cfg.clone(),
             bus_opener(cfg.sense.bus.clone()),
             clock,

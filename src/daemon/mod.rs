@@ -35,6 +35,7 @@ pub mod reserve;
 pub mod resume;
 pub mod segmenter;
 pub mod shared;
+mod tasks;
 pub mod vertical;
 pub mod voltage;
 pub mod watchdog;
@@ -58,7 +59,6 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicU64;
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
-use tokio::task::JoinHandle;
 
 /// The one stop signal every task watches (after mini-redis's `Shutdown`).
 #[derive(Clone)]
@@ -75,6 +75,8 @@ impl Shutdown {
     }
 }
 
+const INGEST_THREAD: &str = "ingest thread";
+
 /// A running daemon.
 pub struct Daemon {
     stop: watch::Sender<bool>,
@@ -85,7 +87,7 @@ pub struct Daemon {
     pub link: Link,
     pub sampler_stats: Arc<SamplerStats>,
     pub store: Arc<Store>,
-    tasks: Vec<(&'static str, JoinHandle<()>)>,
+    tasks: tasks::Tasks,
     ingest: Option<std::thread::JoinHandle<()>>,
     to_ingest: std::sync::mpsc::Sender<ingest::ToIngest>,
     sampler: Option<Sampler>,
@@ -351,15 +353,19 @@ impl Daemon {
             energy_pulse: energy_pulse.clone(),
             energy_active: energy_active.clone(),
         };
+        let mut tasks = tasks::Tasks::default();
+        let ingest_end = tasks.thread(INGEST_THREAD);
         let ingest = std::thread::Builder::new()
             .name("eecpp-ingest".into())
-            .spawn(move || ingest::run(parts))
+            .spawn(move || {
+                let _end = ingest_end;
+                ingest::run(parts)
+            })
             .map_err(|e| format!("cannot start the ingest thread: {e}"))?;
 
-        let mut tasks = Vec::new();
-        tasks.push((
-            "policy",
-            tokio::spawn(policy::run(policy::PolicyParts {
+        tasks.spawn(
+            "policy task",
+            policy::run(policy::PolicyParts {
                 link: link.clone(),
                 store: store.clone(),
                 cfg: cfg.clone(),
@@ -378,15 +384,15 @@ impl Daemon {
                 model_source,
                 resume: resume.clone(),
                 upload_hold: upload_hold.clone(),
-            })),
-        ));
+            }),
+        );
         // The policy's first status (the model, the assignment in use) is
         // there before anyone can ask the API.
         let mut first = policy.clone();
         let _ = tokio::time::timeout(Duration::from_secs(5), first.changed()).await;
-        tasks.push((
-            "flight monitor",
-            tokio::spawn(monitor::run(monitor::MonitorParts {
+        tasks.spawn(
+            "flight monitor task",
+            monitor::run(monitor::MonitorParts {
                 volts,
                 link: link.clone(),
                 clock: clock.clone(),
@@ -399,20 +405,20 @@ impl Daemon {
                 shutdown: shutdown.clone(),
                 resume,
                 upload_hold,
-            })),
-        ));
+            }),
+        );
         if cfg.gcs.enabled {
-            tasks.push((
-                "ground-station display",
-                tokio::spawn(gcs::run(
+            tasks.spawn(
+                "ground-station display task",
+                gcs::run(
                     link.clone(),
                     cfg.gcs.clone(),
                     cfg.reserve.clone(),
                     energy.clone(),
                     policy.clone(),
                     shutdown.clone(),
-                )),
-            ));
+                ),
+            );
         }
         if let Some(l) = api_listener {
             let state = api::ApiState {
@@ -442,14 +448,11 @@ impl Daemon {
                 tracing::info!(bind = %cfg.api.bind, fingerprint = %t.fingerprint, "control API over TLS");
             }
             let acceptor = api_tls.map(|t| t.acceptor);
-            tasks.push((
-                "control API",
-                tokio::spawn(api::serve(l, state, acceptor, shutdown.clone())),
-            ));
+            tasks.spawn("control API task", api::serve(l, state, acceptor, shutdown.clone()));
         }
-        tasks.push((
-            "watchdog",
-            tokio::spawn(watchdog::run(
+        tasks.spawn(
+            "watchdog task",
+            watchdog::run(
                 watchdog::Pulses {
                     energy: energy_pulse,
                     energy_active,
@@ -457,8 +460,8 @@ impl Daemon {
                     link: link.clone(),
                 },
                 shutdown.clone(),
-            )),
-        ));
+            ),
+        );
         Ok(Daemon {
             stop,
             api_addr,
@@ -478,18 +481,13 @@ impl Daemon {
     /// was asked for (a panic or a bug), naming it — the caller then shuts
     /// down and exits non-zero so that systemd restarts the service. (A task
     /// that hangs instead stops the watchdog pings.)
-    pub async fn failure(&self) -> String {
-        let mut tick = tokio::time::interval(Duration::from_millis(500));
+    pub async fn failure(&mut self) -> String {
         loop {
-            tick.tick().await;
-            if *self.stop.borrow() {
-                std::future::pending::<()>().await;
-            }
-            if let Some((name, _)) = self.tasks.iter().find(|(_, t)| t.is_finished()) {
-                return format!("the {name} task ended unexpectedly");
-            }
-            if self.ingest.as_ref().is_some_and(|h| h.is_finished()) {
-                return "the ingest thread ended unexpectedly".into();
+            match self.tasks.next_end().await {
+                Some(_) if *self.stop.borrow() => {}
+                Some((name, Ok(()))) => return format!("the {name} ended unexpectedly"),
+                Some((name, Err(how))) => return format!("the {name} {how}"),
+                None => std::future::pending::<()>().await,
             }
         }
     }
@@ -515,10 +513,10 @@ impl Daemon {
 
     async fn stop_all(mut self, may_keep_open: bool) -> Option<FlightMeta> {
         self.stop();
-        for (name, t) in self.tasks.drain(..) {
-            if tokio::time::timeout(Duration::from_secs(5), t).await.is_err() {
-                tracing::warn!("the {name} task did not stop within 5 s");
-            }
+        // Every task ends on the signal; the ingest thread ends below, once
+        // it is told whether to keep the flight open.
+        for name in self.tasks.stop_within(Duration::from_secs(5), &[INGEST_THREAD]).await {
+            tracing::warn!(task = name, "did not stop within 5 s");
         }
         let (tx, rx) = std::sync::mpsc::channel();
         // A flight the vehicle is still flying stays open for the next daemon.
