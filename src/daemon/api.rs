@@ -13,7 +13,7 @@
 
 use super::Shutdown;
 use super::api_guard::RequestPolicy;
-use super::api_reply::{error, store_error};
+use super::api_reply::{error, policy_error, store_error};
 use super::api_server::Limits;
 use super::ingest::EnergyStatus;
 use super::policy::Request;
@@ -304,7 +304,7 @@ async fn replan(State(s): State<ApiState>) -> Response {
     }
     match tokio::time::timeout(Duration::from_secs(30), rx).await {
         Ok(Ok(Ok(report))) => axum::Json(report).into_response(),
-        Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
+        Ok(Ok(Err(why))) => policy_error(&why),
         _ => error(StatusCode::GATEWAY_TIMEOUT, "the planner did not answer within 30 s"),
     }
 }
@@ -321,7 +321,7 @@ async fn assignment(State(s): State<ApiState>, body: String) -> Response {
     }
     match tokio::time::timeout(Duration::from_secs(30), rx).await {
         Ok(Ok(Ok(report))) => axum::Json(report).into_response(),
-        Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
+        Ok(Ok(Err(why))) => policy_error(&why),
         _ => error(StatusCode::GATEWAY_TIMEOUT, "the daemon did not answer within 30 s"),
     }
 }
@@ -357,7 +357,7 @@ async fn calibration(State(s): State<ApiState>, body: String) -> Response {
     }
     match tokio::time::timeout(Duration::from_secs(80), rx).await {
         Ok(Ok(Ok(report))) => axum::Json(report).into_response(),
-        Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
+        Ok(Ok(Err(why))) => policy_error(&why),
         _ => error(StatusCode::GATEWAY_TIMEOUT, "the daemon did not answer within 80 s"),
     }
 }

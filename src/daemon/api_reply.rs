@@ -7,6 +7,12 @@ use axum::response::{IntoResponse, Response};
 use serde_json::json;
 
 /// A JSON error reply.
+/// A policy failure with the status its kind calls for (409, 422, 500, 502).
+pub fn policy_error(e: &super::policy::PolicyError) -> Response {
+    let code = StatusCode::from_u16(e.http_status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+    error(code, e.to_string())
+}
+
 pub fn error(code: StatusCode, msg: impl Into<String>) -> Response {
     (code, axum::Json(json!({"error": msg.into()}))).into_response()
 }

@@ -109,10 +109,10 @@ impl Policy {
     /// `POST /assignment` (the API checked the text): keeps it next to the
     /// store, switches to it and, when flying, replans the remaining cells
     /// at once.
-    pub(super) async fn assign(&mut self, text: &str) -> Result<AssignReport, String> {
+    pub(super) async fn assign(&mut self, text: &str) -> Result<AssignReport, PolicyError> {
         let path = uploaded_assignment_path(&self.p.cfg.store.dir);
         crate::store::write_atomically(&path, text)
-            .map_err(|e| format!("cannot keep the assignment: {e}"))?;
+            .map_err(|e| PolicyError::Storage(format!("cannot keep the assignment: {e}")))?;
         let before = self.assignment.as_ref().map(|(v, _, _)| *v);
         self.reload_assignment();
         let read_it = self.assignment_seen.as_ref().is_some_and(|(p, _)| p == &path);
@@ -124,13 +124,16 @@ impl Policy {
                 } else {
                     "a newer configured file wins".into()
                 };
-                return Err(format!("{} was written but is not in use: {why}", path.display()));
+                return Err(PolicyError::Invalid(format!(
+                    "{} was written but is not in use: {why}",
+                    path.display()
+                )));
             }
         };
         let (replan, replan_error) = if self.flying() {
             match self.replan("assignment uploaded").await {
                 Ok(r) => (Some(r), None),
-                Err(e) => (None, Some(e)),
+                Err(e) => (None, Some(e.to_string())),
             }
         } else {
             (None, None)

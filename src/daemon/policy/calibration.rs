@@ -12,14 +12,17 @@ impl Policy {
         mission: crate::mission::Mission,
         table: crate::calib::LegTable,
         start: bool,
-    ) -> Result<CalibrationReport, String> {
-        crate::calib::check(&mission, &table)
-            .map_err(|e| format!("the calibration plan fails its check: {e}"))?;
+    ) -> Result<CalibrationReport, PolicyError> {
+        crate::calib::check(&mission, &table).map_err(|e| {
+            PolicyError::Invalid(format!("the calibration plan fails its check: {e}"))
+        })?;
         let Some(target) = self.p.link.target() else {
-            return Err("no autopilot on the link yet".into());
+            return Err(PolicyError::NotNow("no autopilot on the link yet".into()));
         };
         if self.telemetry().armed {
-            return Err("the vehicle is armed: upload a calibration flight on the ground".into());
+            return Err(PolicyError::NotNow(
+                "the vehicle is armed: upload a calibration flight on the ground".into(),
+            ));
         }
         let items = items_for(&mission, target.autopilot);
         let offset: u16 = if target.autopilot == Autopilot::ArduPilot { 1 } else { 0 };
@@ -30,7 +33,7 @@ impl Policy {
         let pattern_legs = table.legs.iter().filter(|l| l.tag.starts_with("cal:")).count();
         upload(&self.p.link, &items, &self.tcfg)
             .await
-            .map_err(|e| format!("upload failed: {e}"))?;
+            .map_err(|e| PolicyError::Autopilot(format!("upload failed: {e}")))?;
         self.uploaded_at = Some(Instant::now());
         self.home = Some(mission.home);
         self.set_mission(items.clone(), target.autopilot);
@@ -44,7 +47,9 @@ impl Policy {
         if start {
             crate::mav::start::start_mission(&self.p.link, Duration::from_secs(120), &self.ccfg)
                 .await
-                .map_err(|e| format!("uploaded, but the start failed: {e}"))?;
+                .map_err(|e| {
+                    PolicyError::Autopilot(format!("uploaded, but the start failed: {e}"))
+                })?;
             note = "uploaded and started".into();
         }
         Ok(CalibrationReport { items: items.len(), pattern_legs, started: start, note })

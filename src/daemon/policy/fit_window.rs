@@ -9,25 +9,27 @@ impl Policy {
         self.segments_this_flight += 1;
         self.vertical.learn(&seg, &self.st.model);
         self.window.push_back((flight, seg));
-        // Keep the configured number of flights and segments.
-        let mut flights: Vec<u64> = self.window.iter().map(|(f, _)| *f).collect();
-        flights.dedup();
-        if flights.len() > self.p.cfg.fit.window_flights {
-            let keep_from = flights[flights.len() - self.p.cfg.fit.window_flights];
-            self.window.retain(|(f, _)| *f >= keep_from);
-        }
-        while self.window.len() > self.p.cfg.fit.window_segments {
-            self.window.pop_front();
-        }
+        let fit = &self.p.cfg.fit;
+        decide::trim_window(&mut self.window, fit.window_flights, fit.window_segments);
         self.st.window_segments = self.window.len();
         let adopted = self.refit();
-        if adopted && self.p.cfg.replan.enabled && self.ratio_changed() && self.assignment.is_some()
-        {
-            if let Err(e) = self.replan("refit").await {
-                tracing::warn!("replan after the refit: {e}");
+        let moved = decide::ratio_changed(
+            self.st.plan_model,
+            self.st.model,
+            self.p.cfg.replan.ratio_change,
+        );
+        match decide::after_leg(
+            adopted,
+            self.p.cfg.replan.enabled,
+            moved,
+            self.assignment.is_some(),
+        ) {
+            decide::AfterLeg::Replan => {
+                if let Err(e) = self.replan("refit").await {
+                    tracing::warn!("replan after the refit: {e}");
+                }
             }
-        } else {
-            self.check_reserve().await;
+            decide::AfterLeg::CheckReserve => self.check_reserve().await,
         }
         self.publish();
     }
@@ -120,13 +122,6 @@ impl Policy {
         }
         self.st.last_fit = Some(FitReport { fit: f, verdict, unix_ms: record.unix_ms });
         adopt
-    }
-
-    pub(super) fn ratio_changed(&self) -> bool {
-        let Some(plan) = self.st.plan_model else { return true };
-        let r0 = plan.gamma_kj_per_deg / plan.lambda_kj_per_m;
-        let r1 = self.st.model.gamma_kj_per_deg / self.st.model.lambda_kj_per_m;
-        ((r1 - r0) / r0).abs() > self.p.cfg.replan.ratio_change
     }
 
     // ----- replan -----

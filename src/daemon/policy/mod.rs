@@ -37,6 +37,8 @@ use tracing::Instrument as _;
 
 mod assignment;
 mod calibration;
+mod decide;
+mod errors;
 mod fit_window;
 mod flight;
 mod mission_sync;
@@ -47,24 +49,25 @@ mod upload;
 pub use super::reports::*;
 use super::shared::{CoverageView, KnownMission, UploadHold};
 pub use assignment::uploaded_assignment_path;
+pub use errors::PolicyError;
 
 /// A request from the control API.
 pub enum Request {
     Replan {
-        reply: oneshot::Sender<Result<ReplanReport, String>>,
+        reply: oneshot::Sender<Result<ReplanReport, PolicyError>>,
     },
     /// Use this assignment (the text of a `drone-<k>.assignment.json`) from now
     /// on, kept next to the store; replan at once when flying.
     Assign {
         text: String,
-        reply: oneshot::Sender<Result<AssignReport, String>>,
+        reply: oneshot::Sender<Result<AssignReport, PolicyError>>,
     },
     /// Upload a calibration flight and tag its legs; with `start`, arm and fly it.
     Calibrate {
         mission: crate::mission::Mission,
         table: crate::calib::LegTable,
         start: bool,
-        reply: oneshot::Sender<Result<CalibrationReport, String>>,
+        reply: oneshot::Sender<Result<CalibrationReport, PolicyError>>,
     },
 }
 

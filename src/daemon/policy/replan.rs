@@ -24,23 +24,23 @@ impl Policy {
         &self,
         a: &Assignment,
         held: bool,
-    ) -> Result<(Anchor, (f64, f64), Autopilot), String> {
+    ) -> Result<(Anchor, (f64, f64), Autopilot), PolicyError> {
         let t = self.telemetry();
-        if !t.armed {
-            return Err("the vehicle is not armed".into());
-        }
-        if !t.in_mission_mode() && !held {
-            return Err(format!("the vehicle is in {}, not flying its mission", t.mode));
-        }
-        let p = t.position.ok_or("no position from the autopilot yet")?;
-        if p.rel_alt_m < self.p.cfg.replan.coverage_min_alt_m {
-            return Err("the vehicle is not at survey height yet".into());
-        }
-        let vehicle = a.local(LatLon { lat: p.lat, lon: p.lon });
         let km = self.p.mission.borrow().clone();
-        let autopilot = km.autopilot.ok_or("the vehicle's mission is not known yet")?;
-        let cur = self.current_item(&t).ok_or("the vehicle has not reported its current item")?;
-        let anchor = continuation::anchor(a, &km.items, cur, vehicle)?;
+        let ready = decide::replan_readiness(&decide::Readiness {
+            armed: t.armed,
+            mode: t.mode,
+            held,
+            position: t.position,
+            min_alt_m: self.p.cfg.replan.coverage_min_alt_m,
+            autopilot: km.autopilot,
+            current_item: self.current_item(&t),
+        })
+        .map_err(PolicyError::NotNow)?;
+        let vehicle = a.local(ready.at);
+        let anchor = continuation::anchor(a, &km.items, ready.current_item, vehicle)
+            .map_err(PolicyError::NotNow)?;
+        let autopilot = ready.autopilot;
         Ok((anchor, vehicle, autopilot))
     }
 
@@ -52,7 +52,7 @@ impl Policy {
         anchor: &Anchor,
         vehicle: (f64, f64),
         targets: Vec<CellId>,
-    ) -> Result<(Vec<MissionItem>, f64, f64), String> {
+    ) -> Result<(Vec<MissionItem>, f64, f64), PolicyError> {
         let opts = self.solve_options(targets.len());
         let model = self.st.model;
         let (a2, an) = (a.clone(), anchor.clone());
@@ -66,8 +66,8 @@ impl Policy {
             plan_remaining(&a2, &tg, an.cell, an.heading, model, &opts, warm)
         })
         .await
-        .map_err(|e| format!("the planner stopped: {e}"))?
-        .map_err(|e| format!("no plan: {e}"))?;
+        .map_err(|e| PolicyError::Planner(format!("the planner stopped: {e}")))?
+        .map_err(|e| PolicyError::Planner(format!("no plan: {e}")))?;
         let plan_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t = self.telemetry();
         let armed_at = t.home.map(|h| LatLon { lat: h.lat, lon: h.lon });
@@ -78,8 +78,11 @@ impl Policy {
             );
         }
         let new = continuation::mission_for(a, &items, anchor.seq, &sol.path, end);
-        continuation::check(a, &items, &new, anchor, &targets)
-            .map_err(|e| format!("the new mission failed its check and was not uploaded: {e}"))?;
+        continuation::check(a, &items, &new, anchor, &targets).map_err(|e| {
+            PolicyError::Planner(format!(
+                "the new mission failed its check and was not uploaded: {e}"
+            ))
+        })?;
         // The energy to finish: on through the kept waypoints, then the new path.
         let mut wps: Vec<(f64, f64)> = anchor.ahead.clone();
         wps.extend(
@@ -138,7 +141,7 @@ impl Policy {
             .collect()
     }
 
-    pub(super) async fn replan(&mut self, trigger: &str) -> Result<ReplanReport, String> {
+    pub(super) async fn replan(&mut self, trigger: &str) -> Result<ReplanReport, PolicyError> {
         let span = tracing::info_span!("replan", trigger);
         let result = self.replan_inner(trigger).instrument(span.clone()).await;
         let _in = span.entered();
@@ -157,23 +160,30 @@ impl Policy {
             }
             Err(e) => {
                 tracing::warn!(error = %e, "no replan");
-                self.st.last_replan_error = Some(e.clone());
+                self.st.last_replan_error = Some(e.to_string());
             }
         }
         self.publish();
         result
     }
 
-    pub(super) async fn replan_inner(&mut self, trigger: &str) -> Result<ReplanReport, String> {
-        let a = self.assignment.as_ref().map(|(_, a, _)| a.clone()).ok_or(
-            "no assignment: set replan.assignment to the drone's assignment file (eecpp plan --out)",
-        )?;
+    pub(super) async fn replan_inner(
+        &mut self,
+        trigger: &str,
+    ) -> Result<ReplanReport, PolicyError> {
+        let a = self.assignment.as_ref().map(|(_, a, _)| a.clone()).ok_or_else(|| {
+            PolicyError::NotNow(
+                "no assignment: set replan.assignment to the drone's assignment file (eecpp plan --out)"
+                    .into(),
+            )
+        })?;
         // ArduCopter raises a CRITICAL "Auto mission changed, restarted
         // command" for every item written while it flies AUTO, whatever the
         // item: so the upload happens while it holds position in LOITER
         // (a stop of a second or so), and AUTO resumes the same waypoint.
         let mut held = false;
-        let mut outcome = Err("the vehicle kept moving past the planned start".to_string());
+        let mut outcome =
+            Err(PolicyError::NotNow("the vehicle kept moving past the planned start".into()));
         for _ in 0..3 {
             let (anchor, vehicle, autopilot) = match self.situation(&a, held) {
                 Ok(s) => s,
@@ -198,7 +208,9 @@ impl Policy {
                 }
                 let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
                 if let Err(e) = command::set_mode_hold(&self.p.link, &self.ccfg).await {
-                    outcome = Err(format!("cannot hold position for the upload: {e}"));
+                    outcome = Err(PolicyError::Autopilot(format!(
+                        "cannot hold position for the upload: {e}"
+                    )));
                     break;
                 }
                 held = true;
@@ -221,14 +233,14 @@ impl Policy {
                         *h = Some(Instant::now() + Duration::from_millis(2500));
                     }
                     if let Err(e) = resumed {
-                        return Err(format!(
+                        return Err(PolicyError::Autopilot(format!(
                             "uploaded, but AUTO was refused after the upload ({e}): the vehicle holds position, switch to AUTO from the ground station"
-                        ));
+                        )));
                     }
                 }
                 Err(e) => {
-                    return Err(format!(
-                        "{e}; the vehicle holds position in LOITER (its mission may be partly replaced): check it and resume from the ground station"
+                    return Err(e.clone().and_then_say(
+                        "the vehicle holds position in LOITER (its mission may be partly replaced): check it and resume from the ground station",
                     ));
                 }
             }

@@ -55,7 +55,9 @@ impl Policy {
         let Some(predicted) = self.predict_current() else { return };
         let check = self.reserve_check(predicted);
         let mut report = ReserveReport { check, action: None, at_s: self.now_s() };
-        if !check.ok && !self.reserve_acted {
+        if let Some(configured) =
+            decide::reserve_action(check.ok, self.reserve_acted, self.p.cfg.reserve.action)
+        {
             self.reserve_acted = true;
             tracing::warn!(
                 "energy reserve: {:.1} kJ needed + {:.1} kJ reserve > {:.1} kJ left",
@@ -63,7 +65,7 @@ impl Policy {
                 check.reserve_kj,
                 check.left_kj
             );
-            let action = match self.p.cfg.reserve.action {
+            let action = match configured {
                 ReserveAction::Warn => "warned only".to_string(),
                 ReserveAction::Rtl => self.rtl().await,
                 ReserveAction::DropCells => match self.drop_cells().await {
@@ -85,12 +87,12 @@ impl Policy {
     }
 
     /// Drops the cells farthest from home until the rest fits the reserve.
-    pub(super) async fn drop_cells(&mut self) -> Result<String, String> {
+    pub(super) async fn drop_cells(&mut self) -> Result<String, PolicyError> {
         let a = self
             .assignment
             .as_ref()
             .map(|(_, a, _)| a.clone())
-            .ok_or("no assignment to drop cells from")?;
+            .ok_or_else(|| PolicyError::NotNow("no assignment to drop cells from".into()))?;
         let (anchor, vehicle, autopilot) = self.situation(&a, false)?;
         let mut targets = self.targets(&a, &anchor, vehicle);
         let home = a.grid.centre_m(a.home);
@@ -106,7 +108,9 @@ impl Policy {
         // Dropping all of them: straight home from the anchor.
         let (m_all, p_all, _) = self.plan(&a, &anchor, vehicle, Vec::new()).await?;
         if !fits(p_all, self) {
-            return Err("even flying straight home does not keep the reserve".into());
+            return Err(PolicyError::Planner(
+                "even flying straight home does not keep the reserve".into(),
+            ));
         }
         // Binary search for the fewest cells to drop.
         let (mut lo, mut hi) = (0usize, n);

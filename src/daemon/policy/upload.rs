@@ -18,7 +18,7 @@ impl Policy {
         trigger: &str,
         cells: usize,
         autopilot: Autopilot,
-    ) -> Result<ReplanReport, String> {
+    ) -> Result<ReplanReport, PolicyError> {
         let t0 = Instant::now();
         let current_before = self.current_item(&self.telemetry());
         let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
@@ -32,7 +32,7 @@ impl Policy {
             }
             sent = upload(&self.p.link, &items, &self.tcfg).await;
         }
-        let transfer = sent.map_err(|e| format!("upload failed: {e}"))?;
+        let transfer = sent.map_err(|e| PolicyError::Autopilot(format!("upload failed: {e}")))?;
         tracing::info!(
             items = transfer.items,
             retries = transfer.retries,
@@ -46,17 +46,19 @@ impl Policy {
             // is on a leg that was never checked: hold, let the pilot decide.
             let _ = command::set_mode_hold(&self.p.link, &self.ccfg).await;
             self.set_mission(items, autopilot);
-            return Err(format!(
+            return Err(PolicyError::NotNow(format!(
                 "the vehicle passed the anchor (item {}) during the upload; holding position (resume from the ground station)",
                 anchor.seq
-            ));
+            )));
         }
         if autopilot == Autopilot::Px4
             && let Some(c) = current_before
         {
-            command::set_current(&self.p.link, c, &self.ccfg)
-                .await
-                .map_err(|e| format!("uploaded, but setting the current item failed: {e}"))?;
+            command::set_current(&self.p.link, c, &self.ccfg).await.map_err(|e| {
+                PolicyError::Autopilot(format!(
+                    "uploaded, but setting the current item failed: {e}"
+                ))
+            })?;
         }
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
         let waypoints = items
