@@ -191,12 +191,10 @@ fn run_fly(a: &FlyArgs) -> Result<()> {
     let api = ApiClient::new(&a.api, a.token.clone(), None)?;
     let body = serde_json::json!({ "plan": plan, "legs": legs, "start": a.start });
     let reply = api.post_json("/calibration", &body)?;
-    let v: serde_json::Value = serde_json::from_str(&reply).unwrap_or_default();
+    let v: super::api_replies::Calibration = super::api_replies::parse("/calibration", &reply)?;
     println!(
         "{} items uploaded, {} pattern legs will be tagged: {}",
-        v["items"],
-        v["pattern_legs"],
-        v["note"].as_str().unwrap_or("")
+        v.items, v.pattern_legs, v.note
     );
     println!("after landing: eecpp calibrate fit (add --apply to use the result)");
     Ok(())

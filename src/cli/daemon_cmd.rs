@@ -3,6 +3,7 @@
 //! running daemon through its API).
 
 use super::api_client::ApiClient;
+use super::api_replies as replies;
 use super::runtime;
 use crate::daemon::{Daemon, DaemonConfig, watchdog};
 use crate::energy::EnergyModel;
@@ -394,82 +395,67 @@ pub fn run_status(args: &StatusArgs) -> Result<()> {
         println!("{body}");
         return Ok(());
     }
-    let v: Value = serde_json::from_str(&body).context("the daemon's /status is not JSON")?;
-    let l = &v["link"];
-    let e = &v["energy"];
-    let p = &v["policy"];
-    println!(
-        "eecpp {} up {:.0} s",
-        v["version"].as_str().unwrap_or("?"),
-        v["uptime_s"].as_f64().unwrap_or(0.0)
-    );
-    let api = &v["api"];
-    match api["fingerprint_sha256"].as_str() {
+    let v: replies::Status = replies::parse("/status", &body)?;
+    let (l, e, p, s) = (&v.link, &v.energy, &v.policy, &v.sampler);
+    println!("eecpp {} up {:.0} s", v.version, v.uptime_s);
+    match &v.api.fingerprint_sha256 {
         Some(f) => println!(
             "  api       TLS · certificate SHA-256 {f}{}",
-            if api["read_token"].as_bool() == Some(true) { " · read-only token set" } else { "" }
+            if v.api.read_token { " · read-only token set" } else { "" }
         ),
         None => println!("  api       plain HTTP (loopback)"),
     }
     println!(
         "  link      {} · {} · {}",
-        l["link"].as_str().unwrap_or("?"),
-        if l["armed"].as_bool() == Some(true) { "armed" } else { "disarmed" },
-        l["mode"].as_str().unwrap_or("")
+        l.link,
+        if l.armed { "armed" } else { "disarmed" },
+        l.mode
     );
-    match e["flight"].as_u64() {
+    match e.flight {
         Some(f) => println!(
             "  flight    {f}: {:.2} kJ, {:.0} W, {} samples",
-            e["flight_kj"].as_f64().unwrap_or(0.0),
-            e["power_w"].as_f64().unwrap_or(0.0),
-            e["samples"].as_u64().unwrap_or(0)
+            e.flight_kj, e.power_w, e.samples
         ),
         None => println!("  flight    none open"),
     }
-    let adc = &e["adc"];
-    let adc_state = match adc["state"].as_str().unwrap_or("off") {
+    let adc_state = match e.adc.state.as_str() {
         "ok" => "ADC ok".to_string(),
         "off" => "ADC not used".to_string(),
         state => format!(
             "ADC {state} since {:.0} s{}",
-            adc["since_s"].as_f64().unwrap_or(0.0),
-            adc["reason"].as_str().map(|r| format!(": {r}")).unwrap_or_default()
+            e.adc.since_s,
+            e.adc.reason.as_ref().map(|r| format!(": {r}")).unwrap_or_default()
         ),
     };
     println!(
         "  energy    from {} · {adc_state} · {} autopilot battery samples",
-        e["source"].as_str().unwrap_or("nothing (no source delivers)"),
-        e["autopilot_samples"]
+        e.source.as_deref().unwrap_or("nothing (no source delivers)"),
+        e.autopilot_samples
     );
-    if let Some(note) = p["autopilot_scale"]["note"].as_str() {
-        println!("  sources   {note}");
-    }
+    println!("  sources   {}", p.autopilot_scale.note);
     println!(
         "  model     λ = {} kJ/m, γ = {} kJ/deg ({})",
-        p["model"]["lambda_kj_per_m"],
-        p["model"]["gamma_kj_per_deg"],
-        p["model_source"].as_str().unwrap_or("")
+        p.model.lambda_kj_per_m, p.model.gamma_kj_per_deg, p.model_source
     );
-    if let Some(a) = p["assignment"].as_str() {
-        println!("  cells     {} of {} covered ({a})", p["covered_cells"], p["assignment_cells"]);
+    if let Some(a) = &p.assignment {
+        println!("  cells     {} of {} covered ({a})", p.covered_cells, p.assignment_cells);
     }
-    println!("  replans   {}", p["replans"].as_array().map_or(0, |r| r.len()));
-    if let Some(err) = p["last_replan_error"].as_str() {
+    println!("  replans   {}", p.replans.len());
+    if let Some(err) = &p.last_replan_error {
         println!("  last replan not made: {err}");
     }
-    let s = &v["sampler"];
     println!(
         "  sampler   {} scans, {} faults{}",
-        s["scans"],
-        s["faults"],
-        s["last_fault"].as_str().map(|f| format!(" (last: {f})")).unwrap_or_default()
+        s.scans,
+        s.faults,
+        s.last_fault.as_ref().map(|f| format!(" (last: {f})")).unwrap_or_default()
     );
-    if let Some(v) = s["supply_v"].as_f64() {
-        println!("  supply    {v:.3} V measured ({} supply ADC faults)", s["supply_faults"]);
-    } else if s["supply_faults"].as_u64().is_some_and(|n| n > 0) {
-        println!("  supply    not measured: {} supply ADC faults", s["supply_faults"]);
+    if let Some(v) = s.supply_v {
+        println!("  supply    {v:.3} V measured ({} supply ADC faults)", s.supply_faults);
+    } else if s.supply_faults > 0 {
+        println!("  supply    not measured: {} supply ADC faults", s.supply_faults);
     }
-    if let Some(z) = e["zero_error"].as_str() {
+    if let Some(z) = &e.zero_error {
         println!("  zero      {z}");
     }
     Ok(())
@@ -481,13 +467,10 @@ pub fn run_replan(args: &StatusArgs) -> Result<()> {
         println!("{body}");
         return Ok(());
     }
-    let v: Value = serde_json::from_str(&body)?;
+    let r: replies::Replan = replies::parse("/replan", &body)?;
     println!(
         "replanned: {} cells from item {} in {:.1} ms; {:.1} kJ to finish",
-        v["cells"],
-        v["anchor_seq"],
-        v["plan_ms"].as_f64().unwrap_or(0.0),
-        v["predicted_kj"].as_f64().unwrap_or(0.0)
+        r.cells, r.anchor_seq, r.plan_ms, r.predicted_kj
     );
     Ok(())
 }
@@ -505,22 +488,12 @@ pub fn run_assign(args: &AssignArgs) -> Result<()> {
         println!("{reply}");
         return Ok(());
     }
-    let v: Value = serde_json::from_str(&reply)?;
-    println!(
-        "drone {} now covers {} cells of {} (kept at {})",
-        v["drone"],
-        v["cells"],
-        v["source"].as_str().unwrap_or("?"),
-        v["path"].as_str().unwrap_or("?")
-    );
-    if let Some(r) = v["replan"].as_object() {
-        println!(
-            "replanned in flight: {} cells, {:.1} kJ to finish",
-            r.get("cells").cloned().unwrap_or_default(),
-            r.get("predicted_kj").and_then(Value::as_f64).unwrap_or(0.0)
-        );
+    let v: replies::Assign = replies::parse("/assignment", &reply)?;
+    println!("drone {} now covers {} cells of {} (kept at {})", v.drone, v.cells, v.source, v.path);
+    if let Some(r) = &v.replan {
+        println!("replanned in flight: {} cells, {:.1} kJ to finish", r.cells, r.predicted_kj);
     }
-    if let Some(e) = v["replan_error"].as_str() {
+    if let Some(e) = &v.replan_error {
         println!("not replanned: {e}");
     }
     Ok(())

@@ -2,6 +2,7 @@
 //! the work happens in the library modules.
 
 mod api_client;
+mod api_replies;
 mod calibrate_cmd;
 mod choices;
 mod daemon_cmd;
