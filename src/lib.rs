@@ -25,7 +25,7 @@
 //! - [`daemon`] — the onboard service: energy log, legs, refit of λ and γ,
 //!   onboard replan and upload, reserve, GCS display, control API, systemd.
 //! - [`simulate`] — the whole system in one process in accelerated time.
-//! - [`cli`] — the `eecpp` command line.
+//! - `cli` (in the binary, `src/main.rs`) — the `eecpp` command line.
 //!
 //! The planner (`energy`, `area`, `plan`) is pure and deterministic for a
 //! seed: no I/O beyond reading the area file, no async, no hardware.
@@ -33,7 +33,6 @@
 pub mod area;
 pub mod calib;
 pub mod charts;
-pub mod cli;
 pub mod clock;
 pub mod daemon;
 pub mod energy;

@@ -1,4 +1,7 @@
-//! The `eecpp` binary: see `eecpp --help`.
+//! The `eecpp` binary: see `eecpp --help`. The command line (`cli`) lives
+//! here, not in the library: nothing else may depend on it.
+
+mod cli;
 
 #[allow(unsafe_code)]
 fn main() -> std::process::ExitCode {
@@ -13,5 +16,5 @@ fn main() -> std::process::ExitCode {
             libc::signal(libc::SIGPIPE, libc::SIG_DFL);
         }
     }
-    eecpp::cli::run()
+    cli::run()
 }

@@ -121,7 +121,7 @@ fn bad_input_is_a_clear_error() {
 #[test]
 fn shipped_campus_map_matches_its_generator() {
     let shipped = std::fs::read_to_string("config/examples/campus.txt").unwrap();
-    assert_eq!(shipped, eecpp::cli::campus_map(7, 62, 72));
+    assert_eq!(shipped, eecpp::area::campus_map(7, 62, 72));
     let free = shipped
         .lines()
         .filter(|l| !l.starts_with(';'))

@@ -2,7 +2,8 @@
 //! theirs) by reading the code's paths: the planner, area, energy and
 //! mission code stays pure — no async runtime, no MAVLink, no storage, no
 //! argument parsing, no daemon — plan and mission open no files, and no two
-//! modules (top-level, or the daemon's parts) use each other.
+//! modules (top-level, or the daemon's parts) use each other; the command
+//! line is the binary's own.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -102,7 +103,9 @@ fn top_level_uses(srcs: &[Source]) -> BTreeMap<String, BTreeSet<String>> {
     for s in srcs {
         let me = &s.module[0];
         let entry = uses.entry(me.clone()).or_default();
-        for name in names_after(&s.code, "crate::") {
+        // The command line lives in the binary: it reaches the library as `eecpp::`.
+        let root = if me == "cli" { "eecpp::" } else { "crate::" };
+        for name in names_after(&s.code, root) {
             if &name != me {
                 entry.insert(name);
             }
@@ -187,13 +190,17 @@ fn no_two_modules_use_each_other() {
         "the reader sees policy → shared: {daemon:#?}"
     );
     assert_eq!(cycles(&daemon), Vec::<(String, String)>::new(), "the daemon's parts: {daemon:#?}");
-    // Only the binary and the cli itself use the cli.
+    // Only the binary and the cli itself use the cli: the library does not
+    // declare it at all, so nothing in it can.
     let users: Vec<&String> = top
         .iter()
         .filter(|(m, u)| m.as_str() != "cli" && u.contains("cli"))
         .map(|(m, _)| m)
         .collect();
     assert!(users.is_empty(), "modules using cli: {users:?}");
+    let lib = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("src/lib.rs"))
+        .expect("src/lib.rs");
+    assert!(!lib.contains("mod cli"), "cli belongs to the binary (src/main.rs), not the library");
 }
 
 #[test]

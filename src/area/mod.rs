@@ -5,6 +5,7 @@
 //! [`AreaError`] naming the file, line or feature, never a panic.
 
 mod ascii;
+mod campus;
 mod dir;
 mod frame;
 mod geo_import;
@@ -12,6 +13,7 @@ mod grid;
 mod rasterise;
 
 pub use ascii::parse_ascii;
+pub use campus::campus_map;
 pub use dir::Dir;
 pub use frame::{LatLon, LocalFrame};
 pub use geo_import::{GeoArea, parse_geojson, parse_qgc_plan};

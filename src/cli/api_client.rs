@@ -4,9 +4,9 @@
 //! fingerprint given (`--fingerprint` or `EECPP_FINGERPRINT`), else — on the
 //! drone itself — that of the daemon's own certificate file.
 
-use crate::http_client::{Endpoint, Scheme, block_on};
-use crate::tls_pin::Fingerprint;
 use anyhow::{Result, anyhow};
+use eecpp::http_client::{Endpoint, Scheme, block_on};
+use eecpp::tls_pin::Fingerprint;
 use std::path::Path;
 use std::time::Duration;
 

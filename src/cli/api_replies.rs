@@ -3,7 +3,7 @@
 //! version) is an error naming the field, not a blank in the output.
 //! Fields the daemon may leave out are `Option`s.
 
-use crate::energy::EnergyModel;
+use eecpp::energy::EnergyModel;
 use serde::Deserialize;
 
 /// `GET /status`.
@@ -77,7 +77,7 @@ pub struct Api {
 }
 
 /// `POST /replan`.
-pub use crate::daemon::policy::ReplanReport as Replan;
+pub use eecpp::daemon::policy::ReplanReport as Replan;
 
 /// `POST /assignment`.
 #[derive(Debug, Deserialize)]

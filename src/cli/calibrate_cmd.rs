@@ -2,13 +2,13 @@
 
 use super::api_client::ApiClient;
 use super::choices::EndArg;
-use crate::area::LatLon;
-use crate::calib::applied::{AppliedCalibration, path_for};
-use crate::calib::{self, CalibFit, CalibSettings, LegTable};
-use crate::mission::{read_qgc_plan, write_qgc_plan};
-use crate::store::{SegmentRecord, Store, StoreConfig, StoreError};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand};
+use eecpp::area::LatLon;
+use eecpp::calib::applied::{AppliedCalibration, path_for};
+use eecpp::calib::{self, CalibFit, CalibSettings, LegTable};
+use eecpp::mission::{read_qgc_plan, write_qgc_plan};
+use eecpp::store::{SegmentRecord, Store, StoreConfig, StoreError};
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -156,9 +156,9 @@ fn run_plan(a: &PlanArgs) -> Result<()> {
             (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1) > 0.5
                 && (w[2].0 - w[1].0).hypot(w[2].1 - w[1].1) > 0.5
         })
-        .map(|w| crate::energy::exterior_angle_deg(w[0], w[1], w[2]))
+        .map(|w| eecpp::energy::exterior_angle_deg(w[0], w[1], w[2]))
         .sum();
-    let model = crate::energy::EnergyModel::PAPER;
+    let model = eecpp::energy::EnergyModel::PAPER;
     let kj = model.distance_kj(p.length_m + 2.0 * a.alt) + model.turn_kj(turns);
     println!(
         "energy by the paper's model: about {kj:.0} kJ ({:.0} Wh) plus hover; check it against your battery (the daemon's reserve check will return home early if it does not fit)",
@@ -170,12 +170,12 @@ fn run_plan(a: &PlanArgs) -> Result<()> {
 
 /// Reads a calibration mission and its leg table and checks them together.
 pub fn read_plan(plan: &Path) -> Result<(serde_json::Value, LegTable)> {
-    let text = crate::limited::read_text(plan, crate::limited::PLAN_BYTES)
+    let text = eecpp::limited::read_text(plan, eecpp::limited::PLAN_BYTES)
         .with_context(|| format!("reading {}", plan.display()))?;
     let mission = read_qgc_plan(&text).map_err(|e| anyhow!("{}: {e}", plan.display()))?;
     let legs = legs_path(plan);
     let ltext =
-        crate::limited::read_text(&legs, crate::limited::PLAN_BYTES).with_context(|| {
+        eecpp::limited::read_text(&legs, eecpp::limited::PLAN_BYTES).with_context(|| {
             format!("reading {} (written by `calibrate plan` next to the mission)", legs.display())
         })?;
     let table: LegTable =
@@ -234,7 +234,7 @@ fn load_flights(src: &SourceArgs) -> Result<Vec<(u64, Vec<SegmentRecord>)>> {
                     continue;
                 }
                 let csv = api.get(&format!("/flights/{id}/segments.csv"))?;
-                let segs: Vec<SegmentRecord> = crate::store::export::read_segments_csv(&csv)
+                let segs: Vec<SegmentRecord> = eecpp::store::export::read_segments_csv(&csv)
                     .map_err(|e| anyhow!("{}/flights/{id}/segments.csv: {e}", api.base()))?;
                 if has_cal(&segs) || src.flights.contains(&id) {
                     out.push((id, segs));
@@ -330,7 +330,7 @@ fn run_report(a: &ReportArgs) -> Result<()> {
     let (f, ids) = fit_from(&a.source)?;
     let svg = calib::report_svg(&f, &format!("calibration, flight(s) {ids:?}"))
         .map_err(|m| anyhow!(m))?;
-    crate::render::write_picture(&a.out, &svg)?;
+    eecpp::render::write_picture(&a.out, &svg)?;
     println!("{}", a.out.display());
     Ok(())
 }

@@ -2,9 +2,9 @@
 //! `plan` and `mission` stay free of clap: these mirror their enums for
 //! argument parsing (the doc comments are the help text) and convert.
 
-use crate::mission::MissionEnd;
-use crate::plan::{Algo, Split};
 use clap::ValueEnum;
+use eecpp::mission::MissionEnd;
+use eecpp::plan::{Algo, Split};
 
 /// Which planner to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

@@ -5,13 +5,13 @@
 use super::api_client::ApiClient;
 use super::api_replies as replies;
 use super::runtime;
-use crate::daemon::{Daemon, DaemonConfig, watchdog};
-use crate::energy::EnergyModel;
-use crate::mission::{MissionEnd, MissionSettings};
-use crate::sim::TruthModel;
-use crate::simulate::{SimulationOptions, SimulationReport, run as simulate};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
+use eecpp::daemon::{Daemon, DaemonConfig, watchdog};
+use eecpp::energy::EnergyModel;
+use eecpp::mission::{MissionEnd, MissionSettings};
+use eecpp::sim::TruthModel;
+use eecpp::simulate::{SimulationOptions, SimulationReport, run as simulate};
 use serde_json::Value;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -134,13 +134,13 @@ async fn terminated() -> &'static str {
 
 #[cfg(feature = "rpi")]
 fn bus_opener(path: String) -> impl FnMut() -> Result<rppal::i2c::I2c, String> + Send + 'static {
-    move || crate::sense::open_bus(&path)
+    move || eecpp::sense::open_bus(&path)
 }
 
 #[cfg(not(feature = "rpi"))]
 fn bus_opener(
     path: String,
-) -> impl FnMut() -> Result<crate::sense::SimAds1115, String> + Send + 'static {
+) -> impl FnMut() -> Result<eecpp::sense::SimAds1115, String> + Send + 'static {
     move || {
         Err(format!(
             "this build has no I²C backend for {path}: build with `--features rpi` on the Raspberry Pi"
@@ -158,7 +158,7 @@ pub fn run_daemon(args: &DaemonArgs) -> Result<()> {
         return Ok(());
     }
     runtime()?.block_on(async {
-        let clock = crate::clock::MonotonicClock::new();
+        let clock = eecpp::clock::MonotonicClock::new();
         let mut daemon = Daemon::start(
             cfg.clone(),
             bus_opener(cfg.sense.bus.clone()),
@@ -239,7 +239,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         stop_after_s: args.stop_after,
         cancel: None,
         adc_outage: args.adc_outage.as_deref().map(parse_outage).transpose()?,
-        battery_monitor: crate::sim::BatteryMonitor::default(),
+        battery_monitor: eecpp::sim::BatteryMonitor::default(),
     };
     let report = runtime()?.block_on(async move {
         let (tx, rx) = tokio::sync::watch::channel(false);
@@ -476,11 +476,11 @@ pub fn run_replan(args: &StatusArgs) -> Result<()> {
 }
 
 pub fn run_assign(args: &AssignArgs) -> Result<()> {
-    let text = crate::limited::read_text(&args.file, crate::limited::PLAN_BYTES)
+    let text = eecpp::limited::read_text(&args.file, eecpp::limited::PLAN_BYTES)
         .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", args.file.display()))?;
     // Checked here first, so a bad file is named before anything is sent.
     let name = args.file.display().to_string();
-    crate::plan::Assignment::parse(&name, &text)?;
+    eecpp::plan::Assignment::parse(&name, &text)?;
     let body: Value =
         serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{name}: not JSON: {e}"))?;
     let reply = client(&args.api)?.post_json("/assignment", &body)?;
@@ -503,9 +503,9 @@ pub fn run_assign(args: &AssignArgs) -> Result<()> {
 /// store: the API that daemon recorded in the store (else `EECPP_API`, else
 /// the default address), its certificate pinned as recorded there.
 pub fn fallback_client(store: &std::path::Path) -> Result<ApiClient> {
-    let base = crate::store::Store::holder_api(store)
+    let base = eecpp::store::Store::holder_api(store)
         .or_else(|| std::env::var("EECPP_API").ok())
         .unwrap_or_else(|| "http://127.0.0.1:8787".into());
-    let pin = crate::store::Store::holder_fingerprint(store);
+    let pin = eecpp::store::Store::holder_fingerprint(store);
     ApiClient::new(&base, std::env::var("EECPP_TOKEN").ok(), pin.as_deref())
 }

@@ -1,7 +1,7 @@
 //! A terminal picture of a flown path: each cell shows the heading the drone
 //! leaves it with on its first visit.
 
-use crate::area::{CellId, Grid};
+use eecpp::area::{CellId, Grid};
 
 const ARROWS: [char; 8] = ['→', '↗', '↑', '↖', '←', '↙', '↓', '↘'];
 

@@ -4,11 +4,11 @@
 //! `EECPP_TOKEN`). A fleet store (`eecpp pull --to DIR`) is read drone by
 //! drone: `list` and `report` cover them all, `--drone` picks one.
 
-use crate::charts::power_chart;
-use crate::energy::EnergyModel;
-use crate::store::{SampleRecord, Store, StoreConfig, export};
 use anyhow::{Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
+use eecpp::charts::power_chart;
+use eecpp::energy::EnergyModel;
+use eecpp::store::{SampleRecord, Store, StoreConfig, export};
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -118,7 +118,7 @@ fn open(dir: &std::path::Path) -> Result<Store> {
 }
 
 /// Damaged ranges as `start..end` byte offsets.
-fn ranges(d: &[crate::store::Damage]) -> String {
+fn ranges(d: &[eecpp::store::Damage]) -> String {
     d.iter().map(|d| format!("bytes {}..{}", d.start, d.end)).collect::<Vec<_>>().join(", ")
 }
 
@@ -145,7 +145,7 @@ fn via_api(args: &LogsArgs) -> Result<()> {
                 println!("{body}");
                 return Ok(());
             }
-            let flights: Vec<crate::store::FlightMeta> = serde_json::from_str(&body)?;
+            let flights: Vec<eecpp::store::FlightMeta> = serde_json::from_str(&body)?;
             print_list(&flights);
             Ok(())
         }
@@ -161,7 +161,7 @@ fn via_api(args: &LogsArgs) -> Result<()> {
                     .map_err(|e| anyhow!("cannot write {}: {e}", p.display()))?,
                 None => print!("{body}"),
             }
-            match headers.get(crate::daemon::api::DAMAGED.as_str()).and_then(|v| v.to_str().ok()) {
+            match headers.get(eecpp::daemon::api::DAMAGED.as_str()).and_then(|v| v.to_str().ok()) {
                 Some(ranges) => Err(super::Incomplete(format!(
                     "flight {flight}: its log has damaged byte ranges {ranges}; every intact frame was exported"
                 ))
@@ -176,7 +176,7 @@ fn via_api(args: &LogsArgs) -> Result<()> {
     }
 }
 
-fn print_list(flights: &[crate::store::FlightMeta]) {
+fn print_list(flights: &[eecpp::store::FlightMeta]) {
     println!(
         "{:>6}  {:>20}  {:>9}  {:>9}  {:>10}  {:>9}  note",
         "flight", "started (UTC)", "duration", "samples", "energy kJ", "bytes"
@@ -186,7 +186,7 @@ fn print_list(flights: &[crate::store::FlightMeta]) {
         println!(
             "{:>6}  {:>20}  {:>9}  {:>9}  {:>10.2}  {:>9}  {}{}",
             m.id,
-            crate::store::utc_text(m.started_unix_ms),
+            eecpp::store::utc_text(m.started_unix_ms),
             format!("{}:{:04.1}", (t.duration_s / 60.0).floor(), t.duration_s % 60.0),
             t.samples,
             t.energy_kj,
@@ -206,7 +206,7 @@ fn print_list(flights: &[crate::store::FlightMeta]) {
 }
 
 /// The error for an export that left out a damaged range.
-fn damage_warning(data: &crate::store::FlightData) -> Option<super::Incomplete> {
+fn damage_warning(data: &eecpp::store::FlightData) -> Option<super::Incomplete> {
     let m = &data.meta;
     if m.damaged.is_empty() {
         return None;
@@ -222,7 +222,7 @@ fn damage_warning(data: &crate::store::FlightData) -> Option<super::Incomplete> 
 }
 
 pub fn run(args: &LogsArgs) -> Result<()> {
-    if crate::pull::fleet_store::is_fleet_store(&args.store) {
+    if eecpp::pull::fleet_store::is_fleet_store(&args.store) {
         return run_fleet(args);
     }
     if let Some(d) = &args.drone {
@@ -231,8 +231,8 @@ pub fn run(args: &LogsArgs) -> Result<()> {
     match run_direct(args) {
         Err(e)
             if !matches!(args.command, LogsCommand::Writer { .. } | LogsCommand::Open { .. })
-                && e.downcast_ref::<crate::store::StoreError>()
-                    .is_some_and(|s| matches!(s, crate::store::StoreError::Busy { .. })) =>
+                && e.downcast_ref::<eecpp::store::StoreError>()
+                    .is_some_and(|s| matches!(s, eecpp::store::StoreError::Busy { .. })) =>
         {
             via_api(args)
         }
@@ -243,7 +243,7 @@ pub fn run(args: &LogsArgs) -> Result<()> {
 /// A fleet store: `list` and `report` over every drone (or `--drone`),
 /// the rest on one drone's store.
 fn run_fleet(args: &LogsArgs) -> Result<()> {
-    use crate::pull::fleet_store;
+    use eecpp::pull::fleet_store;
     let all = fleet_store::drones(&args.store).map_err(|e| anyhow!(e))?;
     let chosen: Vec<String> = match &args.drone {
         Some(d) if all.contains(d) => vec![d.clone()],
@@ -276,7 +276,7 @@ fn run_fleet(args: &LogsArgs) -> Result<()> {
             let drones = chosen
                 .iter()
                 .map(|d| {
-                    crate::fleet_report::read_drone(d, &fleet_store::drone_store(&args.store, d))
+                    eecpp::fleet_report::read_drone(d, &fleet_store::drone_store(&args.store, d))
                 })
                 .collect::<std::result::Result<Vec<_>, String>>()
                 .map_err(|e| anyhow!(e))?;
@@ -299,14 +299,14 @@ fn run_fleet(args: &LogsArgs) -> Result<()> {
 }
 
 /// Writes the fleet report: HTML (chart and tables) or the chart alone.
-fn write_report(drones: &[crate::fleet_report::DroneReport], out: &std::path::Path) -> Result<()> {
-    let svg = crate::charts::fleet_chart(drones).map_err(|e| anyhow!("drawing the report: {e}"))?;
+fn write_report(drones: &[eecpp::fleet_report::DroneReport], out: &std::path::Path) -> Result<()> {
+    let svg = eecpp::charts::fleet_chart(drones).map_err(|e| anyhow!("drawing the report: {e}"))?;
     let html = out.extension().is_some_and(|e| e.eq_ignore_ascii_case("html"));
     if html {
-        std::fs::write(out, crate::fleet_report::html(drones, &svg))
+        std::fs::write(out, eecpp::fleet_report::html(drones, &svg))
             .map_err(|e| anyhow!("cannot write {}: {e}", out.display()))
     } else {
-        crate::render::write_picture(out, &svg)
+        eecpp::render::write_picture(out, &svg)
             .map_err(|e| anyhow!("{e} (or .html for the chart with its tables)"))
     }
 }
@@ -319,7 +319,7 @@ fn run_direct(args: &LogsArgs) -> Result<()> {
                 .parent()
                 .and_then(|p| p.file_name())
                 .map_or_else(|| "drone".to_string(), |n| n.to_string_lossy().into_owned());
-            let d = crate::fleet_report::read_drone(&name, &args.store).map_err(|e| anyhow!(e))?;
+            let d = eecpp::fleet_report::read_drone(&name, &args.store).map_err(|e| anyhow!(e))?;
             write_report(&[d], out)
         }
         LogsCommand::List { json } => {
@@ -368,7 +368,7 @@ fn run_direct(args: &LogsArgs) -> Result<()> {
             );
             let svg = power_chart(&title, &data.samples)
                 .map_err(|e| anyhow!("drawing the chart: {e}"))?;
-            crate::render::write_picture(out, &svg)?;
+            eecpp::render::write_picture(out, &svg)?;
             match damage_warning(&data) {
                 Some(w) => Err(w.into()),
                 None => Ok(()),

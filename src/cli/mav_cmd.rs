@@ -2,14 +2,14 @@
 //! autopilot: status, mission upload/download, fly a mission).
 
 use super::runtime;
-use crate::area::LatLon;
-use crate::mav::command::CommandConfig;
-use crate::mav::mission::{TransferConfig, download, upload, upload_mission};
-use crate::mav::{Autopilot, Link, LinkConfig};
-use crate::mission::{Mission, read_qgc_plan, read_wpl};
-use crate::sim::{SimAutopilot, SimConfig};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand};
+use eecpp::area::LatLon;
+use eecpp::mav::command::CommandConfig;
+use eecpp::mav::mission::{TransferConfig, download, upload, upload_mission};
+use eecpp::mav::{Autopilot, Link, LinkConfig};
+use eecpp::mission::{Mission, read_qgc_plan, read_wpl};
+use eecpp::sim::{SimAutopilot, SimConfig};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -114,7 +114,7 @@ pub fn run_sim(args: &SimArgs) -> Result<()> {
 }
 
 fn load_mission(path: &Path) -> Result<Mission> {
-    let text = crate::limited::read_text(path, crate::limited::PLAN_BYTES)
+    let text = eecpp::limited::read_text(path, eecpp::limited::PLAN_BYTES)
         .with_context(|| format!("reading {}", path.display()))?;
     let m = if path.extension().is_some_and(|e| e == "plan") {
         read_qgc_plan(&text)
@@ -136,7 +136,7 @@ async fn up(link: &Link) -> Result<()> {
 }
 
 fn command_name(c: u16) -> &'static str {
-    use crate::mission::cmd;
+    use eecpp::mission::cmd;
     match c {
         cmd::NAV_WAYPOINT => "waypoint",
         cmd::NAV_TAKEOFF => "take-off",
@@ -181,12 +181,12 @@ pub fn run_mav(args: &MavArgs) -> Result<()> {
                 let (firmware, default_speed) = match target.autopilot {
                     // The firmware's own defaults when the mission sets no
                     // speed: ArduCopter WPNAV_SPEED 10 m/s, PX4 MPC_XY_CRUISE 5 m/s.
-                    Autopilot::Px4 => (crate::mission::FIRMWARE_PX4, 5.0),
-                    _ => (crate::mission::FIRMWARE_ARDUPILOT, 10.0),
+                    Autopilot::Px4 => (eecpp::mission::FIRMWARE_PX4, 5.0),
+                    _ => (eecpp::mission::FIRMWARE_ARDUPILOT, 10.0),
                 };
                 let speed_m_s = Mission::speed_from_items(&items).unwrap_or(default_speed);
                 let m = Mission { home, home_alt_m, items: items[skip..].to_vec(), speed_m_s };
-                let text = serde_json::to_string_pretty(&crate::mission::write_qgc_plan_for(
+                let text = serde_json::to_string_pretty(&eecpp::mission::write_qgc_plan_for(
                     &m, firmware,
                 ))?;
                 match out {
@@ -197,17 +197,17 @@ pub fn run_mav(args: &MavArgs) -> Result<()> {
             }
             MavCommand::Fly { mission } => {
                 let m = load_mission(mission)?;
-                let items = crate::mav::mission::items_for(&m, target.autopilot);
+                let items = eecpp::mav::mission::items_for(&m, target.autopilot);
                 let r = upload(&link, &items, &tcfg).await?;
                 println!("uploaded {} items", r.items);
-                let s = crate::mav::start::start_mission(&link, Duration::from_secs(120), &ccfg)
+                let s = eecpp::mav::start::start_mission(&link, Duration::from_secs(120), &ccfg)
                     .await?;
                 println!(
                     "armed (after {} attempt(s), {:.0} s waiting for a position; was in {}); mission started",
                     s.arm_attempts, s.waited_for_position_s, s.mode_before
                 );
                 let first = u16::from(target.autopilot == Autopilot::ArduPilot);
-                let landed = crate::mav::follow::follow(
+                let landed = eecpp::mav::follow::follow(
                     &link,
                     &items,
                     first,

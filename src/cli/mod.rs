@@ -127,5 +127,3 @@ pub fn run() -> ExitCode {
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct Incomplete(pub String);
-
-pub use gen_map::campus_map;

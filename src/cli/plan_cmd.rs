@@ -3,19 +3,19 @@
 
 use super::choices::{AlgoArg, EndArg, SplitArg};
 use super::draw::draw_path;
-use crate::area::{
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use eecpp::area::{
     self, Area, BoundaryRule, CellId, Grid, LatLon, LoadOptions, LocalFrame, Neighbourhood,
 };
-use crate::energy::EnergyModel;
-use crate::mission::{MissionSettings, mission_for_path, turn_points, write_qgc_plan, write_wpl};
-use crate::picture::{DroneLayer, plan_svg};
-use crate::plan::{
+use eecpp::energy::EnergyModel;
+use eecpp::mission::{MissionSettings, mission_for_path, turn_points, write_qgc_plan, write_wpl};
+use eecpp::picture::{DroneLayer, plan_svg};
+use eecpp::plan::{
     Assignment, DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split, plan_fleet,
     solve,
 };
-use crate::render;
-use anyhow::{Context, Result, anyhow, bail};
-use clap::Args;
+use eecpp::render;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -183,7 +183,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
 /// Runs `work`, showing a progress bar on stderr only once it has taken a second.
 fn with_progress<T>(
     len: usize,
-    work: impl FnOnce(&mut dyn FnMut(&crate::plan::Progress)) -> T,
+    work: impl FnOnce(&mut dyn FnMut(&eecpp::plan::Progress)) -> T,
 ) -> T {
     let started = Instant::now();
     let bar = ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::hidden());

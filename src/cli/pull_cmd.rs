@@ -2,12 +2,12 @@
 //! history and calibration) from one drone or a fleet into a fleet store on
 //! the ground, with a progress bar per drone and a summary.
 
-use crate::http_client::{Endpoint, Scheme};
-use crate::pull::fleet_file::{self, Drone};
-use crate::pull::{DroneSummary, Progress, PullOptions, fleet_store, pull_drone};
-use crate::tls_pin::Fingerprint;
 use anyhow::{Result, anyhow, bail};
 use clap::Args;
+use eecpp::http_client::{Endpoint, Scheme};
+use eecpp::pull::fleet_file::{self, Drone};
+use eecpp::pull::{DroneSummary, Progress, PullOptions, fleet_store, pull_drone};
+use eecpp::tls_pin::Fingerprint;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::PathBuf;
 

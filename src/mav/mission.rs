@@ -1,7 +1,7 @@
 //! Mission transfers with the autopilot: their settings, reports and
 //! errors, our items as MISSION_ITEM_INT and back, and upload, download and
 //! clear over the live link (the protocol itself is in
-//! [`super::mission_exchange`]). ArduPilot keeps home at seq 0 (we send a
+//! `mav/mission_exchange.rs`). ArduPilot keeps home at seq 0 (we send a
 //! placeholder it overwrites, and drop it on download); PX4 does not.
 
 use super::exchange::{self, LinkPort};

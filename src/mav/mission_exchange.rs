@@ -17,7 +17,7 @@ use std::time::Duration;
 
 const MISSION: apm::MavMissionType = apm::MavMissionType::MAV_MISSION_TYPE_MISSION;
 
-/// Refusals for want of space retried, one [`NO_SPACE_PAUSE`] apart: right
+/// Refusals for want of space retried, one second apart: right
 /// after boot ArduPilot's mission storage is not ready ("Only 0 items are
 /// supported") and the same upload succeeds seconds later.
 pub const NO_SPACE_RETRIES: u32 = 30;
