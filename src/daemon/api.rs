@@ -2,7 +2,10 @@
 //! `/flights/{id}/samples.csv`, `/flights/{id}/segments.csv`, `/fit`, and
 //! the raw files for `eecpp pull` ([`super::api_files`]): `/flights/{id}/log`,
 //! `/fits.log`, `/calibration`. Control: `POST /replan`, `/assignment`,
-//! `/calibration`. It binds to loopback unless configured otherwise; beyond
+//! `/calibration`; a refusal says why with the status of its kind (409 not
+//! now, 422 invalid, 502 the autopilot refused, 500 the daemon failed; 503
+//! busy, 504 no answer in time — see `policy::PolicyError`). It binds to
+//! loopback unless configured otherwise; beyond
 //! loopback the config must name a bearer token and the API is served over
 //! TLS ([`super::api_tls`]). When a token is set every request must carry
 //! it (`Authorization: Bearer …`), or gets 401; a read-only token

@@ -98,7 +98,7 @@ impl Exchange for CommandExchange {
     }
 
     fn on_message(&mut self, inc: &Incoming) -> CommandStep {
-        if inc.header.system_id as u8 != self.target.system {
+        if !inc.from_system(self.target.system) {
             return Step::Keep;
         }
         if self.refused.is_some() {

@@ -3,6 +3,7 @@
 //! and a wait with nothing in the inbox is a timeout. No socket, no clock,
 //! the same result on every run.
 #![allow(deprecated)] // MISSION_REQUEST, as ArduCopter sends it
+#![allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // test data
 
 use super::command::{CommandConfig, CommandError, CommandExchange};
 use super::exchange::{self, Exchange, Port, Step};

@@ -145,6 +145,7 @@ impl Serialize for FlightMode {
 }
 
 #[cfg(test)]
+#[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // test data
 mod tests {
     use super::*;
 

@@ -103,6 +103,13 @@ pub struct Incoming {
     pub msg: MavMessage,
 }
 
+impl Incoming {
+    /// Whether it comes from system `id`.
+    pub fn from_system(&self, id: u8) -> bool {
+        self.header.system_id == u32::from(id)
+    }
+}
+
 /// Link counters.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct LinkStats {
@@ -400,7 +407,8 @@ async fn read_loop(inner: Arc<Inner>, conn: Arc<Conn>, last_heard: Arc<std::sync
         match conn.recv().await {
             Ok((header, msg)) => {
                 inner.received.fetch_add(1, Ordering::Relaxed);
-                let system = header.system_id as u8;
+                // MAVLink 2 allows ids beyond 255; no autopilot uses them.
+                let system = u8::try_from(header.system_id).unwrap_or(0);
                 let component = header.component_id;
                 let mut is_hb = false;
                 let mut was = LinkState::Up;

@@ -64,7 +64,8 @@ pub enum TransferError {
 /// Our item as MISSION_ITEM_INT (positions in GLOBAL_RELATIVE_ALT_INT, as
 /// the autopilots expect in MISSION_ITEM_INT even though the dialect now
 /// calls the `_INT` frames deprecated synonyms).
-#[allow(deprecated)]
+// MAVLink's own widths: parameters and altitude are f32, degrees × 1e7 fit i32.
+#[allow(deprecated, clippy::cast_possible_truncation)]
 pub fn to_item_int(it: &MissionItem, seq: u16, t: &Target) -> apm::MISSION_ITEM_INT_DATA {
     let frame = match it.frame {
         frame::GLOBAL_RELATIVE_ALT => apm::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,

@@ -29,7 +29,7 @@ fn result_name(r: apm::MavMissionResult) -> String {
 
 /// The mission-protocol message in `inc`, if it comes from the target.
 fn from_target<'m>(inc: &'m Incoming, t: &Target) -> Option<&'m MavMessage> {
-    (inc.header.system_id as u8 == t.system).then_some(&inc.msg)
+    (inc.from_system(t.system)).then_some(&inc.msg)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

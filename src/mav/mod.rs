@@ -2,6 +2,8 @@
 //! `mavlink` crate (MAVLink 2, ardupilotmega + common), async on tokio:
 //! connection strings, the supervised link with heartbeat and telemetry,
 //! the mission transfer protocol and commands.
+// Protocol fields are narrow (u8 ids, u16 counts): every narrowing is checked.
+#![deny(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
 
 mod address;
 pub mod command;

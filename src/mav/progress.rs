@@ -51,7 +51,7 @@ impl MissionProgress {
 
     /// Sequence numbers of the navigation items, in order.
     pub fn nav_items(&self) -> Vec<u16> {
-        (self.first..self.commands.len() as u16)
+        (self.first..u16::try_from(self.commands.len()).unwrap_or(u16::MAX))
             .filter(|&s| is_nav(self.commands[s as usize]))
             .collect()
     }
@@ -88,7 +88,7 @@ impl MissionProgress {
 
     fn pass_until(&mut self, end: u16, reported: Option<u16>) -> Vec<Passed> {
         let mut out = Vec::new();
-        let end = end.min(self.commands.len() as u16);
+        let end = end.min(u16::try_from(self.commands.len()).unwrap_or(u16::MAX));
         while self.next < end {
             let seq = self.next;
             let command = self.commands[seq as usize];
@@ -116,6 +116,7 @@ impl MissionProgress {
 }
 
 #[cfg(test)]
+#[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // test data
 mod tests {
     use super::*;
     use crate::area::LatLon;

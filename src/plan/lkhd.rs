@@ -2,7 +2,8 @@
 //! every move evaluation (the paper's §IV-D, done properly: the reference
 //! scored moves by distance and only checked energy on acceptance).
 //!
-//! Moves: 2-opt, Or-opt (segments of 1–3 cells, both orientations) and a
+//! Moves: 2-opt, Or-opt (segments of 1 to `or_opt_max` cells, 8 by
+//! default, both orientations) and a
 //! sequential 3-opt (segment exchange with and without reversals), all tried
 //! against candidate lists with don't-look bits, all evaluated in O(1) by
 //! [`Tour::evaluate`]. Between descents a seeded, local double-bridge kick

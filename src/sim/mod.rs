@@ -5,8 +5,13 @@
 //! legacy MISSION_REQUEST and home at seq 0, arming refused until the
 //! position estimate is ready, MISSION_START needed to take off, no
 //! MISSION_ITEM_REACHED for a final LAND, disarm on touchdown, one client
-//! served per port. Optional packet loss and reordering; a pause switch to
-//! play a frozen autopilot. Its power draw follows a ground-truth energy
+//! served per port (several ports: the daemon on one, a ground station on
+//! another, messages routed between them), ground stations' requests
+//! (REQUEST_DATA_STREAM by stream group, REQUEST_MESSAGE, parameters,
+//! legacy MISSION_ITEM) answered as ArduCopter answers them, and PX4's
+//! flavour (`--px4`: its modes and streams, take-off on AUTO.MISSION).
+//! Optional packet loss and reordering; a pause switch to play a frozen
+//! autopilot. Its power draw follows a ground-truth energy
 //! model and drives a simulated ADC ([`SimAutopilot::adc_signal`]), so the
 //! daemon can be tested end to end — in accelerated time via `time_scale`.
 
