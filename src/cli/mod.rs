@@ -74,10 +74,12 @@ fn init_logging(default: &str) {
     let filter = EnvFilter::try_from_env("EECPP_LOG").unwrap_or_else(|_| EnvFilter::new(default));
     let journal = std::env::var_os("JOURNAL_STREAM").is_some();
     let b = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    // Colours only for a person at a terminal, never into a file or pipe.
+    let colour = std::io::IsTerminal::is_terminal(&std::io::stderr());
     let _ = if journal {
         b.with_ansi(false).without_time().with_target(false).try_init()
     } else {
-        b.with_target(false).try_init()
+        b.with_ansi(colour).with_target(false).try_init()
     };
 }
 

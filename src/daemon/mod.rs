@@ -35,24 +35,21 @@ pub mod reserve;
 pub mod resume;
 pub mod segmenter;
 pub mod shared;
+mod startup;
 mod tasks;
 pub mod vertical;
 pub mod voltage;
 pub mod watchdog;
 
-use crate::sense::{MissingAdc, SourceMode};
 pub use config::{ClockSource, DaemonConfig, ReserveAction};
 
-/// How long a daemon with `source = "ads1115"` waits for the ADC's first scan.
-const ADC_START_WAIT: Duration = Duration::from_secs(2);
 pub use ingest::EnergyStatus;
 pub use reports::PolicyStatus;
 
 use crate::clock::Clock;
-use crate::energy::EnergyModel;
-use crate::mav::{Link, LinkConfig};
+use crate::mav::Link;
 use crate::sense::{Sampler, SamplerStats};
-use crate::store::{FlightMeta, SegmentRecord, Store, StoreConfig};
+use crate::store::{FlightMeta, Store};
 use embedded_hal::i2c::I2c;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -93,51 +90,6 @@ pub struct Daemon {
     sampler: Option<Sampler>,
 }
 
-/// Segments of the most recent `flights` flights, oldest first.
-fn recent_segments(store: &Store, flights: usize) -> Vec<(u64, SegmentRecord)> {
-    let all = store.flights().unwrap_or_default();
-    let mut out = Vec::new();
-    for m in all.iter().skip(all.len().saturating_sub(flights.saturating_sub(1))) {
-        match store.read_flight(m.id) {
-            Ok(d) => out.extend(d.segments.into_iter().map(|s| (m.id, s))),
-            Err(e) => tracing::warn!("flight {}: segments not read: {e}", m.id),
-        }
-    }
-    out
-}
-
-/// The model to start with: the last adopted fit, or the config's.
-/// With `model.resume`, the newer of the last fit the daemon adopted and
-/// the last calibration applied (`calibration.json`); else the config's.
-fn starting_model(cfg: &DaemonConfig, store: &Store) -> (EnergyModel, String) {
-    if !cfg.model.resume {
-        return (cfg.model(), "config".to_string());
-    }
-    let mut best: Option<(u64, EnergyModel, String)> = None;
-    if let Ok(fits) = store.fits()
-        && let Some(f) = fits.iter().rev().find(|f| f.adopted)
-        && let Ok(m) = EnergyModel::new(f.lambda_kj_per_m, f.gamma_kj_per_deg)
-    {
-        best = Some((f.unix_ms, m, format!("last adopted fit ({} legs)", f.segments)));
-    }
-    let path = crate::calib::applied::path_for(&cfg.store.dir);
-    match crate::calib::applied::AppliedCalibration::load(&path) {
-        Ok(Some(c)) => {
-            if best.as_ref().is_none_or(|b| c.unix_ms > b.0)
-                && let Ok(m) = EnergyModel::new(c.lambda_kj_per_m, c.gamma_kj_per_deg)
-            {
-                best = Some((c.unix_ms, m, format!("calibration of flights {:?}", c.flights)));
-            }
-        }
-        Ok(None) => {}
-        Err(e) => tracing::warn!("ignoring the applied calibration: {e}"),
-    }
-    match best {
-        Some((_, m, why)) => (m, why),
-        None => (cfg.model(), "config".to_string()),
-    }
-}
-
 impl Daemon {
     /// Opens the store, starts the link, the sampler (with `open_bus`, polled
     /// every `poll`), the ingest thread and every task, and binds the API.
@@ -155,85 +107,16 @@ impl Daemon {
         cfg.validate().map_err(|e| e.to_string())?;
         let token = cfg.api_token()?;
         let read_token = cfg.api_read_token()?;
-        let api_tls = if cfg.api.enabled && cfg.api_tls() {
-            let (cert, key, ours) = cfg.api_tls_files();
-            let tls = api_tls::load_or_make(&cert, &key, ours)?;
-            if tls.made {
-                tracing::info!(cert = %cert.display(), fingerprint = %tls.fingerprint, "control API: made a self-signed certificate");
-            }
-            Some(tls)
-        } else {
-            None
-        };
-        let mut sc = StoreConfig::new(&cfg.store.dir);
-        sc.max_flights = (cfg.store.max_flights > 0).then_some(cfg.store.max_flights);
-        sc.max_bytes = (cfg.store.max_mib > 0).then_some(cfg.store.max_mib << 20);
-        sc.flush_interval = Duration::from_millis(cfg.store.flush_interval_ms);
-        // A flight the last daemon left open while the vehicle flew.
-        let state_path = resume::path_for(&cfg.store.dir);
-        let kept = match resume::FlightState::load(&state_path) {
-            Ok(s) => s,
-            Err(e) => {
-                tracing::warn!("{e}");
-                None
-            }
-        };
-        sc.keep_open = kept.as_ref().map(|s| s.flight);
-        let (store, report) = Store::open(sc)
-            .map_err(|e| format!("the energy store {}: {e}", cfg.store.dir.display()))?;
-        let resume = kept.filter(|s| report.kept_open == Some(s.flight));
-        match &resume {
-            Some(s) => tracing::info!(
-                "flight {} was left open by the last daemon: carrying on with it if the vehicle still flies it",
-                s.flight
-            ),
-            None => resume::forget(&state_path),
-        }
-        if !report.recovered.is_empty() {
-            tracing::warn!(
-                "closed interrupted flight(s) {:?} from their samples",
-                report.recovered
-            );
-        }
-        if report.index_rebuilt {
-            tracing::warn!("the store index would not open; rebuilt it from the flight logs");
-        }
-        for w in &report.warnings {
-            tracing::warn!("store: {w}");
-        }
-        for u in &report.unreadable {
-            tracing::warn!(
-                "store: {} cannot be read ({}); left untouched, its id is not reused",
-                u.file.display(),
-                u.reason
-            );
-        }
-        for id in &report.damaged {
-            tracing::warn!("store: flight {id} has damaged ranges (read past; intact frames kept)");
-        }
-        if !report.fits_damaged.is_empty() {
-            tracing::warn!(
-                "store: fits.log has {} damaged range(s) (read past; intact fits kept)",
-                report.fits_damaged.len()
-            );
-        }
-        if !report.torn_kept.is_empty() {
-            tracing::warn!(
-                "store: cut {} bytes of torn tails, kept in {:?}",
-                report.truncated_bytes,
-                report.torn_kept
-            );
-        }
-        let store = Arc::new(store);
-        let (model, model_source) = starting_model(&cfg, &store);
-        let history = recent_segments(&store, cfg.fit.window_flights);
+        let api_tls = startup::api_tls(&cfg)?;
+        let (store, resume) = startup::open_store(&cfg)?;
+        let (model, model_source) = startup::starting_model(&cfg, &store);
+        let history = startup::recent_segments(&store, cfg.fit.window_flights);
         tracing::info!(
             "model λ = {} kJ/m, γ = {} kJ/deg ({model_source}); {} legs of earlier flights in the fit window",
             model.lambda_kj_per_m,
             model.gamma_kj_per_deg,
             history.len()
         );
-
         // With `link.clock = "autopilot"` everything is timed by the autopilot's clock.
         let (clock, autopilot_clock): (Arc<dyn Clock>, _) = match cfg.link.clock {
             ClockSource::System => (clock, None),
@@ -242,83 +125,13 @@ impl Daemon {
                 (c.clone(), Some(c))
             }
         };
-
-        // The ADC first: with `source = "ads1115"` and `missing_adc = "refuse"`
-        // a daemon without it does not start.
-        let mut mode = cfg.sense.source;
-        let mut sampler = match mode {
-            SourceMode::Autopilot => None,
-            _ => Some(
-                Sampler::spawn(open_bus, cfg.sense.clone(), clock.clone(), poll)
-                    .map_err(|e| format!("cannot start the sampler thread: {e}"))?,
-            ),
-        };
-        if mode == SourceMode::Ads1115
-            && let Some(s) = &sampler
-        {
-            let t0 = Instant::now();
-            while s.stats.scans.load(std::sync::atomic::Ordering::Relaxed) == 0
-                && t0.elapsed() < ADC_START_WAIT
-            {
-                tokio::time::sleep(Duration::from_millis(20)).await;
-            }
-            if s.stats.scans.load(std::sync::atomic::Ordering::Relaxed) == 0 {
-                let fault = s.stats.report().last_fault.unwrap_or_else(|| "no answer".into());
-                let what = format!(
-                    "sense.source = \"ads1115\" but the ADS1115 at {:#04x} on {} does not answer: {fault}",
-                    cfg.sense.address, cfg.sense.bus
-                );
-                match cfg.sense.missing_adc {
-                    MissingAdc::Refuse => {
-                        if let Some(s) = sampler.take() {
-                            let _ = tokio::task::spawn_blocking(move || s.stop()).await;
-                        }
-                        return Err(format!(
-                            "{what}; not starting (set sense.missing_adc = \"fallback\" or sense.source = \"auto\" to use the autopilot's battery monitor instead)"
-                        ));
-                    }
-                    MissingAdc::Fallback => {
-                        tracing::warn!(
-                            "{what}; using the autopilot's battery monitor until it does"
-                        );
-                        mode = SourceMode::Auto;
-                    }
-                }
-            }
-        }
+        let (mut sampler, mode) =
+            startup::start_sampler(&cfg, open_bus, clock.clone(), poll).await?;
         let scans = sampler.as_mut().map(|s| s.take_receiver());
         let sampler_stats = sampler.as_ref().map_or_else(Default::default, |s| s.stats.clone());
-
-        let mut lc = LinkConfig::new(&cfg.link.address);
-        lc.heartbeat_timeout = Duration::from_secs_f64(cfg.link.heartbeat_timeout_s);
-        lc.component_id = cfg.link.component_id;
-        lc.our_battery_id = cfg.gcs.battery_id;
-        lc.autopilot_clock = autopilot_clock;
-        let link = Link::start(lc).map_err(|m| format!("link.address: {m}"))?;
-
-        let api_listener = if cfg.api.enabled {
-            let l = tokio::net::TcpListener::bind(&cfg.api.bind)
-                .await
-                .map_err(|e| format!("api.bind {}: {e}", cfg.api.bind))?;
-            Some(l)
-        } else {
-            None
-        };
-        let api_addr = api_listener.as_ref().and_then(|l| l.local_addr().ok());
-        if let Some(mut a) = api_addr
-            && let Err(e) = {
-                if a.ip().is_unspecified() {
-                    a.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
-                }
-                match &api_tls {
-                    Some(t) => store
-                        .note_holder_api(&format!("https://{a}"), Some(&t.fingerprint.to_string())),
-                    None => store.note_holder_api(&format!("http://{a}"), None),
-                }
-            }
-        {
-            tracing::warn!("cannot note the API's address in the store's lock file: {e}");
-        }
+        let link = startup::start_link(&cfg, autopilot_clock)?;
+        let (api_listener, api_addr) =
+            startup::bind_api(&cfg, &store, api_tls.as_ref().map(|t| &t.fingerprint)).await?;
 
         let (stop, stop_rx) = watch::channel(false);
         let shutdown = Shutdown(stop_rx);

@@ -104,6 +104,6 @@ async fn a_daemon_restart_in_flight_carries_on_with_the_same_flight() {
     assert_eq!(report["covered_cells"].as_u64().unwrap() as usize, a.region.len(), "{report}");
     let (covered, missed) = covered_by_track(&obs, &a, 5.0);
     assert!(missed.is_empty(), "{covered} covered; missed {missed:?}");
-    assert!(daemon.log_text().contains("carrying on with flight 1"), "{}", daemon.log_text());
+    assert!(daemon.log_text().contains("flight resumed flight=1"), "{}", daemon.log_text());
     let _ = std::fs::remove_dir_all(&dir);
 }
