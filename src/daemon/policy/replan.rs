@@ -3,6 +3,24 @@
 
 use super::*;
 
+/// Where the vehicle is, in a state to be replanned.
+pub(super) struct Situation {
+    /// Where the new plan starts: the kept waypoints end there.
+    pub anchor: Anchor,
+    /// The vehicle's position in the assignment's local frame, m.
+    pub vehicle: (f64, f64),
+    pub autopilot: Autopilot,
+}
+
+/// A planned, checked rest of the flight.
+pub(super) struct Continuation {
+    /// The whole mission to upload: the kept items, then the new path.
+    pub items: Vec<MissionItem>,
+    /// The energy to finish by the model, kJ.
+    pub predicted_kj: f64,
+    pub plan_ms: f64,
+}
+
 impl Policy {
     pub(super) fn solve_options(&self, cells: usize) -> SolveOptions {
         let r = &self.p.cfg.replan;
@@ -20,11 +38,7 @@ impl Policy {
 
     /// Where the vehicle is and what it is flying to, checked for a replan
     /// (`held`: the daemon itself has it holding position for an upload).
-    pub(super) fn situation(
-        &self,
-        a: &Assignment,
-        held: bool,
-    ) -> Result<(Anchor, (f64, f64), Autopilot), PolicyError> {
+    pub(super) fn situation(&self, a: &Assignment, held: bool) -> Result<Situation, PolicyError> {
         let t = self.telemetry();
         let km = self.p.mission.borrow().clone();
         let ready = decide::replan_readiness(&decide::Readiness {
@@ -41,7 +55,7 @@ impl Policy {
         let anchor = continuation::anchor(a, &km.items, ready.current_item, vehicle)
             .map_err(PolicyError::NotNow)?;
         let autopilot = ready.autopilot;
-        Ok((anchor, vehicle, autopilot))
+        Ok(Situation { anchor, vehicle, autopilot })
     }
 
     /// Plans the rest of the flight over `targets` from the anchor; returns
@@ -52,7 +66,7 @@ impl Policy {
         anchor: &Anchor,
         vehicle: (f64, f64),
         targets: Vec<CellId>,
-    ) -> Result<(Vec<MissionItem>, f64, f64), PolicyError> {
+    ) -> Result<Continuation, PolicyError> {
         let opts = self.solve_options(targets.len());
         let model = self.st.model;
         let (a2, an) = (a.clone(), anchor.clone());
@@ -96,7 +110,7 @@ impl Policy {
         let behind = self.behind_vehicle(&items, a);
         let down = self.vertical.terms(&model).landing_kj_per_m;
         let predicted = reserve::predict_kj(&model, down, behind, vehicle, &wps, home_local, alt);
-        Ok((new, predicted, plan_ms))
+        Ok(Continuation { items: new, predicted_kj: predicted, plan_ms })
     }
 
     /// The waypoint behind the vehicle on its present leg (local), if known.
@@ -185,7 +199,7 @@ impl Policy {
         let mut outcome =
             Err(PolicyError::NotNow("the vehicle kept moving past the planned start".into()));
         for _ in 0..3 {
-            let (anchor, vehicle, autopilot) = match self.situation(&a, held) {
+            let Situation { anchor, vehicle, autopilot } = match self.situation(&a, held) {
                 Ok(s) => s,
                 Err(e) => {
                     outcome = Err(e);
@@ -193,7 +207,7 @@ impl Policy {
                 }
             };
             let targets = self.targets(&a, &anchor, vehicle);
-            let (items, predicted, plan_ms) =
+            let Continuation { items, predicted_kj: predicted, plan_ms } =
                 match self.plan(&a, &anchor, vehicle, targets.clone()).await {
                     Ok(p) => p,
                     Err(e) => {

@@ -93,7 +93,7 @@ impl Policy {
             .as_ref()
             .map(|(_, a, _)| a.clone())
             .ok_or_else(|| PolicyError::NotNow("no assignment to drop cells from".into()))?;
-        let (anchor, vehicle, autopilot) = self.situation(&a, false)?;
+        let replan::Situation { anchor, vehicle, autopilot } = self.situation(&a, false)?;
         let mut targets = self.targets(&a, &anchor, vehicle);
         let home = a.grid.centre_m(a.home);
         targets.sort_by(|&x, &y| {
@@ -106,7 +106,8 @@ impl Policy {
         let n = targets.len();
         let fits = |pred: f64, s: &Self| s.reserve_check(pred).ok;
         // Dropping all of them: straight home from the anchor.
-        let (m_all, p_all, _) = self.plan(&a, &anchor, vehicle, Vec::new()).await?;
+        let all = self.plan(&a, &anchor, vehicle, Vec::new()).await?;
+        let (m_all, p_all) = (all.items, all.predicted_kj);
         if !fits(p_all, self) {
             return Err(PolicyError::Planner(
                 "even flying straight home does not keep the reserve".into(),
@@ -119,8 +120,8 @@ impl Policy {
             let mid = (lo + hi) / 2;
             let keep = targets[mid..].to_vec();
             match self.plan(&a, &anchor, vehicle, keep).await {
-                Ok((m, p, _)) if fits(p, self) => {
-                    best = (m, p, mid);
+                Ok(c) if fits(c.predicted_kj, self) => {
+                    best = (c.items, c.predicted_kj, mid);
                     hi = mid;
                 }
                 _ => lo = mid,
