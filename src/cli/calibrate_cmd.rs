@@ -220,7 +220,7 @@ fn load_flights(src: &SourceArgs) -> Result<Vec<(u64, Vec<SegmentRecord>)>> {
             Ok(out)
         }
         Err(StoreError::Busy { .. }) => {
-            let api = super::daemon_cmd::fallback_client(&src.store)?;
+            let api = super::api_cmds::fallback_client(&src.store)?;
             eprintln!(
                 "note: the daemon holds {}; asking its API at {}",
                 src.store.display(),

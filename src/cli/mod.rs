@@ -2,6 +2,7 @@
 //! the work happens in the library modules.
 
 mod api_client;
+mod api_cmds;
 mod api_replies;
 mod calibrate_cmd;
 mod choices;
@@ -48,11 +49,11 @@ pub enum Command {
     /// After landing: copy every closed flight from drones into a fleet store on the ground.
     Pull(pull_cmd::PullArgs),
     /// Ask a running daemon how it is doing.
-    Status(daemon_cmd::StatusArgs),
+    Status(api_cmds::StatusArgs),
     /// Ask a running daemon to replan the remaining cells now.
-    Replan(daemon_cmd::StatusArgs),
+    Replan(api_cmds::StatusArgs),
     /// Give a running daemon its drone's assignment (`drone-<k>.assignment.json` from `plan --out`).
-    Assign(daemon_cmd::AssignArgs),
+    Assign(api_cmds::AssignArgs),
     /// Calibration flights: plan the paper's patterns, fly them, fit λ and γ, plot.
     Calibrate(calibrate_cmd::CalibrateArgs),
 }
@@ -99,9 +100,9 @@ pub fn run() -> ExitCode {
         Command::Daemon(args) => daemon_cmd::run_daemon(&args),
         Command::Simulate(args) => daemon_cmd::run_simulate(&args),
         Command::Pull(args) => pull_cmd::run(&args),
-        Command::Status(args) => daemon_cmd::run_status(&args),
-        Command::Replan(args) => daemon_cmd::run_replan(&args),
-        Command::Assign(args) => daemon_cmd::run_assign(&args),
+        Command::Status(args) => api_cmds::run_status(&args),
+        Command::Replan(args) => api_cmds::run_replan(&args),
+        Command::Assign(args) => api_cmds::run_assign(&args),
         Command::Calibrate(args) => calibrate_cmd::run(&args),
     };
     match result {
