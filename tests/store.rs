@@ -35,22 +35,6 @@ fn open(dir: &Path) -> Store {
     Store::open(StoreConfig::new(dir)).expect("store opens").0
 }
 
-/// Opens a store this test just dropped. A child process another test of
-/// this binary spawns at that moment holds a copy of every descriptor
-/// until its exec closes them — the store's lock file with its lock too —
-/// so a Busy for a few milliseconds is that, not a holder: wait it out.
-fn reopen(cfg: StoreConfig) -> (Store, eecpp::store::OpenReport) {
-    let t0 = std::time::Instant::now();
-    loop {
-        match Store::open(cfg.clone()) {
-            Err(StoreError::Busy { .. }) if t0.elapsed() < std::time::Duration::from_secs(2) => {
-                std::thread::sleep(std::time::Duration::from_millis(5))
-            }
-            r => return r.expect("the store reopens"),
-        }
-    }
-}
-
 #[test]
 fn thirty_minute_flight_round_trips_exactly() {
     let dir = temp_dir("long");
@@ -115,7 +99,7 @@ fn torn_tail_and_unclosed_flight_are_repaired() {
     let mut f = std::fs::OpenOptions::new().append(true).open(&path).unwrap();
     f.write_all(&[2, 200, 0, 0, 0, 1, 2, 3]).unwrap();
     drop(f);
-    let (store, report) = reopen(StoreConfig::new(&dir));
+    let (store, report) = Store::open(StoreConfig::new(&dir)).unwrap();
     assert_eq!(report.recovered, vec![id]);
     assert_eq!(report.truncated_bytes, 8);
     let m = &store.flights().unwrap()[0];
@@ -123,7 +107,7 @@ fn torn_tail_and_unclosed_flight_are_repaired() {
     assert_eq!(m.totals.unwrap(), durable);
     // Reopening again changes nothing.
     drop(store);
-    let (store, report) = reopen(StoreConfig::new(&dir));
+    let (store, report) = Store::open(StoreConfig::new(&dir)).unwrap();
     assert!(report.recovered.is_empty() && report.truncated_bytes == 0);
     assert_eq!(store.read_flight(id).unwrap().samples.len(), 5000);
 }
@@ -157,7 +141,7 @@ fn a_broken_index_is_rebuilt_from_the_logs() {
     for e in walk(&dir.join("index")) {
         std::fs::write(&e, b"garbage that is not a sled database").unwrap();
     }
-    let (store, report) = reopen(StoreConfig::new(&dir));
+    let (store, report) = Store::open(StoreConfig::new(&dir)).unwrap();
     assert!(report.index_rebuilt, "{report:?}");
     assert_eq!(store.flights().unwrap(), before);
     assert_eq!(store.fits().unwrap().len(), 1);
@@ -204,18 +188,9 @@ fn refusals_are_clear() {
     assert!(matches!(e, StoreError::Busy { .. }), "{e}");
     assert!(e.to_string().contains("in use by another process"));
     drop(first);
-    // A store written by a newer build (a moment's Busy is a spawned child's
-    // copy of the lock, see `reopen`).
+    // A store written by a newer build.
     std::fs::write(dir.join("store.json"), r#"{"schema": 7}"#).unwrap();
-    let t0 = std::time::Instant::now();
-    let e = loop {
-        match Store::open(StoreConfig::new(&dir)).err().unwrap() {
-            StoreError::Busy { .. } if t0.elapsed() < std::time::Duration::from_secs(2) => {
-                std::thread::sleep(std::time::Duration::from_millis(5))
-            }
-            e => break e,
-        }
-    };
+    let e = Store::open(StoreConfig::new(&dir)).err().unwrap();
     assert!(e.to_string().contains("newer eecpp (schema 7"), "{e}");
     // A path that cannot be a directory.
     let file = std::env::temp_dir().join(format!("eecpp-store-file-{}", std::process::id()));

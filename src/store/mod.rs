@@ -52,6 +52,9 @@ const FIT_KIND: u8 = 1;
 /// Version of the store layout (`store.json`, index contents).
 pub const SCHEMA: u32 = 1;
 
+/// How long a held lock is waited for before the store counts as busy.
+const LOCK_PATIENCE: Duration = Duration::from_millis(500);
+
 /// Why the store cannot do what was asked.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -209,11 +212,20 @@ impl Store {
             .write(true)
             .open(dir.join("store.lock"))
             .map_err(not_writable)?;
-        match lock.try_lock() {
-            // Whatever an earlier holder recorded there is stale now.
-            Ok(()) => lock.set_len(0).map_err(not_writable)?,
-            Err(std::fs::TryLockError::WouldBlock) => return Err(StoreError::Busy { dir }),
-            Err(std::fs::TryLockError::Error(e)) => return Err(not_writable(e)),
+        // A lock released a moment ago may still be held for a moment: a
+        // child process spawned at that instant keeps a copy of every
+        // descriptor until its exec closes them. Only a holder that stays is one.
+        let waited = std::time::Instant::now();
+        loop {
+            match lock.try_lock() {
+                // Whatever an earlier holder recorded there is stale now.
+                Ok(()) => break lock.set_len(0).map_err(not_writable)?,
+                Err(std::fs::TryLockError::WouldBlock) if waited.elapsed() < LOCK_PATIENCE => {
+                    std::thread::sleep(Duration::from_millis(10))
+                }
+                Err(std::fs::TryLockError::WouldBlock) => return Err(StoreError::Busy { dir }),
+                Err(std::fs::TryLockError::Error(e)) => return Err(not_writable(e)),
+            }
         }
         repair::check_schema(&dir)?;
         let mut report = OpenReport::default();
