@@ -127,7 +127,12 @@ pub async fn run(p: MonitorParts) {
         tokio::select! {
             _ = shutdown.wait() => break,
             r = rx.recv() => match r {
-                Ok(inc) => m.on_message(inc.header.system_id as u8, inc.header.component_id, &inc.msg),
+                // Ids beyond 255 (MAVLink 2) are no vehicle of ours, as the link reads them.
+                Ok(inc) => m.on_message(
+                    u8::try_from(inc.header.system_id).unwrap_or(0),
+                    inc.header.component_id,
+                    &inc.msg,
+                ),
                 Err(broadcast::error::RecvError::Lagged(n)) => {
                     tracing::warn!("flight monitor fell {n} messages behind; legs restart at the next waypoint");
                     let _ = m.p.to_ingest.send(ToIngest::LeftMission);

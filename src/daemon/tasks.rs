@@ -16,7 +16,9 @@ pub struct Tasks {
 }
 
 /// Held by a thread; dropping it (the thread ended, or unwound) tells [`Tasks`].
-pub struct ThreadEnd(#[allow(dead_code)] oneshot::Sender<()>);
+pub struct ThreadEnd {
+    _signal: oneshot::Sender<()>,
+}
 
 impl Tasks {
     pub fn spawn(&mut self, name: &'static str, task: impl Future<Output = ()> + Send + 'static) {
@@ -30,7 +32,7 @@ impl Tasks {
         self.spawn(name, async move {
             let _ = rx.await;
         });
-        ThreadEnd(tx)
+        ThreadEnd { _signal: tx }
     }
 
     /// The name of the next task to end, and how (None when none is left).

@@ -176,13 +176,19 @@ pub async fn run(p: PolicyParts) {
     let mut telemetry = pol.p.link.telemetry();
     let mut tick = tokio::time::interval(Duration::from_secs(1));
     let mut shutdown = pol.p.shutdown.clone();
+    // Without the control API nobody sends requests: a closed channel is
+    // always ready, so its branch is switched off rather than polled.
+    let mut requests_open = true;
     loop {
         let event = tokio::select! {
             _ = shutdown.wait() => Event::Shutdown,
             m = pol.p.from_ingest.recv() => m.map_or(Event::InputsClosed, Event::Ingest),
-            r = pol.p.requests.recv() => match r {
+            r = pol.p.requests.recv(), if requests_open => match r {
                 Some(r) => Event::Request(r),
-                None => continue,
+                None => {
+                    requests_open = false;
+                    continue;
+                }
             },
             c = telemetry.changed() => match c {
                 Ok(()) => Event::Telemetry(Box::new(telemetry.borrow_and_update().clone())),
