@@ -1,0 +1,245 @@
+//! The A* searches behind the link oracle: the bounded cheapest-cost search,
+//! the per-first-heading variant search, and the open-ground shortcuts that
+//! need none.
+
+use super::scratch::{NO_PARENT, fbits};
+use super::{LinkOracle, MAX_VARIANTS, Variant, Variants, dominates};
+use crate::area::{CellId, Dir};
+use std::cmp::Reverse;
+
+impl LinkOracle<'_> {
+    /// The cheapest path cost from `a` to `b` if at most `budget`: A* from
+    /// all first steps at once, stopping at the first arrival.
+    pub(super) fn cheapest_search(&mut self, a: CellId, b: CellId, budget: f64) -> Option<f64> {
+        self.stats.searches += 1;
+        self.scratch.reset();
+        let (tr, tc) = self.rc[b as usize];
+        let (lb_cell, diag_extra) = (self.lb_per_cell, self.diag_extra);
+        let h = |rc: (u32, u32)| {
+            let dr = f64::from(rc.0.abs_diff(tr));
+            let dc = f64::from(rc.1.abs_diff(tc));
+            lb_cell * (dr.max(dc) + diag_extra * dr.min(dc))
+        };
+        let moves = self.moves[a as usize];
+        for k in 0..8usize {
+            if moves & (1 << k) != 0 {
+                let nc = (i64::from(a) + self.offsets[k]) as CellId;
+                let g = self.step_cost[k];
+                let f = g + h(self.rc[nc as usize]);
+                let st = nc * 8 + k as u32;
+                if f <= budget && self.scratch.relax(st, g, NO_PARENT) {
+                    self.scratch.heap.push(Reverse((fbits(f), st)));
+                }
+            }
+        }
+        while let Some(Reverse((_, s))) = self.scratch.heap.pop() {
+            if self.scratch.is_closed(s) {
+                continue;
+            }
+            let g = self.scratch.close(s);
+            self.stats.pops += 1;
+            let cell = s / 8;
+            if cell == b {
+                return Some(g);
+            }
+            let d = Dir::from_index((s % 8) as usize);
+            let moves = self.moves[cell as usize];
+            for k in 0..8usize {
+                if moves & (1 << k) == 0 {
+                    continue;
+                }
+                let nc = (i64::from(cell) + self.offsets[k]) as CellId;
+                let ng = g + self.step_cost[k] + self.turns.between(d, Dir::from_index(k));
+                let nf = ng + h(self.rc[nc as usize]);
+                if nf > budget {
+                    continue;
+                }
+                let ns = nc * 8 + k as u32;
+                if self.scratch.relax(ns, ng, s) {
+                    self.scratch.heap.push(Reverse((fbits(nf), ns)));
+                }
+            }
+        }
+        None
+    }
+
+    fn heuristic(&self, c: CellId, target: CellId) -> f64 {
+        self.lb_per_cell * self.octile(c, target)
+    }
+
+    fn first_dirs_toward(&self, a: CellId, b: CellId) -> [Dir; 8] {
+        let (ra, ca) = self.rc[a as usize];
+        let (rb, cb) = self.rc[b as usize];
+        let dy = f64::from(ra) - f64::from(rb);
+        let dx = f64::from(cb) - f64::from(ca);
+        let octant = ((dy.atan2(dx).to_degrees() / 45.0).round() as i64).rem_euclid(8) as usize;
+        let toward = Dir::from_index(octant);
+        let mut dirs = Dir::ALL;
+        dirs.sort_by_key(|d| (d.turn_steps(toward), d.index()));
+        dirs
+    }
+
+    /// Runs A* from the state after the first step `f` out of `a`; calls
+    /// `on_target(last, g)` for each heading in which `b` is first reached,
+    /// and stops once every open state costs more than `bound(found)`.
+    pub(super) fn search<F>(
+        &mut self,
+        a: CellId,
+        b: CellId,
+        f: Dir,
+        initial_bound: f64,
+        mut on_target: F,
+    ) -> Option<()>
+    where
+        F: FnMut(Dir, f64) -> f64,
+    {
+        let n0 = self.step(a, f)?;
+        self.stats.searches += 1;
+        self.scratch.reset();
+        let s0 = n0 * 8 + f.index() as u32;
+        let g0 = self.step_cost[f.index()];
+        self.scratch.relax(s0, g0, NO_PARENT);
+        let h0 = self.heuristic(n0, b);
+        self.scratch.heap.push(Reverse((fbits(g0 + h0), s0)));
+        let mut bound = initial_bound;
+        let mut found = [false; 8];
+        let (tr, tc) = self.rc[b as usize];
+        let lb_cell = self.lb_per_cell;
+        let diag_extra = self.diag_extra;
+        let h = |rc: (u32, u32)| {
+            let dr = f64::from(rc.0.abs_diff(tr));
+            let dc = f64::from(rc.1.abs_diff(tc));
+            lb_cell * (dr.max(dc) + diag_extra * dr.min(dc))
+        };
+        while let Some(Reverse((fb, s))) = self.scratch.heap.pop() {
+            if self.scratch.is_closed(s) {
+                continue;
+            }
+            if f64::from_bits(fb) > bound {
+                break;
+            }
+            let g = self.scratch.close(s);
+            self.stats.pops += 1;
+            let cell = s / 8;
+            let d = Dir::from_index((s % 8) as usize);
+            if cell == b && !found[d.index()] {
+                found[d.index()] = true;
+                bound = bound.min(on_target(d, g));
+                if found.iter().all(|&x| x) {
+                    break;
+                }
+            }
+            let moves = self.moves[cell as usize];
+            for k in 0..8usize {
+                if moves & (1 << k) == 0 {
+                    continue;
+                }
+                let nd = Dir::from_index(k);
+                let nc = (i64::from(cell) + self.offsets[k]) as CellId;
+                let ng = g + self.step_cost[k] + self.turns.between(d, nd);
+                let nf = ng + h(self.rc[nc as usize]);
+                if nf > bound {
+                    continue;
+                }
+                let ns = nc * 8 + k as u32;
+                if self.scratch.relax(ns, ng, s) {
+                    self.scratch.heap.push(Reverse((fbits(nf), ns)));
+                }
+            }
+        }
+        Some(())
+    }
+
+    /// Walks `k` steps in heading `d` from `c`; the end cell if every step is legal.
+    fn walk(&self, mut c: CellId, d: Dir, k: u32) -> Option<CellId> {
+        for _ in 0..k {
+            c = self.step(c, d)?;
+        }
+        Some(c)
+    }
+
+    /// Links across open ground, without a search. When the straight line
+    /// between the cells is clear, it is the only useful variant; when the
+    /// cells are not on one line and both two-leg paths (straight then
+    /// diagonal, diagonal then straight — or the two L-shapes in the
+    /// 4-neighbourhood) are clear, those two are. Any other path is longer or
+    /// turns more by at least what it could save at its ends, so it is
+    /// dominated. `None` sends the pair to the full search.
+    pub(super) fn open_ground(&self, a: CellId, b: CellId) -> Option<Variants> {
+        let (ra, ca) = self.rc[a as usize];
+        let (rb, cb) = self.rc[b as usize];
+        let (dr, dc) = (i64::from(rb) - i64::from(ra), i64::from(cb) - i64::from(ca));
+        let (adr, adc) = (dr.unsigned_abs() as u32, dc.unsigned_abs() as u32);
+        let sign = |x: i64| x.signum() as i32;
+        let eight = self.diag_extra < 1.0;
+        let straight = |v: i32, h: i32| Dir::from_delta(v, h).expect("unit step");
+        if adr == 0 || adc == 0 || (eight && adr == adc) {
+            let d = straight(sign(dr), sign(dc));
+            let k = adr.max(adc);
+            return (self.walk(a, d, k)? == b).then(|| {
+                Variants::one(Variant {
+                    first: d,
+                    last: d,
+                    cost: self.step_cost[d.index()] * f64::from(k),
+                })
+            });
+        }
+        let (d1, k1, d2, k2) = if eight {
+            // Straight along the major axis, diagonal for the minor one.
+            let diag = straight(sign(dr), sign(dc));
+            if adr > adc {
+                (straight(sign(dr), 0), adr - adc, diag, adc)
+            } else {
+                (straight(0, sign(dc)), adc - adr, diag, adr)
+            }
+        } else {
+            (straight(sign(dr), 0), adr, straight(0, sign(dc)), adc)
+        };
+        let cost = self.step_cost[d1.index()] * f64::from(k1)
+            + self.step_cost[d2.index()] * f64::from(k2)
+            + self.turns.between(d1, d2);
+        let first_leg = self.walk(a, d1, k1).and_then(|m| self.walk(m, d2, k2))? == b;
+        let second_leg = self.walk(a, d2, k2).and_then(|m| self.walk(m, d1, k1))? == b;
+        if !(first_leg && second_leg) {
+            return None;
+        }
+        let mut v = Variants::one(Variant { first: d1, last: d2, cost });
+        v.push(Variant { first: d2, last: d1, cost });
+        Some(v)
+    }
+
+    /// All non-dominated variants from `a` to `b` by A* (`a < b`).
+    pub(super) fn search_variants(&mut self, a: CellId, b: CellId) -> Variants {
+        let mut found: Vec<Variant> = Vec::new();
+        let turns = self.turns;
+        for f in self.first_dirs_toward(a, b) {
+            // Anything dearer than this is dominated by a variant already found.
+            let start_bound = found
+                .iter()
+                .map(|w| w.cost + turns.between(f, w.first) + turns.max())
+                .fold(f64::INFINITY, f64::min);
+            let mut local: Vec<Variant> = Vec::new();
+            self.search(a, b, f, start_bound, |last, g| {
+                local.push(Variant { first: f, last, cost: g });
+                // A variant of this same first heading dominates everything
+                // dearer than it by more than the largest end turn.
+                start_bound.min(g + turns.max())
+            });
+            found.extend(local);
+        }
+        let mut kept: Vec<Variant> = Vec::new();
+        found.sort_by(|x, y| {
+            x.cost.total_cmp(&y.cost).then(x.first.cmp(&y.first)).then(x.last.cmp(&y.last))
+        });
+        for v in found {
+            if !kept.iter().any(|w| dominates(w, &v, &turns)) {
+                kept.push(v);
+            }
+        }
+        let mut out = Variants::new();
+        for v in kept.into_iter().take(MAX_VARIANTS) {
+            out.push(v);
+        }
+        out
+    }
+}

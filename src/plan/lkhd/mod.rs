@@ -1,0 +1,305 @@
+//! LKH-D: Lin–Kernighan-style local search with the turn-aware energy inside
+//! every move evaluation (the paper's §IV-D, done properly: the reference
+//! scored moves by distance and only checked energy on acceptance).
+//!
+//! Moves: 2-opt, Or-opt (segments of 1 to `or_opt_max` cells, 8 by
+//! default, both orientations) and a
+//! sequential 3-opt (segment exchange with and without reversals), all tried
+//! against candidate lists with don't-look bits, all evaluated in O(1) by
+//! [`Tour::evaluate`]. Between descents a seeded, local double-bridge kick
+//! perturbs the tour; the kick is kept only if the descent after it finds a
+//! cheaper tour. Same seed, same kick budget ⇒ same tour.
+
+use super::Problem;
+use super::candidates::{Candidates, DEFAULT_COUNT, DEFAULT_RADIUS};
+use super::links::LinkOracle;
+use super::reconnect::{Evaluation, Seg, Segs};
+use super::tour::Tour;
+use crate::area::CellId;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use smallvec::smallvec;
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+mod moves;
+
+/// Smallest energy change (kJ) counted as an improvement: `EPS`, or for
+/// tours of very large energies `EPS_REL` of the tour (rounding noise grows
+/// with the numbers summed; an absolute threshold alone lets a search
+/// chase noise forever).
+const EPS: f64 = 1e-7;
+const EPS_REL: f64 = 1e-12;
+
+/// The improvement threshold for a tour of `total` kJ.
+pub fn threshold(total: f64) -> f64 {
+    EPS.max(total.abs() * EPS_REL)
+}
+
+/// How hard LKH-D searches.
+#[derive(Clone, Debug)]
+pub struct LkhdOptions {
+    pub seed: u64,
+    /// Number of kicks; `None` picks a budget from the tour size.
+    pub kicks: Option<usize>,
+    /// Stop kicking after this long (makes the result depend on machine speed).
+    pub time_limit: Option<Duration>,
+    /// Candidates per cell and the flown radius (cells) they are drawn from.
+    pub candidates: usize,
+    pub radius: f64,
+    /// Longest segment Or-opt moves (the classic 3 is too short to move a
+    /// lane of a coverage pattern).
+    pub or_opt_max: usize,
+    /// Keep a kicked tour that is exactly as good as the best: lets the
+    /// search drift across the many equal-energy tours of grid coverage.
+    pub accept_equal: bool,
+}
+
+impl Default for LkhdOptions {
+    fn default() -> Self {
+        LkhdOptions {
+            seed: 1,
+            kicks: None,
+            time_limit: None,
+            candidates: DEFAULT_COUNT,
+            radius: DEFAULT_RADIUS,
+            or_opt_max: 8,
+            accept_equal: true,
+        }
+    }
+}
+
+/// The default kick budget for a tour of `n` cells.
+pub fn default_kicks(n: usize) -> usize {
+    (3 * n).clamp(300, 4_000)
+}
+
+/// What the search did.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct SearchStats {
+    pub kicks: usize,
+    pub improving_kicks: usize,
+    pub two_opt_moves: usize,
+    pub or_opt_moves: usize,
+    pub three_opt_moves: usize,
+    pub evaluations: u64,
+    /// Energy saved by re-choosing link variants along the final order, kJ.
+    pub polish_kj: f64,
+    #[serde(skip)]
+    pub time_to_best: Duration,
+}
+
+struct Search<'p, 'g, 'o, 'a> {
+    problem: &'p Problem<'g>,
+    oracle: &'o mut LinkOracle<'a>,
+    cand: Candidates,
+    tour: Tour,
+    queue: VecDeque<CellId>,
+    queued: Vec<bool>,
+    stats: SearchStats,
+    or_opt_max: usize,
+    /// Positions changed since the tour last matched the best tour.
+    dirty: Option<(usize, usize)>,
+    /// Smallest change counted as an improvement (see [`threshold`]).
+    eps: f64,
+    /// The search stops here, wherever it is.
+    deadline: Option<Instant>,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum MoveKind {
+    Two,
+    Or,
+    Three,
+}
+
+impl<'p, 'g, 'o, 'a> Search<'p, 'g, 'o, 'a> {
+    fn push(&mut self, c: CellId) {
+        if self.tour.pos(c).is_some() && !self.queued[c as usize] {
+            self.queued[c as usize] = true;
+            self.queue.push_back(c);
+        }
+    }
+
+    fn queue_all(&mut self) {
+        for i in 0..self.tour.len() {
+            let c = self.tour.cell(i);
+            self.push(c);
+        }
+    }
+
+    /// The cell at position `i`, or the terminal for `i == len`.
+    fn at(&self, i: usize) -> CellId {
+        if i < self.tour.len() { self.tour.cell(i) } else { self.tour.terminal() }
+    }
+
+    fn apply(&mut self, kind: MoveKind, segs: &Segs, eval: &Evaluation) {
+        let mut touched: Vec<CellId> = Vec::with_capacity(2 * segs.len());
+        for s in segs {
+            touched.push(self.tour.cell(s.lo as usize));
+            touched.push(self.tour.cell(s.hi as usize));
+        }
+        let r = self.tour.apply(segs, eval);
+        self.mark(r);
+        match kind {
+            MoveKind::Two => self.stats.two_opt_moves += 1,
+            MoveKind::Or => self.stats.or_opt_moves += 1,
+            MoveKind::Three => self.stats.three_opt_moves += 1,
+        }
+        for c in touched {
+            self.push(c);
+        }
+    }
+
+    /// Local search until no candidate move improves.
+    fn descend(&mut self) {
+        let mut steps = 0u32;
+        while let Some(a) = self.queue.pop_front() {
+            self.queued[a as usize] = false;
+            steps = steps.wrapping_add(1);
+            if steps.is_multiple_of(64) && self.deadline.is_some_and(|d| Instant::now() >= d) {
+                for c in self.queue.drain(..) {
+                    self.queued[c as usize] = false;
+                }
+                return;
+            }
+            let found = self
+                .two_opt(a)
+                .map(|m| (MoveKind::Two, m))
+                .or_else(|| self.or_opt(a).map(|m| (MoveKind::Or, m)))
+                .or_else(|| self.three_opt(a).map(|m| (MoveKind::Three, m)));
+            if let Some((kind, (segs, eval))) = found {
+                self.apply(kind, &segs, &eval);
+                self.push(a);
+            }
+        }
+    }
+
+    /// A spatially local double bridge: three cuts next to a random cell
+    /// and two of its candidates, the segments between them swapped
+    /// (A C B D). The new links join cells that are near each other, so the
+    /// kick is cheap to evaluate and easy for the descent to build on.
+    fn kick(&mut self, rng: &mut ChaCha8Rng) -> bool {
+        let n = self.tour.len();
+        if n < 5 {
+            return false;
+        }
+        let a = self.tour.cell(rng.random_range(0..n));
+        let ca = self.cand.of(a);
+        if ca.len() < 2 {
+            return false;
+        }
+        let b = ca[rng.random_range(0..ca.len())];
+        let cb = self.cand.of(b);
+        let c = if rng.random_range(0..2) == 0 || cb.is_empty() {
+            ca[rng.random_range(0..ca.len())]
+        } else {
+            cb[rng.random_range(0..cb.len())]
+        };
+        let (Some(pa), Some(pb), Some(pc)) = (self.tour.pos(a), self.tour.pos(b), self.tour.pos(c))
+        else {
+            return false;
+        };
+        let mut cuts = [pa, pb, pc];
+        cuts.sort_unstable();
+        let [x, y, z] = cuts;
+        if x == y || y == z {
+            return false;
+        }
+        let mut segs: Segs = smallvec![Seg::fwd(0, x), Seg::fwd(y + 1, z), Seg::fwd(x + 1, y)];
+        if z + 1 < n {
+            segs.push(Seg::fwd(z + 1, n - 1));
+        }
+        let Some(eval) = self.tour.evaluate(self.oracle, &segs, false) else {
+            return false;
+        };
+        let mut touched = Vec::new();
+        for s in &segs {
+            touched.push(self.tour.cell(s.lo as usize));
+            touched.push(self.tour.cell(s.hi as usize));
+        }
+        let r = self.tour.apply(&segs, &eval);
+        self.mark(r);
+        for c in touched {
+            self.push(c);
+        }
+        true
+    }
+
+    fn mark(&mut self, (lo, hi): (usize, usize)) {
+        self.dirty = Some(match self.dirty {
+            None => (lo, hi),
+            Some((a, b)) => (a.min(lo), b.max(hi)),
+        });
+    }
+}
+
+/// Improves `tour` with LKH-D. `started` is when planning began (for the
+/// time-to-best figure and the time limit).
+pub fn improve(
+    problem: &Problem,
+    oracle: &mut LinkOracle,
+    tour: Tour,
+    opts: &LkhdOptions,
+    started: Instant,
+) -> (Tour, SearchStats) {
+    let cand = Candidates::build(problem, opts.candidates, opts.radius);
+    let grid_len = problem.grid.len();
+    let mut s = Search {
+        problem,
+        oracle,
+        cand,
+        tour,
+        queue: VecDeque::new(),
+        queued: vec![false; grid_len],
+        stats: SearchStats::default(),
+        or_opt_max: opts.or_opt_max.max(1),
+        dirty: None,
+        eps: 0.0,
+        deadline: opts.time_limit.map(|t| started + t),
+    };
+    s.eps = threshold(s.tour.total());
+    if s.tour.len() < 4 {
+        s.stats.time_to_best = started.elapsed();
+        return (s.tour, s.stats);
+    }
+    s.queue_all();
+    s.descend();
+    let p = s.tour.polish(s.problem, s.oracle);
+    if p > 0.0 {
+        s.queue_all();
+        s.descend();
+    }
+    let mut best = s.tour.clone();
+    s.dirty = None;
+    s.stats.time_to_best = started.elapsed();
+    let kicks = opts.kicks.unwrap_or_else(|| default_kicks(s.tour.len()));
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    for _ in 0..kicks {
+        if opts.time_limit.is_some_and(|t| started.elapsed() >= t) {
+            break;
+        }
+        s.stats.kicks += 1;
+        if !s.kick(&mut rng) {
+            continue;
+        }
+        s.descend();
+        let Some((lo, hi)) = s.dirty.take() else { continue };
+        if s.tour.total() < best.total() - s.eps {
+            best.copy_range_from(&s.tour, lo, hi);
+            s.stats.improving_kicks += 1;
+            s.stats.time_to_best = started.elapsed();
+        } else if opts.accept_equal && s.tour.total() <= best.total() + s.eps {
+            best.copy_range_from(&s.tour, lo, hi);
+        } else {
+            s.tour.copy_range_from(&best, lo, hi);
+        }
+    }
+    let saved = best.polish(s.problem, s.oracle);
+    if saved > 0.0 {
+        s.stats.time_to_best = started.elapsed();
+    }
+    s.stats.polish_kj = p + saved;
+    (best, s.stats)
+}
