@@ -3,6 +3,7 @@
 //! from their samples, unreadable files listed and left alone, `fits.log`
 //! read past damage, and the store's schema checked.
 
+use super::lifecycle::append_close;
 use super::*;
 
 impl Store {
