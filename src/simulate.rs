@@ -13,12 +13,12 @@ use crate::mav::command::CommandConfig;
 use crate::mav::dialect::MavMessage;
 use crate::mav::mission::{TransferConfig, download, upload_mission};
 use crate::mav::{Link, LinkConfig, LinkState};
-use crate::mission::{MissionSettings, cmd, mission_for_path};
+use crate::mission::{Mission, MissionSettings, cmd, mission_for_path};
 use crate::plan::{Algo, Assignment, LkhdOptions, Problem, SolveOptions, solve};
 use crate::sense::{SimAds1115, SimFaults};
 use crate::sim::{SimAutopilot, SimConfig, TruthModel};
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -100,13 +100,6 @@ fn place(area: &mut Area, home_cell: CellId, home: LatLon) {
 /// Runs one simulated flight end to end.
 pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
     let started = Instant::now();
-    let lo = LoadOptions { cell_m: opts.cell_m, ..LoadOptions::default() };
-    let mut area = area::load(&opts.map, &lo).map_err(|e| e.to_string())?;
-    area.check_connected().map_err(|e| e.to_string())?;
-    let home_cell = match &opts.start {
-        Some(s) => area.start_from_rowcol(s).map_err(|e| e.to_string())?,
-        None => *area.starts.first().ok_or("the map marks no launch cell (S); give a start")?,
-    };
     let sim_cfg = SimConfig {
         battery_monitor: opts.battery_monitor,
         time_scale: opts.time_scale,
@@ -115,55 +108,14 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
         ekf_ready_after: Duration::from_secs(2),
         ..SimConfig::default()
     };
-    place(&mut area, home_cell, sim_cfg.home);
-    let g = &area.grid;
-    let frame = *g.frame().ok_or("internal: the area has no frame")?;
-
-    // The ground plan, with the model the drone starts with.
-    let start_model = opts.config.model();
-    let problem = Problem::closed_tour(g, home_cell, start_model).map_err(|e| e.to_string())?;
-    let sol = solve(
-        &problem,
-        &SolveOptions {
-            algo: Algo::Lkhd,
-            lkhd: LkhdOptions { seed: opts.seed, ..LkhdOptions::default() },
-            dls_depth: 2,
-        },
-    )
-    .map_err(|e| e.to_string())?;
-    let mission = mission_for_path(g, &frame, &sol.path, &opts.settings);
-    let region = g.free_cells();
-    let assignment =
-        Assignment::for_drone(g, &area.source, 1, home_cell, &region, &opts.settings, start_model)
-            .ok_or("internal: no assignment")?;
-    std::fs::create_dir_all(&opts.work_dir)
-        .map_err(|e| format!("{}: {e}", opts.work_dir.display()))?;
-    let assignment_path = opts.work_dir.join("drone-1.assignment.json");
-    let text = serde_json::to_string_pretty(&assignment).map_err(|e| e.to_string())?;
-    std::fs::write(&assignment_path, text)
-        .map_err(|e| format!("{}: {e}", assignment_path.display()))?;
+    let (area, home_cell) = load_area(&opts, sim_cfg.home)?;
+    let plan = ground_plan(&area, home_cell, &opts)?;
 
     // The vehicle, with a second port for the companion computer.
     let sim = SimAutopilot::start(sim_cfg).await.map_err(|e| format!("simulator: {e}"))?;
-    let companion = sim.add_port().await.map_err(|e| format!("simulator: {e}"))?;
-    let mut cfg = opts.config.clone();
-    cfg.link.address = companion;
-    cfg.replan.assignment = Some(assignment_path.clone());
-    if cfg.api.enabled {
-        cfg.api.bind = "127.0.0.1:0".into();
-    }
-    let clock = sim.clock();
-    let signal = sim.adc_signal(cfg.sense.sensor(), cfg.sense.divider);
-    let faults = Arc::new(SimFaults::default());
-    let adc_faults = faults.clone();
-    let address = cfg.sense.address;
-    let (sig, clk) = (signal.clone(), clock.clone());
-    let open_bus = move || {
-        Ok::<_, String>(SimAds1115::new(address, sig.clone(), clk.clone(), faults.clone(), 1))
-    };
-    let daemon =
-        Daemon::start(cfg.clone(), open_bus, clock.clone(), Duration::from_micros(150)).await?;
+    let (daemon, cfg, adc_faults) = start_daemon(&sim, &opts, &plan.assignment_path).await?;
     let api = daemon.api_addr.map(|a| format!("http://{a}"));
+    let clock = sim.clock();
 
     // The ground station.
     let gcs = Link::start(LinkConfig {
@@ -171,33 +123,8 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
         system_id: 255,
         ..LinkConfig::new(sim.address())
     })?;
-    let named = Arc::new(AtomicU64::new(0));
-    let batteries = Arc::new(AtomicU64::new(0));
-    let texts = Arc::new(std::sync::Mutex::new(Vec::new()));
-    let counter = {
-        let (named, batteries, texts) = (named.clone(), batteries.clone(), texts.clone());
-        let mut rx = gcs.subscribe();
-        let ours = cfg.gcs.battery_id;
-        tokio::spawn(async move {
-            while let Ok(inc) = rx.recv().await {
-                match inc.msg {
-                    MavMessage::NAMED_VALUE_FLOAT(_) if inc.header.component_id == 191 => {
-                        named.fetch_add(1, Ordering::Relaxed);
-                    }
-                    MavMessage::STATUSTEXT(t) if inc.header.component_id == 191 => {
-                        if let (Ok(s), Ok(mut v)) = (t.text.to_str(), texts.lock()) {
-                            v.push(s.trim_end_matches('\0').to_string());
-                        }
-                    }
-                    MavMessage::BATTERY_STATUS(b) if b.id == ours => {
-                        batteries.fetch_add(1, Ordering::Relaxed);
-                    }
-                    _ => {}
-                }
-            }
-        })
-    };
-    let result = fly(&gcs, &daemon, &mission, &opts, &sim, &adc_faults).await;
+    let heard = GcsHeard::start(&gcs, cfg.gcs.battery_id);
+    let result = fly(&gcs, &daemon, &plan.mission, &opts, &sim, &adc_faults).await;
     if matches!(result, Ok(Ending::Landed)) {
         // Let the daemon see the disarm and close the flight.
         let mut pol = daemon.policy.clone();
@@ -211,25 +138,14 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
         Ok((items, _)) => items,
         Err(_) => Vec::new(),
     };
-    let final_check = check_final(&assignment_path, &final_items);
+    let final_check = check_final(&plan.assignment_path, &final_items);
     let energy = daemon.energy.borrow().clone();
     let policy = daemon.policy.borrow().clone();
     let scans = daemon.sampler_stats.scans.load(Ordering::Relaxed);
     let closed = daemon.shutdown_closing_flight().await;
-    let (flight_meta, flight_gaps) =
-        match policy.last_flight.as_ref().map(|f| f.id).or(closed.as_ref().map(|m| m.id)) {
-            Some(id) => {
-                match crate::store::Store::open(crate::store::StoreConfig::new(&cfg.store.dir)) {
-                    Ok((s, _)) => match s.read_flight(id) {
-                        Ok(d) => (Some(d.meta), d.gaps),
-                        Err(_) => (None, Vec::new()),
-                    },
-                    Err(_) => (None, Vec::new()),
-                }
-            }
-            None => (None, Vec::new()),
-        };
-    counter.abort();
+    let flight = policy.last_flight.as_ref().map(|f| f.id).or(closed.as_ref().map(|m| m.id));
+    let (flight_meta, flight_gaps) = stored_flight(&cfg.store.dir, flight);
+    heard.task.abort();
     gcs.shutdown();
     let sim_seconds = clock.now().as_secs_f64();
     result?;
@@ -240,21 +156,21 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
         .unwrap_or(energy.flight_kj);
     Ok(SimulationReport {
         area: area.source.clone(),
-        cells: region.len(),
+        cells: plan.cells,
         truth: (opts.truth.lambda_kj_per_m, opts.truth.gamma_kj_per_deg),
-        start_model,
-        ground_plan_kj: sol.stats.energy_kj,
+        start_model: plan.model,
+        ground_plan_kj: plan.energy_kj,
         truth_kj: sim.energy_kj(),
         logged_kj,
         samples: energy.samples,
         scans_per_sim_s: scans as f64 / sim_seconds.max(1e-9),
-        gcs_named_values: named.load(Ordering::Relaxed),
-        gcs_battery_status: batteries.load(Ordering::Relaxed),
-        flight: policy.last_flight.as_ref().map(|f| f.id).or(closed.as_ref().map(|m| m.id)),
+        gcs_named_values: heard.named.load(Ordering::Relaxed),
+        gcs_battery_status: heard.batteries.load(Ordering::Relaxed),
+        flight,
         policy,
         sim_seconds,
         real_seconds: started.elapsed().as_secs_f64(),
-        gcs_texts: texts.lock().map(|v| v.clone()).unwrap_or_default(),
+        gcs_texts: heard.texts.lock().map(|v| v.clone()).unwrap_or_default(),
         flight_meta,
         flight_gaps,
         energy: energy.clone(),
@@ -263,6 +179,147 @@ pub async fn run(opts: SimulationOptions) -> Result<SimulationReport, String> {
         final_mission_check: final_check,
         api,
     })
+}
+
+/// The area, connected, with its launch cell's centre on the simulator's home.
+fn load_area(opts: &SimulationOptions, home: LatLon) -> Result<(Area, CellId), String> {
+    let lo = LoadOptions { cell_m: opts.cell_m, ..LoadOptions::default() };
+    let mut area = area::load(&opts.map, &lo).map_err(|e| e.to_string())?;
+    area.check_connected().map_err(|e| e.to_string())?;
+    let home_cell = match &opts.start {
+        Some(s) => area.start_from_rowcol(s).map_err(|e| e.to_string())?,
+        None => *area.starts.first().ok_or("the map marks no launch cell (S); give a start")?,
+    };
+    place(&mut area, home_cell, home);
+    Ok((area, home_cell))
+}
+
+/// The ground plan, made with the model the drone starts with.
+struct GroundPlan {
+    model: EnergyModel,
+    energy_kj: f64,
+    mission: Mission,
+    cells: usize,
+    /// The drone's assignment, written to the work directory.
+    assignment_path: PathBuf,
+}
+
+fn ground_plan(
+    area: &Area,
+    home_cell: CellId,
+    opts: &SimulationOptions,
+) -> Result<GroundPlan, String> {
+    let g = &area.grid;
+    let frame = *g.frame().ok_or("internal: the area has no frame")?;
+    let model = opts.config.model();
+    let problem = Problem::closed_tour(g, home_cell, model).map_err(|e| e.to_string())?;
+    let sol = solve(
+        &problem,
+        &SolveOptions {
+            algo: Algo::Lkhd,
+            lkhd: LkhdOptions { seed: opts.seed, ..LkhdOptions::default() },
+            dls_depth: 2,
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    let mission = mission_for_path(g, &frame, &sol.path, &opts.settings);
+    let region = g.free_cells();
+    let assignment =
+        Assignment::for_drone(g, &area.source, 1, home_cell, &region, &opts.settings, model)
+            .ok_or("internal: no assignment")?;
+    std::fs::create_dir_all(&opts.work_dir)
+        .map_err(|e| format!("{}: {e}", opts.work_dir.display()))?;
+    let assignment_path = opts.work_dir.join("drone-1.assignment.json");
+    let text = serde_json::to_string_pretty(&assignment).map_err(|e| e.to_string())?;
+    std::fs::write(&assignment_path, text)
+        .map_err(|e| format!("{}: {e}", assignment_path.display()))?;
+    Ok(GroundPlan {
+        model,
+        energy_kj: sol.stats.energy_kj,
+        mission,
+        cells: region.len(),
+        assignment_path,
+    })
+}
+
+/// The daemon on the simulator's second port, reading a simulated ADS1115
+/// on the vehicle's power draw; its configuration and the ADC's fault switch.
+async fn start_daemon(
+    sim: &SimAutopilot,
+    opts: &SimulationOptions,
+    assignment_path: &Path,
+) -> Result<(Daemon, DaemonConfig, Arc<SimFaults>), String> {
+    let companion = sim.add_port().await.map_err(|e| format!("simulator: {e}"))?;
+    let mut cfg = opts.config.clone();
+    cfg.link.address = companion;
+    cfg.replan.assignment = Some(assignment_path.to_path_buf());
+    if cfg.api.enabled {
+        cfg.api.bind = "127.0.0.1:0".into();
+    }
+    let clock = sim.clock();
+    let signal = sim.adc_signal(cfg.sense.sensor(), cfg.sense.divider);
+    let faults = Arc::new(SimFaults::default());
+    let adc_faults = faults.clone();
+    let address = cfg.sense.address;
+    let open_bus = move || {
+        Ok::<_, String>(SimAds1115::new(address, signal.clone(), clock.clone(), faults.clone(), 1))
+    };
+    let daemon =
+        Daemon::start(cfg.clone(), open_bus, sim.clock(), Duration::from_micros(150)).await?;
+    Ok((daemon, cfg, adc_faults))
+}
+
+/// What the ground station heard of ours: NAMED_VALUE_FLOATs and
+/// STATUSTEXTs from the daemon's component, our BATTERY_STATUS.
+struct GcsHeard {
+    named: Arc<AtomicU64>,
+    batteries: Arc<AtomicU64>,
+    texts: Arc<std::sync::Mutex<Vec<String>>>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl GcsHeard {
+    fn start(gcs: &Link, battery_id: u8) -> Self {
+        let named = Arc::new(AtomicU64::new(0));
+        let batteries = Arc::new(AtomicU64::new(0));
+        let texts = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let (n, b, x) = (named.clone(), batteries.clone(), texts.clone());
+        let mut rx = gcs.subscribe();
+        let task = tokio::spawn(async move {
+            while let Ok(inc) = rx.recv().await {
+                match inc.msg {
+                    MavMessage::NAMED_VALUE_FLOAT(_) if inc.header.component_id == 191 => {
+                        n.fetch_add(1, Ordering::Relaxed);
+                    }
+                    MavMessage::STATUSTEXT(t) if inc.header.component_id == 191 => {
+                        if let (Ok(s), Ok(mut v)) = (t.text.to_str(), x.lock()) {
+                            v.push(s.trim_end_matches('\0').to_string());
+                        }
+                    }
+                    MavMessage::BATTERY_STATUS(m) if m.id == battery_id => {
+                        b.fetch_add(1, Ordering::Relaxed);
+                    }
+                    _ => {}
+                }
+            }
+        });
+        GcsHeard { named, batteries, texts, task }
+    }
+}
+
+/// The flight as the store has it (its record and gaps), if it can be read.
+fn stored_flight(
+    dir: &Path,
+    id: Option<u64>,
+) -> (Option<crate::store::FlightMeta>, Vec<crate::store::GapRecord>) {
+    let Some(id) = id else { return (None, Vec::new()) };
+    match crate::store::Store::open(crate::store::StoreConfig::new(dir)) {
+        Ok((s, _)) => match s.read_flight(id) {
+            Ok(d) => (Some(d.meta), d.gaps),
+            Err(_) => (None, Vec::new()),
+        },
+        Err(_) => (None, Vec::new()),
+    }
 }
 
 /// Independently re-checks the mission the vehicle ended with against the

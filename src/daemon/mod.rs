@@ -40,6 +40,7 @@ mod tasks;
 pub mod vertical;
 pub mod voltage;
 pub mod watchdog;
+mod wiring;
 
 pub use config::{ClockSource, DaemonConfig, ReserveAction};
 
@@ -53,8 +54,7 @@ use crate::store::{FlightMeta, Store};
 use embedded_hal::i2c::I2c;
 use std::net::SocketAddr;
 use std::sync::Arc;
-use std::sync::atomic::AtomicU64;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use tokio::sync::{mpsc, watch};
 
 /// The one stop signal every task watches (after mini-redis's `Shutdown`).
@@ -72,7 +72,7 @@ impl Shutdown {
     }
 }
 
-const INGEST_THREAD: &str = "ingest thread";
+use wiring::INGEST_THREAD;
 
 /// A running daemon.
 pub struct Daemon {
@@ -109,22 +109,8 @@ impl Daemon {
         let read_token = cfg.api_read_token()?;
         let api_tls = startup::api_tls(&cfg)?;
         let (store, resume) = startup::open_store(&cfg)?;
-        let (model, model_source) = startup::starting_model(&cfg, &store);
-        let history = startup::recent_segments(&store, cfg.fit.window_flights);
-        tracing::info!(
-            "model λ = {} kJ/m, γ = {} kJ/deg ({model_source}); {} legs of earlier flights in the fit window",
-            model.lambda_kj_per_m,
-            model.gamma_kj_per_deg,
-            history.len()
-        );
-        // With `link.clock = "autopilot"` everything is timed by the autopilot's clock.
-        let (clock, autopilot_clock): (Arc<dyn Clock>, _) = match cfg.link.clock {
-            ClockSource::System => (clock, None),
-            ClockSource::Autopilot => {
-                let c = crate::clock::AutopilotClock::new();
-                (c.clone(), Some(c))
-            }
-        };
+        let start = startup::policy_start(&cfg, &store, resume.clone());
+        let (clock, autopilot_clock) = startup::daemon_clock(cfg.link.clock, clock);
         let (mut sampler, mode) =
             startup::start_sampler(&cfg, open_bus, clock.clone(), poll).await?;
         let scans = sampler.as_mut().map(|s| s.take_receiver());
@@ -134,158 +120,55 @@ impl Daemon {
             startup::bind_api(&cfg, &store, api_tls.as_ref().map(|t| &t.fingerprint)).await?;
 
         let (stop, stop_rx) = watch::channel(false);
-        let shutdown = Shutdown(stop_rx);
         let (to_ingest, control) = std::sync::mpsc::channel();
         let (from_tx, from_rx) = mpsc::unbounded_channel();
         let (energy_tx, energy) = watch::channel(EnergyStatus::default());
         let (policy_tx, policy) = watch::channel(PolicyStatus::default());
-        let (mission_tx, mission_rx) = watch::channel(Arc::new(shared::KnownMission::default()));
-        let (assign_tx, assign_rx) = watch::channel(None);
-        let (coverage_tx, coverage_rx) = watch::channel(shared::CoverageView::default());
         let (req_tx, req_rx) = mpsc::channel(8);
-        let upload_hold: shared::UploadHold = Default::default();
-        let ingest_pulse = Arc::new(AtomicU64::new(0));
-        let energy_pulse = Arc::new(AtomicU64::new(0));
-        let energy_active = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let volts = Arc::new(voltage::VoltageTrack::new());
-
-        let parts = ingest::IngestParts {
-            store: store.clone(),
-            sense: cfg.sense.clone(),
-            zero_path: cfg.store.dir.join("zero.json"),
-            scans,
-            sampler: sampler.as_ref().map(|s| s.stats.clone()),
-            clock: clock.clone(),
-            mode,
-            control,
-            out: from_tx,
-            status: energy_tx,
-            telemetry: link.telemetry(),
-            volts: volts.clone(),
-            pulse: ingest_pulse.clone(),
-            energy_pulse: energy_pulse.clone(),
-            energy_active: energy_active.clone(),
+        let c = wiring::Common {
+            cfg,
+            store,
+            link,
+            clock,
+            shutdown: Shutdown(stop_rx),
+            to_ingest,
+            energy,
+            policy,
         };
+        let w = wiring::Wires::new();
         let mut tasks = tasks::Tasks::default();
-        let ingest_end = tasks.thread(INGEST_THREAD);
-        let ingest = std::thread::Builder::new()
-            .name("eecpp-ingest".into())
-            .spawn(move || {
-                let _end = ingest_end;
-                ingest::run(parts)
-            })
-            .map_err(|e| format!("cannot start the ingest thread: {e}"))?;
-
-        tasks.spawn(
-            "policy task",
-            policy::run(policy::PolicyParts {
-                link: link.clone(),
-                store: store.clone(),
-                cfg: cfg.clone(),
-                clock: clock.clone(),
-                to_ingest: to_ingest.clone(),
-                from_ingest: from_rx,
-                requests: req_rx,
-                energy: energy.clone(),
-                coverage: coverage_rx,
-                mission: mission_tx,
-                assignment: assign_tx,
-                status: policy_tx,
-                shutdown: shutdown.clone(),
-                history,
-                model,
-                model_source,
-                resume: resume.clone(),
-                upload_hold: upload_hold.clone(),
-            }),
-        );
-        // The policy's first status (the model, the assignment in use) is
-        // there before anyone can ask the API.
-        let mut first = policy.clone();
-        let _ = tokio::time::timeout(Duration::from_secs(5), first.changed()).await;
-        tasks.spawn(
-            "flight monitor task",
-            monitor::run(monitor::MonitorParts {
-                volts,
-                link: link.clone(),
-                clock: clock.clone(),
-                to_ingest: to_ingest.clone(),
-                mission: mission_rx,
-                assignment: assign_rx,
-                policy: policy.clone(),
-                coverage: coverage_tx,
-                min_alt_m: cfg.replan.coverage_min_alt_m,
-                shutdown: shutdown.clone(),
-                resume,
-                upload_hold,
-            }),
-        );
-        if cfg.gcs.enabled {
-            tasks.spawn(
-                "ground-station display task",
-                gcs::run(
-                    link.clone(),
-                    cfg.gcs.clone(),
-                    cfg.reserve.clone(),
-                    energy.clone(),
-                    policy.clone(),
-                    shutdown.clone(),
-                ),
-            );
-        }
-        if let Some(l) = api_listener {
-            let state = api::ApiState {
-                store: store.clone(),
-                energy: energy.clone(),
-                policy: policy.clone(),
-                link: link.clone(),
-                sampler: sampler_stats.clone(),
+        let sampler_for_ingest = sampler.as_ref().map(|s| s.stats.clone());
+        let (out, status) = (from_tx, energy_tx);
+        let inputs =
+            wiring::IngestInputs { scans, sampler: sampler_for_ingest, mode, control, out, status };
+        let ingest = wiring::spawn_ingest(&c, &w, inputs, &mut tasks)?;
+        wiring::spawn_policy(&c, &w, start, from_rx, req_rx, policy_tx, &mut tasks).await;
+        wiring::spawn_monitor(&c, &w, resume, &mut tasks);
+        wiring::spawn_gcs(&c, &mut tasks);
+        if let Some(listener) = api_listener {
+            let sampler = sampler_stats.clone();
+            let api = wiring::ApiInputs {
+                listener,
+                tls: api_tls,
+                token,
+                read_token,
+                sampler,
                 requests: req_tx,
-                token: token.map(Arc::from),
-                read_token: read_token.map(Arc::from),
-                tls_fingerprint: api_tls.as_ref().map(|t| t.fingerprint.to_string()),
-                calibration_path: crate::calib::applied::path_for(&cfg.store.dir),
-                started: Instant::now(),
-                guard: Arc::new(api_guard::RequestPolicy {
-                    bind: l.local_addr().map_err(|e| format!("api.bind {}: {e}", cfg.api.bind))?,
-                    hosts: cfg.api.hosts.clone(),
-                }),
-                limits: api_server::Limits {
-                    max_connections: cfg.api.max_connections,
-                    headers: Duration::from_secs_f64(cfg.api.request_timeout_s),
-                    body: Duration::from_secs_f64(cfg.api.request_timeout_s),
-                    ..api_server::Limits::default()
-                },
             };
-            if let Some(t) = &api_tls {
-                tracing::info!(bind = %cfg.api.bind, fingerprint = %t.fingerprint, "control API over TLS");
-            }
-            let acceptor = api_tls.map(|t| t.acceptor);
-            tasks.spawn("control API task", api::serve(l, state, acceptor, shutdown.clone()));
+            wiring::spawn_api(&c, api, &mut tasks)?;
         }
-        tasks.spawn(
-            "watchdog task",
-            watchdog::run(
-                watchdog::Pulses {
-                    energy: energy_pulse,
-                    energy_active,
-                    ingest: ingest_pulse,
-                    link: link.clone(),
-                },
-                shutdown.clone(),
-            ),
-        );
+        wiring::spawn_watchdog(&c, &w, &mut tasks);
         Ok(Daemon {
             stop,
             api_addr,
-            energy,
-            policy,
-            link,
+            energy: c.energy,
+            policy: c.policy,
+            link: c.link,
             sampler_stats,
-            store,
+            store: c.store,
             tasks,
             ingest: Some(ingest),
-            to_ingest,
+            to_ingest: c.to_ingest,
             sampler,
         })
     }

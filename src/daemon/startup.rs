@@ -3,9 +3,9 @@
 //! left open), the model to start from, the ADC (refusing to start without
 //! it when so configured), the MAVLink link and the API's socket.
 
-use super::config::DaemonConfig;
+use super::config::{ClockSource, DaemonConfig};
 use super::{api_tls, resume};
-use crate::clock::Clock;
+use crate::clock::{AutopilotClock, Clock};
 use crate::energy::EnergyModel;
 use crate::mav::{Link, LinkConfig};
 use crate::sense::{MissingAdc, Sampler, SourceMode};
@@ -236,4 +236,46 @@ pub async fn bind_api(
         }
     }
     Ok((Some(l), addr))
+}
+
+/// The clock the daemon times everything by: the given one, or with
+/// `link.clock = "autopilot"` the autopilot's (the link keeps it set).
+pub fn daemon_clock(
+    source: ClockSource,
+    clock: Arc<dyn Clock>,
+) -> (Arc<dyn Clock>, Option<Arc<AutopilotClock>>) {
+    match source {
+        ClockSource::System => (clock, None),
+        ClockSource::Autopilot => {
+            let c = AutopilotClock::new();
+            (c.clone(), Some(c))
+        }
+    }
+}
+
+/// Where the policy starts from: the model, the legs in the fit window and
+/// a flight the last daemon left open.
+pub struct PolicyStart {
+    pub model: EnergyModel,
+    pub model_source: String,
+    pub history: Vec<(u64, SegmentRecord)>,
+    pub resume: Option<resume::FlightState>,
+}
+
+/// The model to start from (logged with its source), the legs of earlier
+/// flights in the fit window and a flight the last daemon left open.
+pub fn policy_start(
+    cfg: &DaemonConfig,
+    store: &Store,
+    resume: Option<resume::FlightState>,
+) -> PolicyStart {
+    let (model, model_source) = starting_model(cfg, store);
+    let history = recent_segments(store, cfg.fit.window_flights);
+    tracing::info!(
+        "model λ = {} kJ/m, γ = {} kJ/deg ({model_source}); {} legs of earlier flights in the fit window",
+        model.lambda_kj_per_m,
+        model.gamma_kj_per_deg,
+        history.len()
+    );
+    PolicyStart { model, model_source, history, resume }
 }
