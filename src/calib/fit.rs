@@ -105,9 +105,34 @@ pub fn fit_calibration(
     patterns: &[Pattern],
     min_reps: usize,
 ) -> Result<CalibFit, String> {
-    // (flight, pattern, rep) → legs by index.
-    let mut groups: BTreeMap<(u64, String, usize), BTreeMap<usize, &SegmentRecord>> =
-        BTreeMap::new();
+    let (groups, joint_obs) = group_legs(flights, patterns);
+    let mut warnings = Vec::new();
+    let instances = complete_repetitions(&groups, patterns, &mut warnings);
+    let stats = pattern_stats(&instances, patterns, min_reps, &mut warnings);
+    let lambda = fit_lambda(&instances, patterns)?;
+    let (gamma, kappa) = fit_gamma(&instances, patterns, &lambda, &mut warnings)?;
+    let joint = joint_fit(&joint_obs, &FitOptions::default()).ok();
+    Ok(CalibFit {
+        lambda,
+        gamma,
+        straight_kj_per_m: kappa,
+        patterns: stats,
+        instances,
+        joint,
+        warnings,
+    })
+}
+
+/// A repetition's legs by index, under (flight, pattern, repetition).
+type Groups<'a> = BTreeMap<(u64, String, usize), BTreeMap<usize, &'a SegmentRecord>>;
+
+/// The tagged legs grouped by repetition, and the observations of the
+/// patterns the joint fit uses (lines and turns below 179°).
+fn group_legs<'a>(
+    flights: &'a [(u64, Vec<SegmentRecord>)],
+    patterns: &[Pattern],
+) -> (Groups<'a>, Vec<Observation>) {
+    let mut groups: Groups = BTreeMap::new();
     let mut joint_obs = Vec::new();
     for (flight, segs) in flights {
         for s in segs {
@@ -127,10 +152,19 @@ pub fn fit_calibration(
             }
         }
     }
+    (groups, joint_obs)
+}
+
+/// The repetitions with every leg present, summed; the rest are counted in
+/// a warning (as are legs of unknown patterns).
+fn complete_repetitions(
+    groups: &Groups,
+    patterns: &[Pattern],
+    warnings: &mut Vec<String>,
+) -> Vec<Instance> {
     let mut instances = Vec::new();
-    let mut warnings = Vec::new();
     let mut incomplete = 0;
-    for ((flight, name, rep), legs) in &groups {
+    for ((flight, name, rep), legs) in groups {
         let Some(p) = patterns.iter().find(|p| &p.name == name) else {
             warnings.push(format!(
                 "flight {flight}: legs tagged with an unknown pattern '{name}' ignored"
@@ -157,11 +191,19 @@ pub fn fit_calibration(
     if incomplete > 0 {
         warnings.push(format!("{incomplete} repetitions with missing legs (a gap, a replan or an early landing) left out"));
     }
-    let of =
-        |name: &str| -> Vec<&Instance> { instances.iter().filter(|i| i.pattern == name).collect() };
+    instances
+}
+
+/// Each pattern's repetition count, mean energy and scatter, distance and speed.
+fn pattern_stats(
+    instances: &[Instance],
+    patterns: &[Pattern],
+    min_reps: usize,
+    warnings: &mut Vec<String>,
+) -> Vec<PatternStats> {
     let mut stats = Vec::new();
     for p in patterns {
-        let mine = of(&p.name);
+        let mine: Vec<&Instance> = instances.iter().filter(|i| i.pattern == p.name).collect();
         let e: Vec<f64> = mine.iter().map(|i| i.energy_kj).collect();
         let (mean, std) = mean_std(&e);
         let too_few = mine.len() < min_reps;
@@ -178,8 +220,11 @@ pub fn fit_calibration(
             too_few,
         });
     }
+    stats
+}
 
-    // λ: energy against distance over the straight lines at the cruise speed.
+/// λ: energy against distance over the straight lines at the cruise speed.
+fn fit_lambda(instances: &[Instance], patterns: &[Pattern]) -> Result<Slope, String> {
     let straight: Vec<&Instance> = instances
         .iter()
         .filter(|i| {
@@ -189,15 +234,23 @@ pub fn fit_calibration(
         })
         .collect();
     // A repetition's scatter grows with its length: weight by 1/d².
-    let lambda = slope(&straight.iter().map(|i| (i.distance_m, i.energy_kj, i.distance_m)).collect::<Vec<_>>())
+    slope(&straight.iter().map(|i| (i.distance_m, i.energy_kj, i.distance_m)).collect::<Vec<_>>())
         .ok_or_else(|| {
             format!(
                 "{} straight-line repetitions: λ needs at least 3 (fly the dist-20/40/60 patterns, --repeats ≥ 3)",
                 straight.len()
             )
-        })?;
+        })
+}
 
-    // γ: turn energy (less the straight-path energy) against the turn angle.
+/// γ: turn energy (less the straight-path energy) against the turn angle;
+/// with the straight reference (kJ/m) it was measured against.
+fn fit_gamma(
+    instances: &[Instance],
+    patterns: &[Pattern],
+    lambda: &Slope,
+    warnings: &mut Vec<String>,
+) -> Result<(Slope, f64), String> {
     let turn_of = |i: &Instance| {
         patterns.iter().find(|p| p.name == i.pattern).and_then(|p| match p.kind {
             PatternKind::Turn { turn_deg } => Some(turn_deg),
@@ -242,17 +295,7 @@ pub fn fit_calibration(
     let std_: f64 = turns.iter().map(|&(t, _, d)| t * d).sum();
     gamma.se = (gamma.se.powi(2) + kappa_var * (std_ / stt).powi(2)).sqrt();
     gamma.ci95 = t975(gamma.n - 1) * gamma.se;
-
-    let joint = joint_fit(&joint_obs, &FitOptions::default()).ok();
-    Ok(CalibFit {
-        lambda,
-        gamma,
-        straight_kj_per_m: kappa,
-        patterns: stats,
-        instances,
-        joint,
-        warnings,
-    })
+    Ok((gamma, kappa))
 }
 
 /// Weighted least squares through the origin of y on x, each point

@@ -6,6 +6,7 @@
 //! the requested rates, and forwards a client's telemetry to the other ports.
 
 mod commands;
+mod messages;
 mod mission_service;
 mod param_service;
 mod streams;
@@ -14,7 +15,7 @@ use super::Shared;
 use crate::clock::Clock;
 use crate::mav::Autopilot;
 use crate::mission::MissionItem;
-use crate::sim::physics::{Event, Phase, Severity, copter_mode};
+use crate::sim::physics::{Event, Severity, copter_mode};
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use mavlink::{AsyncMavlinkReader, MavHeader, MavlinkVersion};
 use rand::{RngExt, SeedableRng};
@@ -82,80 +83,10 @@ struct Session {
 
 #[allow(deprecated)]
 async fn client(shared: Arc<Shared>, stream: TcpStream) {
-    let (read, mut write) = stream.into_split();
-    let (tx, mut rx) = mpsc::unbounded_channel::<Outgoing>();
-    let wshared = shared.clone();
-    let writer = tokio::spawn(async move {
-        let mut rng = ChaCha8Rng::seed_from_u64(wshared.cfg.seed ^ 0x5eed);
-        let mut seq: u8 = 0;
-        let mut held: Option<Outgoing> = None;
-        loop {
-            // A held-back packet goes out behind the next one, or after 20 ms.
-            let msg = if held.is_some() {
-                match tokio::time::timeout(Duration::from_millis(20), rx.recv()).await {
-                    Ok(Some(m)) => Some(m),
-                    Ok(None) => return,
-                    Err(_) => None,
-                }
-            } else {
-                match rx.recv().await {
-                    Some(m) => Some(m),
-                    None => return,
-                }
-            };
-            let mut batch = Vec::with_capacity(2);
-            if let Some(msg) = msg {
-                if wshared.paused.load(Ordering::SeqCst) {
-                    continue;
-                }
-                if rng.random_range(0.0..1.0) < wshared.cfg.loss {
-                    wshared.stats.dropped_out.fetch_add(1, Ordering::Relaxed);
-                    continue;
-                }
-                if held.is_none() && rng.random_range(0.0..1.0) < wshared.cfg.reorder {
-                    held = Some(msg);
-                    wshared.stats.reordered.fetch_add(1, Ordering::Relaxed);
-                    continue;
-                }
-                batch.push(msg);
-            }
-            if let Some(h) = held.take() {
-                batch.push(h);
-            }
-            for (from, m) in batch {
-                let (system, component) = from.unwrap_or((wshared.cfg.system_id, 1));
-                let header = MavHeader {
-                    system_id: u32::from(system),
-                    component_id: component,
-                    sequence: seq,
-                };
-                seq = seq.wrapping_add(1);
-                if mavlink::write_versioned_msg_async(&mut write, MavlinkVersion::V2, header, &m)
-                    .await
-                    .is_err()
-                {
-                    return;
-                }
-            }
-        }
-    });
-    let mut s = Session {
-        id: shared.stats.clients.load(Ordering::Relaxed),
-        shared: shared.clone(),
-        out: tx,
-        streams: match shared.cfg.flavour {
-            Autopilot::Px4 => PX4_DEFAULT_STREAMS
-                .iter()
-                .map(|&(id, hz)| (id, (Duration::from_secs_f64(1.0 / hz), Duration::ZERO)))
-                .collect(),
-            _ => HashMap::new(),
-        },
-        receiving: None,
-        accepted_count: None,
-        rng: ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0xc11e),
-        noise: std::sync::Mutex::new(ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0xba77)),
-        client: (255, 190),
-    };
+    let (read, write) = stream.into_split();
+    let (tx, rx) = mpsc::unbounded_channel::<Outgoing>();
+    let writer = tokio::spawn(write_loop(shared.clone(), write, rx));
+    let mut s = Session::new(shared.clone(), tx);
     let mut events = shared.events.subscribe();
     let mut routes = shared.routes.subscribe();
     let mut reader = AsyncMavlinkReader::new(read);
@@ -168,20 +99,7 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
     loop {
         tokio::select! {
             r = reader.read_any_message::<MavMessage>() => match r {
-                Ok((h, msg)) => {
-                    if shared.paused.load(Ordering::SeqCst) {
-                        continue;
-                    }
-                    if s.rng.random_range(0.0..1.0) < shared.cfg.loss {
-                        shared.stats.dropped_in.fetch_add(1, Ordering::Relaxed);
-                        continue;
-                    }
-                    s.client = (h.system_id as u8, h.component_id);
-                    if routed(&msg) {
-                        let _ = shared.routes.send((s.id, s.client, msg.clone()));
-                    }
-                    s.handle(&msg);
-                }
+                Ok((h, msg)) => s.received(&h, &msg),
                 Err(mavlink::error::MessageReadError::Parse(_)) => {}
                 Err(_) => break,
             },
@@ -201,20 +119,124 @@ async fn client(shared: Arc<Shared>, stream: TcpStream) {
                 if shared.stop.load(Ordering::SeqCst) {
                     break;
                 }
-                let now = shared.clock.now();
-                if now.saturating_sub(last_hb) >= Duration::from_secs(1) {
-                    last_hb = now;
-                    if !shared.heartbeats_muted.load(Ordering::SeqCst) {
-                        s.send(s.heartbeat());
-                    }
-                }
-                s.streams_due(now);
-                s.upload_timeouts();
+                s.tick(&mut last_hb);
             }
         }
     }
     drop(s);
     writer.abort();
+}
+
+/// Writes a client's outgoing messages, dropping (`loss`) and holding one
+/// back behind the next (`reorder`) as configured; a held-back packet goes
+/// out behind the next one, or after 20 ms.
+async fn write_loop(
+    shared: Arc<Shared>,
+    mut write: tokio::net::tcp::OwnedWriteHalf,
+    mut rx: mpsc::UnboundedReceiver<Outgoing>,
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0x5eed);
+    let mut seq: u8 = 0;
+    let mut held: Option<Outgoing> = None;
+    loop {
+        let msg = if held.is_some() {
+            match tokio::time::timeout(Duration::from_millis(20), rx.recv()).await {
+                Ok(Some(m)) => Some(m),
+                Ok(None) => return,
+                Err(_) => None,
+            }
+        } else {
+            match rx.recv().await {
+                Some(m) => Some(m),
+                None => return,
+            }
+        };
+        let mut batch = Vec::with_capacity(2);
+        if let Some(msg) = msg {
+            if shared.paused.load(Ordering::SeqCst) {
+                continue;
+            }
+            if rng.random_range(0.0..1.0) < shared.cfg.loss {
+                shared.stats.dropped_out.fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
+            if held.is_none() && rng.random_range(0.0..1.0) < shared.cfg.reorder {
+                held = Some(msg);
+                shared.stats.reordered.fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
+            batch.push(msg);
+        }
+        if let Some(h) = held.take() {
+            batch.push(h);
+        }
+        for (from, m) in batch {
+            let (system, component) = from.unwrap_or((shared.cfg.system_id, 1));
+            let header =
+                MavHeader { system_id: u32::from(system), component_id: component, sequence: seq };
+            seq = seq.wrapping_add(1);
+            if mavlink::write_versioned_msg_async(&mut write, MavlinkVersion::V2, header, &m)
+                .await
+                .is_err()
+            {
+                return;
+            }
+        }
+    }
+}
+
+#[allow(deprecated)]
+impl Session {
+    fn new(shared: Arc<Shared>, out: mpsc::UnboundedSender<Outgoing>) -> Self {
+        Session {
+            id: shared.stats.clients.load(Ordering::Relaxed),
+            streams: match shared.cfg.flavour {
+                Autopilot::Px4 => PX4_DEFAULT_STREAMS
+                    .iter()
+                    .map(|&(id, hz)| (id, (Duration::from_secs_f64(1.0 / hz), Duration::ZERO)))
+                    .collect(),
+                _ => HashMap::new(),
+            },
+            receiving: None,
+            accepted_count: None,
+            rng: ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0xc11e),
+            noise: std::sync::Mutex::new(ChaCha8Rng::seed_from_u64(shared.cfg.seed ^ 0xba77)),
+            client: (255, 190),
+            out,
+            shared,
+        }
+    }
+
+    /// A message from the client: lost as configured, else routed to the
+    /// other clients (the kinds a router forwards) and handled.
+    fn received(&mut self, h: &MavHeader, msg: &MavMessage) {
+        if self.shared.paused.load(Ordering::SeqCst) {
+            return;
+        }
+        if self.rng.random_range(0.0..1.0) < self.shared.cfg.loss {
+            self.shared.stats.dropped_in.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        self.client = (h.system_id as u8, h.component_id);
+        if routed(msg) {
+            let _ = self.shared.routes.send((self.id, self.client, msg.clone()));
+        }
+        self.handle(msg);
+    }
+
+    /// The session's clock tick: a heartbeat each second (unless muted), the
+    /// streams due, the upload's timeouts.
+    fn tick(&mut self, last_hb: &mut Duration) {
+        let now = self.shared.clock.now();
+        if now.saturating_sub(*last_hb) >= Duration::from_secs(1) {
+            *last_hb = now;
+            if !self.shared.heartbeats_muted.load(Ordering::SeqCst) {
+                self.send(self.heartbeat());
+            }
+        }
+        self.streams_due(now);
+        self.upload_timeouts();
+    }
 }
 
 #[allow(deprecated)]
