@@ -1,7 +1,8 @@
 //! Charts drawn with `plotters` (SVG backend): a flight's power and
 //! cumulative energy against time.
 
-use crate::store::{SampleRecord, Totals};
+use crate::fleet_report::{DroneReport, FlightRow};
+use crate::store::{FitRecord, SampleRecord, Totals};
 use plotters::prelude::*;
 
 /// Renders power (W) and cumulative energy (kJ) against time as SVG text.
@@ -66,36 +67,149 @@ const DRONE_COLOURS: [RGBColor; 6] = [
 /// The fleet report's chart: each drone's λ and γ fits over time with
 /// their 95 % intervals, and each flight's predicted against logged
 /// energy of its coverage legs (on the diagonal: the model was right).
-pub fn fleet_chart(drones: &[crate::fleet_report::DroneReport]) -> Result<String, String> {
-    // Time runs over the fits (flights are on the third panel, by energy).
-    let times: Vec<u64> = drones.iter().flat_map(|d| d.fits.iter().map(|f| f.unix_ms)).collect();
-    let t0 = times.iter().copied().min().unwrap_or(0);
-    let span_h = times.iter().copied().max().map_or(0.0, |t| (t - t0) as f64 / 3.6e6);
-    let (unit, per) = if span_h > 48.0 { ("days", 86.4e6) } else { ("hours", 3.6e6) };
-    let x = |ms: u64| (ms.saturating_sub(t0)) as f64 / per;
-    let x_span = (span_h * 3.6e6 / per).max(1e-3);
-    let x_range = (-0.05 * x_span)..(x_span * 1.05);
-    let fits: Vec<(usize, &crate::store::FitRecord)> =
-        drones.iter().enumerate().flat_map(|(k, d)| d.fits.iter().map(move |f| (k, f))).collect();
-    let range = |v: Vec<(f64, f64)>| {
-        let lo = v.iter().map(|p| p.0 - p.1).fold(f64::INFINITY, f64::min);
-        let hi = v.iter().map(|p| p.0 + p.1).fold(f64::NEG_INFINITY, f64::max);
-        if lo.is_finite() && hi.is_finite() {
-            let pad = ((hi - lo) * 0.15).max(hi.abs() * 0.02).max(1e-6);
-            (lo - pad)..(hi + pad)
-        } else {
-            0.0..1.0
-        }
-    };
-    let l_range =
-        range(fits.iter().map(|(_, f)| (f.lambda_kj_per_m, 1.96 * f.lambda_se)).collect());
-    let g_range =
-        range(fits.iter().map(|(_, f)| (f.gamma_kj_per_deg, 1.96 * f.gamma_se)).collect());
-    let rows: Vec<(usize, &crate::fleet_report::FlightRow)> = drones
+pub fn fleet_chart(drones: &[DroneReport]) -> Result<String, String> {
+    let axis = TimeAxis::of(drones);
+    let fits: Vec<&FitRecord> = drones.iter().flat_map(|d| d.fits.iter()).collect();
+    let l_range = padded_range(fits.iter().map(|f| (f.lambda_kj_per_m, 1.96 * f.lambda_se)));
+    let g_range = padded_range(fits.iter().map(|f| (f.gamma_kj_per_deg, 1.96 * f.gamma_se)));
+    let rows: Vec<(usize, &FlightRow)> = drones
         .iter()
         .enumerate()
         .flat_map(|(k, d)| d.flights.iter().filter(|f| f.legs > 0).map(move |f| (k, f)))
         .collect();
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, (1100, 900)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let title = format!(
+            "Fleet energy report: {} drone(s), {} flight(s), {} fit(s)",
+            drones.len(),
+            drones.iter().map(|d| d.flights.len()).sum::<usize>(),
+            fits.len()
+        );
+        let root = root.titled(&title, ("sans-serif", 22)).map_err(draw_err)?;
+        let (top, bottom) = root.split_vertically(520);
+        let (lam, gam) = top.split_vertically(260);
+        fit_panel(&lam, drones, &axis, "λ (kJ/m), 95 % interval", l_range, Fitted::Lambda)?;
+        fit_panel(&gam, drones, &axis, "γ (kJ/deg), 95 % interval", g_range, Fitted::Gamma)?;
+        energy_panel(&bottom, &rows)?;
+        root.present().map_err(draw_err)?;
+    }
+    Ok(text)
+}
+
+type Panel<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+fn draw_err(e: DrawingAreaErrorKind<std::io::Error>) -> String {
+    e.to_string()
+}
+
+/// The fits' time axis: hours (days beyond 48 h) since the first fit.
+struct TimeAxis {
+    t0: u64,
+    unit: &'static str,
+    per_ms: f64,
+    span: f64,
+}
+
+impl TimeAxis {
+    fn of(drones: &[DroneReport]) -> Self {
+        let times: Vec<u64> =
+            drones.iter().flat_map(|d| d.fits.iter().map(|f| f.unix_ms)).collect();
+        let t0 = times.iter().copied().min().unwrap_or(0);
+        let span_h = times.iter().copied().max().map_or(0.0, |t| (t - t0) as f64 / 3.6e6);
+        let (unit, per_ms) = if span_h > 48.0 { ("days", 86.4e6) } else { ("hours", 3.6e6) };
+        TimeAxis { t0, unit, per_ms, span: (span_h * 3.6e6 / per_ms).max(1e-3) }
+    }
+
+    fn x(&self, ms: u64) -> f64 {
+        (ms.saturating_sub(self.t0)) as f64 / self.per_ms
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        (-0.05 * self.span)..(self.span * 1.05)
+    }
+
+    fn label(&self) -> String {
+        format!("{} since {} UTC", self.unit, crate::store::utc_text(self.t0))
+    }
+}
+
+/// A value axis holding every (value, half-interval), padded.
+fn padded_range(v: impl Iterator<Item = (f64, f64)>) -> std::ops::Range<f64> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (value, half) in v {
+        lo = lo.min(value - half);
+        hi = hi.max(value + half);
+    }
+    if lo.is_finite() && hi.is_finite() {
+        let pad = ((hi - lo) * 0.15).max(hi.abs() * 0.02).max(1e-6);
+        (lo - pad)..(hi + pad)
+    } else {
+        0.0..1.0
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Fitted {
+    Lambda,
+    Gamma,
+}
+
+/// One coefficient's fits over time, a line and error bars per drone (the
+/// λ panel carries the legend).
+fn fit_panel(
+    area: &Panel,
+    drones: &[DroneReport],
+    axis: &TimeAxis,
+    y_desc: &str,
+    y_range: std::ops::Range<f64>,
+    which: Fitted,
+) -> Result<(), String> {
+    let mut c = ChartBuilder::on(area)
+        .margin(10)
+        .x_label_area_size(32)
+        .y_label_area_size(80)
+        .build_cartesian_2d(axis.range(), y_range)
+        .map_err(draw_err)?;
+    let x_desc = axis.label();
+    c.configure_mesh().x_desc(x_desc.as_str()).y_desc(y_desc).draw().map_err(draw_err)?;
+    for (k, d) in drones.iter().enumerate() {
+        let colour = DRONE_COLOURS[k % DRONE_COLOURS.len()];
+        let pts: Vec<(f64, f64, f64)> = d
+            .fits
+            .iter()
+            .map(|f| {
+                let (v, se) = match which {
+                    Fitted::Lambda => (f.lambda_kj_per_m, f.lambda_se),
+                    Fitted::Gamma => (f.gamma_kj_per_deg, f.gamma_se),
+                };
+                (axis.x(f.unix_ms), v, 1.96 * se)
+            })
+            .collect();
+        c.draw_series(
+            pts.iter()
+                .map(|&(t, v, h)| ErrorBar::new_vertical(t, v - h, v, v + h, colour.filled(), 8)),
+        )
+        .map_err(draw_err)?
+        .label(d.drone.as_str())
+        .legend(move |(px, py)| Circle::new((px + 8, py), 4, colour.filled()));
+        c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), colour.stroke_width(1)))
+            .map_err(draw_err)?;
+    }
+    if matches!(which, Fitted::Lambda) {
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// Predicted against logged energy of each flight's coverage legs, with the diagonal.
+fn energy_panel(area: &Panel, rows: &[(usize, &FlightRow)]) -> Result<(), String> {
     let e_hi = rows.iter().map(|(_, f)| f.legs_kj.max(f.predicted_kj)).fold(f64::MIN, f64::max);
     let e_lo = rows.iter().map(|(_, f)| f.legs_kj.min(f.predicted_kj)).fold(f64::MAX, f64::min);
     let (e_lo, e_max) = if e_hi > e_lo {
@@ -106,93 +220,29 @@ pub fn fleet_chart(drones: &[crate::fleet_report::DroneReport]) -> Result<String
     } else {
         (0.0, 1.0)
     };
-    let when = crate::store::utc_text(t0);
-    let mut text = String::new();
-    {
-        let root = SVGBackend::with_string(&mut text, (1100, 900)).into_drawing_area();
-        let e = |e: DrawingAreaErrorKind<_>| e.to_string();
-        root.fill(&WHITE).map_err(e)?;
-        let title = format!(
-            "Fleet energy report: {} drone(s), {} flight(s), {} fit(s)",
-            drones.len(),
-            drones.iter().map(|d| d.flights.len()).sum::<usize>(),
-            fits.len()
-        );
-        let root = root.titled(&title, ("sans-serif", 22)).map_err(e)?;
-        let (top, bottom) = root.split_vertically(520);
-        let (lam, gam) = top.split_vertically(260);
-        let x_desc = format!("{unit} since {when} UTC");
-        for (area, y_desc, yr, value) in [
-            (&lam, "λ (kJ/m), 95 % interval", l_range, 0usize),
-            (&gam, "γ (kJ/deg), 95 % interval", g_range, 1usize),
-        ] {
-            let mut c = ChartBuilder::on(area)
-                .margin(10)
-                .x_label_area_size(32)
-                .y_label_area_size(80)
-                .build_cartesian_2d(x_range.clone(), yr)
-                .map_err(e)?;
-            c.configure_mesh().x_desc(x_desc.as_str()).y_desc(y_desc).draw().map_err(e)?;
-            for (k, d) in drones.iter().enumerate() {
-                let colour = DRONE_COLOURS[k % DRONE_COLOURS.len()];
-                let pts: Vec<(f64, f64, f64)> = d
-                    .fits
-                    .iter()
-                    .map(|f| {
-                        let (v, se) = if value == 0 {
-                            (f.lambda_kj_per_m, f.lambda_se)
-                        } else {
-                            (f.gamma_kj_per_deg, f.gamma_se)
-                        };
-                        (x(f.unix_ms), v, 1.96 * se)
-                    })
-                    .collect();
-                c.draw_series(pts.iter().map(|&(t, v, h)| {
-                    ErrorBar::new_vertical(t, v - h, v, v + h, colour.filled(), 8)
-                }))
-                .map_err(e)?
-                .label(d.drone.as_str())
-                .legend(move |(px, py)| Circle::new((px + 8, py), 4, colour.filled()));
-                c.draw_series(LineSeries::new(
-                    pts.iter().map(|p| (p.0, p.1)),
-                    colour.stroke_width(1),
-                ))
-                .map_err(e)?;
-            }
-            if value == 0 {
-                c.configure_series_labels()
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .position(SeriesLabelPosition::UpperRight)
-                    .draw()
-                    .map_err(e)?;
-            }
-        }
-        let mut p = ChartBuilder::on(&bottom)
-            .margin(10)
-            .x_label_area_size(32)
-            .y_label_area_size(80)
-            .caption(
-                "each flight's coverage legs: predicted by its planning model against logged",
-                ("sans-serif", 16),
-            )
-            .build_cartesian_2d(e_lo..e_max, e_lo..e_max)
-            .map_err(e)?;
-        p.configure_mesh().x_desc("logged (kJ)").y_desc("predicted (kJ)").draw().map_err(e)?;
-        p.draw_series(LineSeries::new([(e_lo, e_lo), (e_max, e_max)], BLACK.mix(0.4)))
-            .map_err(e)?;
-        for (k, f) in &rows {
-            let colour = DRONE_COLOURS[k % DRONE_COLOURS.len()];
-            p.draw_series([Circle::new((f.legs_kj, f.predicted_kj), 5, colour.filled())])
-                .map_err(e)?;
-            p.draw_series([Text::new(
-                format!(" {} #{}", f.drone, f.flight),
-                (f.legs_kj, f.predicted_kj),
-                ("sans-serif", 12).into_font().color(&colour),
-            )])
-            .map_err(e)?;
-        }
-        root.present().map_err(e)?;
+    let mut p = ChartBuilder::on(area)
+        .margin(10)
+        .x_label_area_size(32)
+        .y_label_area_size(80)
+        .caption(
+            "each flight's coverage legs: predicted by its planning model against logged",
+            ("sans-serif", 16),
+        )
+        .build_cartesian_2d(e_lo..e_max, e_lo..e_max)
+        .map_err(draw_err)?;
+    p.configure_mesh().x_desc("logged (kJ)").y_desc("predicted (kJ)").draw().map_err(draw_err)?;
+    p.draw_series(LineSeries::new([(e_lo, e_lo), (e_max, e_max)], BLACK.mix(0.4)))
+        .map_err(draw_err)?;
+    for (k, f) in rows {
+        let colour = DRONE_COLOURS[k % DRONE_COLOURS.len()];
+        p.draw_series([Circle::new((f.legs_kj, f.predicted_kj), 5, colour.filled())])
+            .map_err(draw_err)?;
+        p.draw_series([Text::new(
+            format!(" {} #{}", f.drone, f.flight),
+            (f.legs_kj, f.predicted_kj),
+            ("sans-serif", 12).into_font().color(&colour),
+        )])
+        .map_err(draw_err)?;
     }
-    Ok(text)
+    Ok(())
 }

@@ -239,8 +239,9 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     Ok(())
 }
 
+/// The simulation's story: the models (start, truth, fitted, in use), the
+/// replans, what the flight logged and covered, and what the ground saw.
 fn print_report(r: &SimulationReport, store: &std::path::Path, keep: bool) {
-    let p = &r.policy;
     println!(
         "simulated flight over {} ({} cells) at {}× time: {:.0} s simulated in {:.1} s",
         r.area,
@@ -253,6 +254,22 @@ fn print_report(r: &SimulationReport, store: &std::path::Path, keep: bool) {
         "  start model   λ = {:.4} kJ/m, γ = {:.5} kJ/deg (ground plan {:.1} kJ)",
         r.start_model.lambda_kj_per_m, r.start_model.gamma_kj_per_deg, r.ground_plan_kj
     );
+    print_models(r);
+    print_replans(&r.policy);
+    print_flight(r);
+    print_checks(r);
+    if keep {
+        println!(
+            "  store         {} (eecpp logs --store {} list)",
+            store.display(),
+            store.display()
+        );
+    }
+}
+
+/// The truth, the fit and the model in use.
+fn print_models(r: &SimulationReport) {
+    let p = &r.policy;
     println!("  truth         λ = {:.4} kJ/m, γ = {:.5} kJ/deg", r.truth.0, r.truth.1);
     match &p.last_fit {
         Some(f) => println!(
@@ -272,6 +289,10 @@ fn print_report(r: &SimulationReport, store: &std::path::Path, keep: bool) {
         "  model in use  λ = {:.4}, γ = {:.5} ({}; {} fits, {} adopted)",
         p.model.lambda_kj_per_m, p.model.gamma_kj_per_deg, p.model_source, p.fits, p.adopted_fits
     );
+}
+
+/// Each replan, and why the last one was not made.
+fn print_replans(p: &eecpp::daemon::PolicyStatus) {
     for (k, rp) in p.replans.iter().enumerate() {
         println!(
             "  replan {}      {} at item {}: {} cells left, planned in {:.1} ms, {} items uploaded in {:.0} ms, predicted {:.1} kJ to finish",
@@ -288,6 +309,11 @@ fn print_report(r: &SimulationReport, store: &std::path::Path, keep: bool) {
     if let Some(e) = &p.last_replan_error {
         println!("  last replan   not made: {e}");
     }
+}
+
+/// The flight's prediction, coverage, logged energy against the truth, both sources and gaps.
+fn print_flight(r: &SimulationReport) {
+    let p = &r.policy;
     if let Some(f) = &p.last_flight {
         if let (Some(pr), Some(lg), Some(err)) =
             (f.predicted_remainder_kj, f.logged_remainder_kj, f.prediction_error)
@@ -332,6 +358,11 @@ fn print_report(r: &SimulationReport, store: &std::path::Path, keep: bool) {
     for g in &r.flight_gaps {
         println!("  gap           at {:.1} s: {}", g.t_us as f64 / 1e6, g.reason);
     }
+}
+
+/// The reserve, what the ground station heard, the final mission's check.
+fn print_checks(r: &SimulationReport) {
+    let p = &r.policy;
     if let Some(res) = &p.reserve {
         println!(
             "  reserve       {:.1} kJ left, {:.1} kJ needed + {:.1} kJ margin: {}",
@@ -347,12 +378,5 @@ fn print_report(r: &SimulationReport, store: &std::path::Path, keep: bool) {
     );
     if let Some(c) = &r.final_mission_check {
         println!("  final mission {} items, re-checked: {c}", r.final_mission_items);
-    }
-    if keep {
-        println!(
-            "  store         {} (eecpp logs --store {} list)",
-            store.display(),
-            store.display()
-        );
     }
 }

@@ -202,42 +202,11 @@ impl Telemetry {
         match msg {
             // System 0 is the broadcast address, never a vehicle.
             MavMessage::HEARTBEAT(hb) if system != 0 && is_autopilot(hb) && from_target => {
-                let autopilot = match hb.autopilot {
-                    apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA => Autopilot::ArduPilot,
-                    apm::MavAutopilot::MAV_AUTOPILOT_PX4 => Autopilot::Px4,
-                    _ => Autopilot::Other,
-                };
-                self.target = Some(Target { system, component, autopilot });
-                self.armed = hb.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
-                self.custom_mode = hb.custom_mode;
-                self.mode = FlightMode::from_heartbeat(autopilot, hb.custom_mode);
-                self.heartbeats += 1;
-                self.link = LinkState::Up;
+                self.heartbeat(system, component, hb);
                 return true;
             }
             _ if !from_target => {}
-            MavMessage::GLOBAL_POSITION_INT(p) => {
-                self.clock(p.time_boot_ms);
-                if p.lat == 0 && p.lon == 0 {
-                    // No fix yet: 0,0 is not a position.
-                    return false;
-                }
-                self.position = Some(Position {
-                    lat: f64::from(p.lat) / 1e7,
-                    lon: f64::from(p.lon) / 1e7,
-                    alt_m: f64::from(p.alt) / 1000.0,
-                    rel_alt_m: f64::from(p.relative_alt) / 1000.0,
-                    vel_ned: [
-                        f64::from(p.vx) / 100.0,
-                        f64::from(p.vy) / 100.0,
-                        f64::from(p.vz) / 100.0,
-                    ],
-                    time_boot_ms: p.time_boot_ms,
-                });
-                if p.hdg != u16::MAX && self.heading_deg.is_none() {
-                    self.heading_deg = Some(f64::from(p.hdg) / 100.0);
-                }
-            }
+            MavMessage::GLOBAL_POSITION_INT(p) => self.global_position(p),
             MavMessage::VFR_HUD(v) => {
                 self.heading_deg = Some(f64::from(v.heading));
                 self.groundspeed_m_s = Some(f64::from(v.groundspeed));
@@ -260,25 +229,8 @@ impl Telemetry {
                 self.clock(a.time_boot_ms);
                 self.heading_deg = Some(f64::from(a.yaw).to_degrees().rem_euclid(360.0));
             }
-            MavMessage::SYS_STATUS(s) => {
-                if s.voltage_battery != u16::MAX {
-                    self.battery_v = Some(f64::from(s.voltage_battery) / 1000.0);
-                }
-                if s.current_battery >= 0 {
-                    self.battery_a = Some(f64::from(s.current_battery) / 100.0);
-                }
-                if s.battery_remaining >= 0 {
-                    self.battery_remaining_pct = Some(s.battery_remaining);
-                }
-            }
-            MavMessage::BATTERY_STATUS(b) if b.id != our_battery_id => {
-                if b.current_consumed >= 0 {
-                    self.battery_consumed_mah = Some(b.current_consumed);
-                }
-                if b.battery_remaining >= 0 {
-                    self.battery_remaining_pct = Some(b.battery_remaining);
-                }
-            }
+            MavMessage::SYS_STATUS(s) => self.sys_status(s),
+            MavMessage::BATTERY_STATUS(b) if b.id != our_battery_id => self.battery_status(b),
             MavMessage::MISSION_CURRENT(m) => {
                 self.mission_seq = Some(m.seq);
                 self.mission_total = Some(m.total);
@@ -295,5 +247,64 @@ impl Telemetry {
             _ => {}
         }
         false
+    }
+
+    /// An autopilot's heartbeat: the target, armed state and flight mode.
+    fn heartbeat(&mut self, system: u8, component: u8, hb: &apm::HEARTBEAT_DATA) {
+        let autopilot = match hb.autopilot {
+            apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA => Autopilot::ArduPilot,
+            apm::MavAutopilot::MAV_AUTOPILOT_PX4 => Autopilot::Px4,
+            _ => Autopilot::Other,
+        };
+        self.target = Some(Target { system, component, autopilot });
+        self.armed = hb.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+        self.custom_mode = hb.custom_mode;
+        self.mode = FlightMode::from_heartbeat(autopilot, hb.custom_mode);
+        self.heartbeats += 1;
+        self.link = LinkState::Up;
+    }
+
+    /// The position (none before a fix: 0,0 is not one), and the heading
+    /// until an ATTITUDE or VFR_HUD gives a better one.
+    fn global_position(&mut self, p: &apm::GLOBAL_POSITION_INT_DATA) {
+        self.clock(p.time_boot_ms);
+        if p.lat == 0 && p.lon == 0 {
+            return;
+        }
+        self.position = Some(Position {
+            lat: f64::from(p.lat) / 1e7,
+            lon: f64::from(p.lon) / 1e7,
+            alt_m: f64::from(p.alt) / 1000.0,
+            rel_alt_m: f64::from(p.relative_alt) / 1000.0,
+            vel_ned: [f64::from(p.vx) / 100.0, f64::from(p.vy) / 100.0, f64::from(p.vz) / 100.0],
+            time_boot_ms: p.time_boot_ms,
+        });
+        if p.hdg != u16::MAX && self.heading_deg.is_none() {
+            self.heading_deg = Some(f64::from(p.hdg) / 100.0);
+        }
+    }
+
+    /// The battery monitor's voltage, current and charge left (each when known).
+    #[allow(deprecated)]
+    fn sys_status(&mut self, s: &apm::SYS_STATUS_DATA) {
+        if s.voltage_battery != u16::MAX {
+            self.battery_v = Some(f64::from(s.voltage_battery) / 1000.0);
+        }
+        if s.current_battery >= 0 {
+            self.battery_a = Some(f64::from(s.current_battery) / 100.0);
+        }
+        if s.battery_remaining >= 0 {
+            self.battery_remaining_pct = Some(s.battery_remaining);
+        }
+    }
+
+    /// The autopilot's battery (not the one we publish): charge used and left.
+    fn battery_status(&mut self, b: &apm::BATTERY_STATUS_DATA) {
+        if b.current_consumed >= 0 {
+            self.battery_consumed_mah = Some(b.current_consumed);
+        }
+        if b.battery_remaining >= 0 {
+            self.battery_remaining_pct = Some(b.battery_remaining);
+        }
     }
 }

@@ -125,108 +125,16 @@ impl Assignment {
         Self::check(file).map_err(|(f, m)| bad(&f, m))
     }
 
-    fn check(file: AssignmentFile) -> Result<Assignment, (String, String)> {
-        let err = |f: &str, m: String| Err((f.to_string(), m));
-        if file.format != FORMAT {
-            return err("format", format!("'{}' is not '{FORMAT}'", file.format));
-        }
-        if file.version == 0 || file.version > VERSION {
-            return err(
-                "version",
-                format!("{} is not supported: this build reads 1..={VERSION}", file.version),
-            );
-        }
-        let (lo, hi) = crate::area::CELL_M_RANGE;
-        if !(file.cell_m.is_finite() && (lo..=hi).contains(&file.cell_m)) {
-            return err("cell_m", format!("{} m is not valid: use {lo} to {hi} m", file.cell_m));
-        }
-        let nb = match file.neighbourhood {
-            8 => Neighbourhood::Eight,
-            4 => Neighbourhood::Four,
-            n => return err("neighbourhood", format!("{n} is not valid: use 8 or 4")),
-        };
-        if let Err(m) = LatLon::new(file.origin.lat, file.origin.lon) {
-            return err("origin", m);
-        }
-        if !(file.west_m.is_finite() && file.north_m.is_finite()) {
-            return err("west_m/north_m", "must be finite numbers".into());
-        }
-        let rows = file.map.len();
-        let cols = file.map.first().map_or(0, |r| r.chars().count());
-        if rows == 0 || cols == 0 {
-            return err("map", "is empty".into());
-        }
-        let mut free = Vec::with_capacity(rows * cols);
-        let mut outside = Vec::with_capacity(rows * cols);
-        for (r, line) in file.map.iter().enumerate() {
-            if line.chars().count() != cols {
-                return err(
-                    &format!("map[{r}]"),
-                    format!("has {} cells; row 0 has {cols}", line.chars().count()),
-                );
-            }
-            for (c, ch) in line.chars().enumerate() {
-                match ch {
-                    '.' => {
-                        free.push(true);
-                        outside.push(false);
-                    }
-                    '#' => {
-                        free.push(false);
-                        outside.push(false);
-                    }
-                    '~' => {
-                        free.push(false);
-                        outside.push(true);
-                    }
-                    other => {
-                        return err(
-                            &format!("map[{r}][{c}]"),
-                            format!(
-                                "'{other}' is not a cell: use '.' free, '#' obstacle, '~' outside"
-                            ),
-                        );
-                    }
-                }
-            }
-        }
+    fn check(file: AssignmentFile) -> Result<Assignment, Bad> {
+        let nb = check_header(&file)?;
+        let map = parse_map(&file.map)?;
         let frame = LocalFrame::new(file.origin);
-        let grid = Grid::new(rows as u32, cols as u32, file.cell_m, free)
-            .with_outside(outside)
+        let grid = Grid::new(map.rows as u32, map.cols as u32, file.cell_m, map.free)
+            .with_outside(map.outside)
             .with_neighbourhood(nb)
             .georeferenced(file.west_m, file.north_m, Some(frame));
-        let home = match grid.id(file.home) {
-            Some(h) if grid.is_free(h) => h,
-            _ => return err("home", format!("{} is not a free cell of the map", file.home)),
-        };
-        let mut region = Vec::with_capacity(file.region.len());
-        for (k, &c) in file.region.iter().enumerate() {
-            match grid.id(c) {
-                Some(id) if grid.is_free(id) => region.push(id),
-                _ => {
-                    return err(
-                        &format!("region[{k}]"),
-                        format!("{c} is not a free cell of the map"),
-                    );
-                }
-            }
-        }
-        region.sort_unstable();
-        region.dedup();
-        if region.is_empty() {
-            return err("region", "holds no cell".into());
-        }
-        let settings = crate::mission::MissionSettings {
-            alt_m: file.alt_m,
-            speed_m_s: file.speed_m_s,
-            end: crate::mission::MissionEnd::Rtl,
-        };
-        if let Err(e) = settings.check() {
-            return err("alt_m/speed_m_s", e.to_string());
-        }
-        if let Err(e) = EnergyModel::new(file.model.lambda_kj_per_m, file.model.gamma_kj_per_deg) {
-            return err("model", e.to_string());
-        }
+        let (home, region) = home_and_region(&grid, &file)?;
+        check_flight(&file)?;
         let problem = super::Problem::region_tour(&grid, &region, home, file.model)
             .map_err(|e| ("region".to_string(), format!("cannot be flown from home: {e}")))?;
         let passable = problem.passable.clone();
@@ -246,6 +154,123 @@ impl Assignment {
             end: crate::mission::MissionEnd::Rtl,
         }
     }
+}
+
+/// A bad field of an assignment file: (field, what is wrong).
+type Bad = (String, String);
+
+fn bad<T>(field: &str, message: String) -> Result<T, Bad> {
+    Err((field.to_string(), message))
+}
+
+/// The format, version, cell size, neighbourhood, origin and offsets.
+fn check_header(file: &AssignmentFile) -> Result<Neighbourhood, Bad> {
+    if file.format != FORMAT {
+        return bad("format", format!("'{}' is not '{FORMAT}'", file.format));
+    }
+    if file.version == 0 || file.version > VERSION {
+        return bad(
+            "version",
+            format!("{} is not supported: this build reads 1..={VERSION}", file.version),
+        );
+    }
+    let (lo, hi) = crate::area::CELL_M_RANGE;
+    if !(file.cell_m.is_finite() && (lo..=hi).contains(&file.cell_m)) {
+        return bad("cell_m", format!("{} m is not valid: use {lo} to {hi} m", file.cell_m));
+    }
+    let nb = match file.neighbourhood {
+        8 => Neighbourhood::Eight,
+        4 => Neighbourhood::Four,
+        n => return bad("neighbourhood", format!("{n} is not valid: use 8 or 4")),
+    };
+    if let Err(m) = LatLon::new(file.origin.lat, file.origin.lon) {
+        return bad("origin", m);
+    }
+    if !(file.west_m.is_finite() && file.north_m.is_finite()) {
+        return bad("west_m/north_m", "must be finite numbers".into());
+    }
+    Ok(nb)
+}
+
+/// The map's cells, row by row: free, and outside the area.
+struct MapCells {
+    rows: usize,
+    cols: usize,
+    free: Vec<bool>,
+    outside: Vec<bool>,
+}
+
+fn parse_map(map: &[String]) -> Result<MapCells, Bad> {
+    let rows = map.len();
+    let cols = map.first().map_or(0, |r| r.chars().count());
+    if rows == 0 || cols == 0 {
+        return bad("map", "is empty".into());
+    }
+    let mut free = Vec::with_capacity(rows * cols);
+    let mut outside = Vec::with_capacity(rows * cols);
+    for (r, line) in map.iter().enumerate() {
+        if line.chars().count() != cols {
+            return bad(
+                &format!("map[{r}]"),
+                format!("has {} cells; row 0 has {cols}", line.chars().count()),
+            );
+        }
+        for (c, ch) in line.chars().enumerate() {
+            let (f, o) = match ch {
+                '.' => (true, false),
+                '#' => (false, false),
+                '~' => (false, true),
+                other => {
+                    return bad(
+                        &format!("map[{r}][{c}]"),
+                        format!("'{other}' is not a cell: use '.' free, '#' obstacle, '~' outside"),
+                    );
+                }
+            };
+            free.push(f);
+            outside.push(o);
+        }
+    }
+    Ok(MapCells { rows, cols, free, outside })
+}
+
+/// The home cell and the region (sorted, without repeats), every one a free cell.
+fn home_and_region(grid: &Grid, file: &AssignmentFile) -> Result<(CellId, Vec<CellId>), Bad> {
+    let home = match grid.id(file.home) {
+        Some(h) if grid.is_free(h) => h,
+        _ => return bad("home", format!("{} is not a free cell of the map", file.home)),
+    };
+    let mut region = Vec::with_capacity(file.region.len());
+    for (k, &c) in file.region.iter().enumerate() {
+        match grid.id(c) {
+            Some(id) if grid.is_free(id) => region.push(id),
+            _ => {
+                return bad(&format!("region[{k}]"), format!("{c} is not a free cell of the map"));
+            }
+        }
+    }
+    region.sort_unstable();
+    region.dedup();
+    if region.is_empty() {
+        return bad("region", "holds no cell".into());
+    }
+    Ok((home, region))
+}
+
+/// The altitude, speed and energy model the drone flies with.
+fn check_flight(file: &AssignmentFile) -> Result<(), Bad> {
+    let settings = crate::mission::MissionSettings {
+        alt_m: file.alt_m,
+        speed_m_s: file.speed_m_s,
+        end: crate::mission::MissionEnd::Rtl,
+    };
+    if let Err(e) = settings.check() {
+        return bad("alt_m/speed_m_s", e.to_string());
+    }
+    if let Err(e) = EnergyModel::new(file.model.lambda_kj_per_m, file.model.gamma_kj_per_deg) {
+        return bad("model", e.to_string());
+    }
+    Ok(())
 }
 
 #[cfg(test)]
