@@ -84,6 +84,47 @@ impl Builder {
         self.legs.push(LegTag { from_item: self.last_nav, to_item: idx, tag });
         self.last_nav = idx;
     }
+
+    /// One repetition of a pattern (mirrored when `flip` is -1): a lead-in
+    /// that starts with a hover (or the hover at the last run-out's end when
+    /// it ends here), the tagged pattern legs at the pattern's speed, a
+    /// straight run-out.
+    fn pattern(
+        &mut self,
+        p: &Pattern,
+        rep: usize,
+        flip: f64,
+        s: &CalibSettings,
+        frame: &LocalFrame,
+    ) {
+        let wp =
+            |q: (f64, f64), hold: f64| MissionItem::waypoint(frame.to_geo(q.0, q.1), s.alt_m, hold);
+        let pts: Vec<(f64, f64)> = p.points().iter().map(|&(x, y)| (flip * x, flip * y)).collect();
+        let v = p.speed_m_s(s.speed_m_s);
+        let n = pts.len();
+        let (u0, u1) = (unit(pts[0], pts[1]), unit(pts[n - 2], pts[n - 1]));
+        let lead = lead_in_m(v);
+        let l = (pts[0].0 - lead * u0.0, pts[0].1 - lead * u0.1);
+        let r = (pts[n - 1].0 + 10.0 * u1.0, pts[n - 1].1 + 10.0 * u1.1);
+        if self.local.last().is_some_and(|q| (q.0 - l.0).hypot(q.1 - l.1) < 1.0) {
+            // The last run-out ends where this lead-in starts: pause there.
+            self.items[self.last_nav].params[0] = s.pause_s;
+        } else {
+            self.nav(wp(l, s.pause_s), l, "transit".into());
+        }
+        let other_speed = (v - s.speed_m_s).abs() > 1e-9;
+        if other_speed {
+            self.items.push(MissionItem::change_speed(v));
+        }
+        self.nav(wp(pts[0], 0.0), pts[0], "lead".into());
+        for (j, &q) in pts.iter().enumerate().skip(1) {
+            self.nav(wp(q, 0.0), q, format!("cal:{}:{rep}:{}", p.name, j - 1));
+        }
+        self.nav(wp(r, 0.0), r, "runout".into());
+        if other_speed {
+            self.items.push(MissionItem::change_speed(s.speed_m_s));
+        }
+    }
 }
 
 fn bad(field: &str, value: f64, valid: &str) -> String {
@@ -92,74 +133,19 @@ fn bad(field: &str, value: f64, valid: &str) -> String {
 
 /// Lays the calibration flight out.
 pub fn plan_calibration(s: &CalibSettings) -> Result<CalibPlan, String> {
-    if !(1..=50).contains(&s.repeats) {
-        return Err(bad("repeats", s.repeats as f64, "use 1..50"));
-    }
-    if !(s.speed_m_s.is_finite() && (1.0..=15.0).contains(&s.speed_m_s)) {
-        return Err(bad("speed", s.speed_m_s, "use 1..15 m/s"));
-    }
-    if !(s.alt_m.is_finite() && (2.0..=120.0).contains(&s.alt_m)) {
-        return Err(bad("alt", s.alt_m, "use 2..120 m above home"));
-    }
-    if !(s.pause_s.is_finite() && (0.0..=60.0).contains(&s.pause_s)) {
-        return Err(bad("pause", s.pause_s, "use 0..60 s"));
-    }
-    if !(s.home.lat.is_finite()
-        && s.home.lat.abs() <= 90.0
-        && s.home.lon.is_finite()
-        && s.home.lon.abs() <= 180.0)
-    {
-        return Err(format!(
-            "--home {},{} is not a position: use LAT,LON in degrees",
-            s.home.lat, s.home.lon
-        ));
-    }
+    check_settings(s)?;
     let patterns = standard();
     let frame = LocalFrame::new(s.home);
     let mut b = Builder { items: Vec::new(), local: Vec::new(), legs: Vec::new(), last_nav: 0 };
-    let wp =
-        |p: (f64, f64), hold: f64| MissionItem::waypoint(frame.to_geo(p.0, p.1), s.alt_m, hold);
-    let speed_item = MissionItem::change_speed;
     b.items.push(MissionItem::takeoff(s.home, s.alt_m));
-    b.items.push(speed_item(s.speed_m_s));
-    let mut last_tag = "transit".to_string();
+    b.items.push(MissionItem::change_speed(s.speed_m_s));
     let mut k = 0usize;
     for rep in 1..=s.repeats {
         for p in &patterns {
             // Alternate the direction so that transits stay short.
             let flip = if k % 2 == 1 { -1.0 } else { 1.0 };
             k += 1;
-            let pts: Vec<(f64, f64)> =
-                p.points().iter().map(|&(x, y)| (flip * x, flip * y)).collect();
-            let v = p.speed_m_s(s.speed_m_s);
-            let dir = |a: (f64, f64), b: (f64, f64)| {
-                let l = (b.0 - a.0).hypot(b.1 - a.1);
-                ((b.0 - a.0) / l, (b.1 - a.1) / l)
-            };
-            let u0 = dir(pts[0], pts[1]);
-            let n = pts.len();
-            let u1 = dir(pts[n - 2], pts[n - 1]);
-            let lead = lead_in_m(v);
-            let l = (pts[0].0 - lead * u0.0, pts[0].1 - lead * u0.1);
-            let r = (pts[n - 1].0 + 10.0 * u1.0, pts[n - 1].1 + 10.0 * u1.1);
-            if b.local.last().is_some_and(|q| (q.0 - l.0).hypot(q.1 - l.1) < 1.0) {
-                // The last run-out ends where this lead-in starts: pause there.
-                b.items[b.last_nav].params[0] = s.pause_s;
-            } else {
-                b.nav(wp(l, s.pause_s), l, std::mem::take(&mut last_tag));
-            }
-            if (v - s.speed_m_s).abs() > 1e-9 {
-                b.items.push(speed_item(v));
-            }
-            b.nav(wp(pts[0], 0.0), pts[0], "lead".into());
-            for (j, &q) in pts.iter().enumerate().skip(1) {
-                b.nav(wp(q, 0.0), q, format!("cal:{}:{rep}:{}", p.name, j - 1));
-            }
-            b.nav(wp(r, 0.0), r, "runout".into());
-            if (v - s.speed_m_s).abs() > 1e-9 {
-                b.items.push(speed_item(s.speed_m_s));
-            }
-            last_tag = "transit".into();
+            b.pattern(p, rep, flip, s, &frame);
         }
     }
     let Builder { mut items, local, legs, .. } = b;
@@ -192,6 +178,39 @@ pub fn plan_calibration(s: &CalibSettings) -> Result<CalibPlan, String> {
     let plan = CalibPlan { mission, table, local, length_m };
     check(&plan.mission, &plan.table)?;
     Ok(plan)
+}
+
+/// The settings' ranges, each refused with the flag and what is valid.
+fn check_settings(s: &CalibSettings) -> Result<(), String> {
+    if !(1..=50).contains(&s.repeats) {
+        return Err(bad("repeats", s.repeats as f64, "use 1..50"));
+    }
+    if !(s.speed_m_s.is_finite() && (1.0..=15.0).contains(&s.speed_m_s)) {
+        return Err(bad("speed", s.speed_m_s, "use 1..15 m/s"));
+    }
+    if !(s.alt_m.is_finite() && (2.0..=120.0).contains(&s.alt_m)) {
+        return Err(bad("alt", s.alt_m, "use 2..120 m above home"));
+    }
+    if !(s.pause_s.is_finite() && (0.0..=60.0).contains(&s.pause_s)) {
+        return Err(bad("pause", s.pause_s, "use 0..60 s"));
+    }
+    if !(s.home.lat.is_finite()
+        && s.home.lat.abs() <= 90.0
+        && s.home.lon.is_finite()
+        && s.home.lon.abs() <= 180.0)
+    {
+        return Err(format!(
+            "--home {},{} is not a position: use LAT,LON in degrees",
+            s.home.lat, s.home.lon
+        ));
+    }
+    Ok(())
+}
+
+/// The unit vector from `a` to `b`.
+fn unit(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
+    let l = (b.0 - a.0).hypot(b.1 - a.1);
+    ((b.0 - a.0) / l, (b.1 - a.1) / l)
 }
 
 /// Checks a calibration mission against its leg table, independently of

@@ -346,36 +346,57 @@ fn write_outputs(
 ) -> Result<Vec<String>> {
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow!("cannot create the output directory {}: {e}", dir.display()))?;
+    let mut written = match area.grid.frame() {
+        Some(frame) => write_missions(dir, area, frame, o, s, model, home_amsl)?,
+        None => {
+            eprintln!(
+                "note: missions not written: {} has no geographic position; give --origin LAT,LON (its north-west corner) to write .plan and .waypoints files",
+                area.source
+            );
+            Vec::new()
+        }
+    };
+    written.extend(write_pictures(dir, area, o, s, model)?);
+    written.push("summary.json".to_string());
+    Ok(written)
+}
+
+/// Each drone's mission (.plan and .waypoints) and assignment file.
+fn write_missions(
+    dir: &Path,
+    area: &Area,
+    frame: &LocalFrame,
+    o: &Outcome,
+    s: &MissionSettings,
+    model: &EnergyModel,
+    home_amsl: Option<f64>,
+) -> Result<Vec<String>> {
     let g = &area.grid;
     let mut written = Vec::new();
-    match g.frame() {
-        Some(frame) => {
-            for (k, d) in o.drones.iter().enumerate() {
-                let mut m = mission_for_path(g, frame, &d.solution.path, s);
-                m.home_alt_m = home_amsl.unwrap_or(0.0);
-                let plan = serde_json::to_string_pretty(&write_qgc_plan(&m))?;
-                written
-                    .push(write_file(&dir.join(format!("drone-{}.plan", k + 1)), &(plan + "\n"))?);
-                written.push(write_file(
-                    &dir.join(format!("drone-{}.waypoints", k + 1)),
-                    &write_wpl(&m),
-                )?);
-                if let Some(a) =
-                    Assignment::for_drone(g, &area.source, k + 1, d.home, &d.region, s, *model)
-                {
-                    let text = serde_json::to_string_pretty(&a)? + "\n";
-                    written.push(write_file(
-                        &dir.join(format!("drone-{}.assignment.json", k + 1)),
-                        &text,
-                    )?);
-                }
-            }
+    for (k, d) in o.drones.iter().enumerate() {
+        let mut m = mission_for_path(g, frame, &d.solution.path, s);
+        m.home_alt_m = home_amsl.unwrap_or(0.0);
+        let plan = serde_json::to_string_pretty(&write_qgc_plan(&m))?;
+        written.push(write_file(&dir.join(format!("drone-{}.plan", k + 1)), &(plan + "\n"))?);
+        written.push(write_file(&dir.join(format!("drone-{}.waypoints", k + 1)), &write_wpl(&m))?);
+        if let Some(a) = Assignment::for_drone(g, &area.source, k + 1, d.home, &d.region, s, *model)
+        {
+            let text = serde_json::to_string_pretty(&a)? + "\n";
+            written.push(write_file(&dir.join(format!("drone-{}.assignment.json", k + 1)), &text)?);
         }
-        None => eprintln!(
-            "note: missions not written: {} has no geographic position; give --origin LAT,LON (its north-west corner) to write .plan and .waypoints files",
-            area.source
-        ),
     }
+    Ok(written)
+}
+
+/// The briefing picture, as SVG and (when fonts allow) PNG.
+fn write_pictures(
+    dir: &Path,
+    area: &Area,
+    o: &Outcome,
+    s: &MissionSettings,
+    model: &EnergyModel,
+) -> Result<Vec<String>> {
+    let g = &area.grid;
     let layers: Vec<DroneLayer> = o
         .drones
         .iter()
@@ -415,7 +436,7 @@ fn write_outputs(
         "numbers: launch points; arrows: direction of flight".to_string(),
     ];
     let svg = plan_svg(g, &title, &layers, &footer).to_string();
-    written.push(write_file(&dir.join("plan.svg"), &svg)?);
+    let mut written = vec![write_file(&dir.join("plan.svg"), &svg)?];
     // The PNG is a convenience copy: without fonts it is skipped, loudly,
     // rather than failing a plan whose missions are already written.
     let png = dir.join("plan.png");
@@ -427,7 +448,6 @@ fn write_outputs(
         }
         Err(e) => eprintln!("note: {} not written: {e}", png.display()),
     }
-    written.push("summary.json".to_string());
     Ok(written)
 }
 
