@@ -130,8 +130,25 @@ impl Tour {
         prune: bool,
     ) -> Option<Evaluation> {
         debug_assert!(segs[0].lo == 0 && !segs[0].rev);
-        let m = segs.len();
         let old = self.cut_cost(segs);
+        let options = self.junction_options(oracle, segs, old, prune)?;
+        let (new, choices) = self.best_variants(oracle, segs, &options);
+        Some(Evaluation { delta: new - old, choices })
+    }
+
+    /// The links each junction of `segs` may take: a fixed one where the
+    /// tour keeps its link, else the oracle's variants. `None` when `prune`
+    /// and a lower bound shows the move cannot beat `old`, or when a link
+    /// is impossible.
+    #[inline]
+    fn junction_options(
+        &self,
+        oracle: &mut LinkOracle,
+        segs: &[Seg],
+        old: f64,
+        prune: bool,
+    ) -> Option<[LinkRef; MAX_SEGS]> {
+        let m = segs.len();
         let mut ends = [(0 as CellId, 0 as CellId); MAX_SEGS];
         let mut fixed: [Option<Variant>; MAX_SEGS] = [None; MAX_SEGS];
         let mut bound = 0.0;
@@ -166,6 +183,20 @@ impl Tour {
                 }
             };
         }
+        Some(options)
+    }
+
+    /// The cheapest choice of one variant per junction, turns between them
+    /// and at the segment ends included (a dynamic programme along the
+    /// junctions); its energy and the choices.
+    #[inline]
+    fn best_variants(
+        &self,
+        oracle: &LinkOracle,
+        segs: &[Seg],
+        options: &[LinkRef; MAX_SEGS],
+    ) -> (f64, SmallVec<[Variant; MAX_SEGS]>) {
+        let m = segs.len();
         let turns = *self.turns();
         let mut back = [[0u8; MAX_VARIANTS]; MAX_SEGS];
         let mut prev = [f64::INFINITY; MAX_VARIANTS];
@@ -214,7 +245,7 @@ impl Tour {
             choices[j] = oracle.get(&options[j], k);
             k = back[j][k] as usize;
         }
-        Some(Evaluation { delta: new - old, choices })
+        (new, choices)
     }
 
     /// Applies an evaluated move, rewriting only the positions between its
@@ -343,6 +374,36 @@ impl Tour {
         Some((segs, Evaluation { delta: c1 + c2 - old, choices }))
     }
 
+    /// The best pair of links into and out of a single moved cell, whose
+    /// turn couples them: (in, out, their cost with every turn).
+    #[inline]
+    fn single_cell_links(
+        &self,
+        oracle: &LinkOracle,
+        ri: &LinkRef,
+        ro: &LinkRef,
+        tin: Option<Dir>,
+        tout: Option<Dir>,
+    ) -> (Variant, Variant, f64) {
+        let t = self.turns();
+        let mut best = (oracle.get(ri, 0), oracle.get(ro, 0), f64::INFINITY);
+        for k in 0..ri.len() {
+            let vi = oracle.get(ri, k);
+            let ci = tin.map_or(0.0, |d| t.between(d, vi.first)) + vi.cost;
+            for l in 0..ro.len() {
+                let vo = oracle.get(ro, l);
+                let c = ci
+                    + t.between(vi.last, vo.first)
+                    + vo.cost
+                    + tout.map_or(0.0, |d| t.between(vo.last, d));
+                if c < best.2 {
+                    best = (vi, vo, c);
+                }
+            }
+        }
+        best
+    }
+
     /// Or-opt moving positions `s..=e` (`s ≥ 1`) to just after position `p`,
     /// reversed when `rev`, for `p ≤ s − 3` or `p ≥ e + 2`.
     pub fn or_opt_move(
@@ -389,24 +450,7 @@ impl Tour {
             let (vo, co) = oracle.best_between(&ro, Some(inner_in), tout);
             (vi, vo, ci + co)
         } else {
-            // A single cell: its turn couples the two links into and out of it.
-            let t = self.turns();
-            let mut best = (oracle.get(&ri, 0), oracle.get(&ro, 0), f64::INFINITY);
-            for k in 0..ri.len() {
-                let vi = oracle.get(&ri, k);
-                let ci = tin.map_or(0.0, |d| t.between(d, vi.first)) + vi.cost;
-                for l in 0..ro.len() {
-                    let vo = oracle.get(&ro, l);
-                    let c = ci
-                        + t.between(vi.last, vo.first)
-                        + vo.cost
-                        + tout.map_or(0.0, |d| t.between(vo.last, d));
-                    if c < best.2 {
-                        best = (vi, vo, c);
-                    }
-                }
-            }
-            best
+            self.single_cell_links(oracle, &ri, &ro, tin, tout)
         };
         let moved = Seg { lo: s as u32, hi: e as u32, rev };
         let mut segs: Segs = SmallVec::new();

@@ -298,7 +298,7 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
     stats: &SamplerStats,
     stop: &AtomicBool,
 ) {
-    let mut backoff = BACKOFF_MIN;
+    let mut backoff = Backoff(BACKOFF_MIN);
     let mut gap = false;
     let mut first_connect = true;
     let mut wait = || {
@@ -316,8 +316,7 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
             Err(m) => {
                 stats.fault(format!("cannot open {}: {m}", cfg.bus));
                 gap = true;
-                pause(stop, backoff);
-                backoff = (backoff * 2).min(BACKOFF_MAX);
+                backoff.wait(stop);
                 continue;
             }
         };
@@ -329,8 +328,7 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
             Err((e, _bus)) => {
                 stats.fault(format!("ADS1115 at {:#04x} on {}: {e}", cfg.address, cfg.bus));
                 gap = true;
-                pause(stop, backoff);
-                backoff = (backoff * 2).min(BACKOFF_MAX);
+                backoff.wait(stop);
                 continue;
             }
         };
@@ -339,39 +337,28 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
             let t0 = clock.now();
             match adc.scan(&mut wait) {
                 Ok(raw) => {
-                    backoff = BACKOFF_MIN;
+                    backoff.reset();
                     let t1 = clock.now();
                     let supply_v = supply.as_mut().and_then(|s| s.next(&bus, &mut wait, stats));
-                    batch.push(RawScan {
-                        t: t0 + (t1.saturating_sub(t0)) / 2,
-                        raw,
-                        supply_v,
-                        gap_before: gap,
-                    });
+                    let t = t0 + (t1.saturating_sub(t0)) / 2;
+                    batch.push(RawScan { t, raw, supply_v, gap_before: gap });
                     gap = false;
                     stats.scans.fetch_add(1, Ordering::Relaxed);
                     stats.adc_log.ok("ADS1115");
                     if batch.len() >= cfg.batch_scans {
                         let full =
                             std::mem::replace(&mut batch, Vec::with_capacity(cfg.batch_scans));
-                        match tx.try_send(full) {
-                            Ok(()) => {
-                                stats.batches.fetch_add(1, Ordering::Release);
-                            }
-                            Err(TrySendError::Full(lost)) => {
-                                stats.dropped_batches.fetch_add(1, Ordering::Release);
-                                stats.dropped_scans.fetch_add(lost.len() as u64, Ordering::Release);
-                                gap = true;
-                            }
-                            Err(TrySendError::Disconnected(_)) => return,
+                        match hand_over(tx, full, stats) {
+                            Handed::Sent => {}
+                            Handed::Dropped => gap = true,
+                            Handed::Closed => return,
                         }
                     }
                 }
                 Err(e) => {
                     stats.fault(format!("reading the ADS1115: {e}"));
                     gap = true;
-                    pause(stop, backoff);
-                    backoff = (backoff * 2).min(BACKOFF_MAX);
+                    backoff.wait(stop);
                     if matches!(e, AdcError::NoAcknowledge | AdcError::Timeout(_)) {
                         // The device went away: reopen the bus from scratch.
                         drop(adc.release());
@@ -380,5 +367,43 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
                 }
             }
         }
+    }
+}
+
+/// The wait after a fault, doubling up to [`BACKOFF_MAX`] while faults go on.
+struct Backoff(Duration);
+
+impl Backoff {
+    fn wait(&mut self, stop: &AtomicBool) {
+        pause(stop, self.0);
+        self.0 = (self.0 * 2).min(BACKOFF_MAX);
+    }
+
+    fn reset(&mut self) {
+        self.0 = BACKOFF_MIN;
+    }
+}
+
+enum Handed {
+    Sent,
+    /// The queue was full: the batch is lost (counted) and the next scan marks the gap.
+    Dropped,
+    /// Nobody reads any more.
+    Closed,
+}
+
+/// Hands a full batch to the ingest thread without blocking.
+fn hand_over(tx: &SyncSender<Vec<RawScan>>, full: Vec<RawScan>, stats: &SamplerStats) -> Handed {
+    match tx.try_send(full) {
+        Ok(()) => {
+            stats.batches.fetch_add(1, Ordering::Release);
+            Handed::Sent
+        }
+        Err(TrySendError::Full(lost)) => {
+            stats.dropped_batches.fetch_add(1, Ordering::Release);
+            stats.dropped_scans.fetch_add(lost.len() as u64, Ordering::Release);
+            Handed::Dropped
+        }
+        Err(TrySendError::Disconnected(_)) => Handed::Closed,
     }
 }
