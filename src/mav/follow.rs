@@ -10,7 +10,7 @@ use super::dialect::MavMessage;
 use super::link::Link;
 use super::mission::{TransferConfig, download};
 use super::progress::{MissionProgress, Passed};
-use super::telemetry::LinkState;
+use super::telemetry::{LinkState, Telemetry};
 use crate::mission::MissionItem;
 use std::time::Duration;
 use tokio::sync::broadcast;
@@ -56,25 +56,17 @@ pub async fn follow(
     limit: Duration,
     mut on_pass: impl FnMut(&Passed),
 ) -> Result<Landed, FlightError> {
-    let started = Instant::now();
     let mut events = link.subscribe();
     let mut telemetry = link.telemetry();
-    let t0 = telemetry.borrow().clone();
-    let (reboots0, connections0) = (t0.reboots, t0.connections);
-    let mut progress = MissionProgress::new(items, first);
-    let mut held = items.len();
-    let mut last_fetch: Option<Instant> = None;
-    let (mut passed, mut inferred, mut max_alt) = (0usize, 0usize, 0.0f64);
-    let mut last_passed: Option<u16> = None;
-    let mut lost_since: Option<Instant> = None;
+    let mut f = Follower::new(items, first, &telemetry.borrow());
     let mut tick = tokio::time::interval(Duration::from_millis(200));
     loop {
         let mut newly = Vec::new();
         tokio::select! {
             e = events.recv() => match e {
                 Ok(inc) => match inc.msg {
-                    MavMessage::MISSION_ITEM_REACHED(r) => newly = progress.reached(r.seq),
-                    MavMessage::MISSION_CURRENT(c) => newly = progress.current(c.seq),
+                    MavMessage::MISSION_ITEM_REACHED(r) => newly = f.progress.reached(r.seq),
+                    MavMessage::MISSION_CURRENT(c) => newly = f.progress.current(c.seq),
                     _ => {}
                 },
                 Err(broadcast::error::RecvError::Lagged(_)) => {}
@@ -84,60 +76,113 @@ pub async fn follow(
             _ = tick.tick() => {}
         }
         for p in &newly {
-            passed += 1;
-            inferred += usize::from(!p.reported);
-            last_passed = Some(p.seq);
+            f.passed += 1;
+            f.inferred += usize::from(!p.reported);
+            f.last_passed = Some(p.seq);
             on_pass(p);
         }
         let t = telemetry.borrow().clone();
-        // The mission changed in flight: follow it as it now stands.
+        f.follow_changes(link, &t).await;
+        if let Some(end) = f.verdict(&t, limit) {
+            return end;
+        }
+    }
+}
+
+/// What following a flight has seen so far.
+struct Follower {
+    started: Instant,
+    reboots0: u64,
+    connections0: u64,
+    progress: MissionProgress,
+    /// Items of the mission as last known.
+    held: usize,
+    last_fetch: Option<Instant>,
+    passed: usize,
+    inferred: usize,
+    max_alt: f64,
+    last_passed: Option<u16>,
+    lost_since: Option<Instant>,
+}
+
+impl Follower {
+    fn new(items: &[MissionItem], first: u16, t0: &Telemetry) -> Self {
+        Follower {
+            started: Instant::now(),
+            reboots0: t0.reboots,
+            connections0: t0.connections,
+            progress: MissionProgress::new(items, first),
+            held: items.len(),
+            last_fetch: None,
+            passed: 0,
+            inferred: 0,
+            max_alt: 0.0,
+            last_passed: None,
+            lost_since: None,
+        }
+    }
+
+    /// The mission changed in flight: follow it as it now stands
+    /// (downloaded at most every 2 s).
+    async fn follow_changes(&mut self, link: &Link, t: &Telemetry) {
         if t.armed
-            && t.mission_items().is_some_and(|n| n != held)
-            && last_fetch.is_none_or(|f| f.elapsed() > Duration::from_secs(2))
+            && t.mission_items().is_some_and(|n| n != self.held)
+            && self.last_fetch.is_none_or(|f| f.elapsed() > Duration::from_secs(2))
         {
-            last_fetch = Some(Instant::now());
+            self.last_fetch = Some(Instant::now());
             if let Ok((now_items, _)) = download(link, &TransferConfig::default()).await {
                 tracing::info!("the mission changed in flight: {} items now", now_items.len());
-                held = now_items.len();
-                progress.replace_items(&now_items);
+                self.held = now_items.len();
+                self.progress.replace_items(&now_items);
             }
         }
-        if t.reboots > reboots0 {
-            return Err(FlightError::Rebooted { after: last_passed });
+    }
+
+    /// How the flight ended, if it has: landed with the mission done, or
+    /// one of the failures; `None` while it goes on.
+    fn verdict(&mut self, t: &Telemetry, limit: Duration) -> Option<Result<Landed, FlightError>> {
+        if t.reboots > self.reboots0 {
+            return Some(Err(FlightError::Rebooted { after: self.last_passed }));
         }
         if let Some(p) = t.position {
-            max_alt = max_alt.max(p.rel_alt_m);
+            self.max_alt = self.max_alt.max(p.rel_alt_m);
         }
         if t.link != LinkState::Up {
-            let since = *lost_since.get_or_insert_with(Instant::now);
+            let since = *self.lost_since.get_or_insert_with(Instant::now);
             if since.elapsed() > Duration::from_secs(30) {
-                return Err(FlightError::LinkLost(since.elapsed().as_secs_f64()));
+                return Some(Err(FlightError::LinkLost(since.elapsed().as_secs_f64())));
             }
-            continue;
+            return None;
         }
-        lost_since = None;
-        if t.connections > connections0 && !t.armed {
+        self.lost_since = None;
+        if t.connections > self.connections0 && !t.armed {
             // The link came back to a disarmed vehicle: it rebooted (maybe
             // before any stamped message proved it), it did not land.
-            return Err(FlightError::Rebooted { after: last_passed });
+            return Some(Err(FlightError::Rebooted { after: self.last_passed }));
         }
         if !t.armed {
-            if max_alt < 1.0 {
-                return Err(FlightError::NeverFlew { reason: t.status_text.clone() });
-            }
-            if !progress.complete_on_landing() {
-                let last = progress.nav_items().last().copied().unwrap_or(0);
-                return Err(FlightError::Incomplete { after: last_passed.unwrap_or(0), last });
-            }
-            return Ok(Landed {
-                items_passed: passed,
-                inferred,
-                seconds: started.elapsed().as_secs_f64(),
-                max_alt_m: max_alt,
-            });
+            return Some(self.landed(t));
         }
-        if started.elapsed() > limit {
-            return Err(FlightError::Timeout(limit.as_secs_f64()));
+        if self.started.elapsed() > limit {
+            return Some(Err(FlightError::Timeout(limit.as_secs_f64())));
         }
+        None
+    }
+
+    /// Disarmed on the ground: a flight, and a whole mission, or not.
+    fn landed(&self, t: &Telemetry) -> Result<Landed, FlightError> {
+        if self.max_alt < 1.0 {
+            return Err(FlightError::NeverFlew { reason: t.status_text.clone() });
+        }
+        if !self.progress.complete_on_landing() {
+            let last = self.progress.nav_items().last().copied().unwrap_or(0);
+            return Err(FlightError::Incomplete { after: self.last_passed.unwrap_or(0), last });
+        }
+        Ok(Landed {
+            items_passed: self.passed,
+            inferred: self.inferred,
+            seconds: self.started.elapsed().as_secs_f64(),
+            max_alt_m: self.max_alt,
+        })
     }
 }

@@ -229,86 +229,23 @@ fn set_state(inner: &Inner, s: LinkState) {
     });
 }
 
+/// Keeps the link connected until stopped: connect (backing off after
+/// failures), serve the connection until it dies or falls silent, again.
 async fn supervise(inner: Arc<Inner>) {
-    let mut backoff = Duration::from_millis(100);
+    let mut backoff = BACKOFF_FIRST;
     while !inner.stop.load(Ordering::SeqCst) {
         inner.pulse.fetch_add(1, Ordering::Relaxed);
         set_state(&inner, LinkState::Connecting);
-        let attempt = tokio::time::timeout(
-            Duration::from_secs(5),
-            mavlink::connect_async::<MavMessage>(&inner.address.mavlink),
-        )
-        .await;
-        let conn = match attempt {
-            Ok(Ok(c)) => Arc::new(c),
-            Ok(Err(e)) => {
-                if backoff == Duration::from_millis(100) {
-                    tracing::warn!(address = %inner.cfg.address, error = %e, "link down: cannot connect; retrying");
-                }
-                set_state(&inner, LinkState::Down);
-                inner.telemetry.send_modify(|t| {
-                    t.status_text = Some(format!("cannot connect to {}: {e}", inner.cfg.address))
-                });
-                sleep_or_stop(&inner, backoff).await;
-                backoff = (backoff * 2).min(inner.cfg.reconnect_max);
-                continue;
-            }
-            Err(_) => {
-                set_state(&inner, LinkState::Down);
-                sleep_or_stop(&inner, backoff).await;
-                backoff = (backoff * 2).min(inner.cfg.reconnect_max);
-                continue;
-            }
+        let Some(conn) = connect(&inner, backoff).await else {
+            sleep_or_stop(&inner, backoff).await;
+            backoff = (backoff * 2).min(inner.cfg.reconnect_max);
+            continue;
         };
-        backoff = Duration::from_millis(100);
+        backoff = BACKOFF_FIRST;
         inner.connections.fetch_add(1, Ordering::Relaxed);
         inner.telemetry.send_modify(|t| t.connections += 1);
         *inner.conn.write().await = Some(conn.clone());
-        let last_heard = Arc::new(std::sync::Mutex::new(Instant::now()));
-        let reader = tokio::spawn(read_loop(inner.clone(), conn.clone(), last_heard.clone()));
-        let mut last_restream = Instant::now();
-        // Watchdog: the reader ends on a dead transport; silence ends it here.
-        loop {
-            tokio::select! {
-                _ = tokio::time::sleep(Duration::from_millis(200)) => {}
-                _ = inner.stopped.notified() => {}
-            }
-            inner.pulse.fetch_add(1, Ordering::Relaxed);
-            if inner.stop.load(Ordering::SeqCst) || reader.is_finished() {
-                break;
-            }
-            let silent = last_heard.lock().map_or(Duration::ZERO, |t| t.elapsed());
-            if silent > inner.cfg.heartbeat_timeout {
-                let was = inner.telemetry.borrow().link;
-                if was != LinkState::Lost {
-                    tracing::warn!(
-                        address = %inner.cfg.address,
-                        silent_s = format_args!("{:.1}", silent.as_secs_f64()),
-                        "link lost: the autopilot fell silent"
-                    );
-                    note_lost(&inner);
-                    set_state(&inner, LinkState::Lost);
-                }
-                if inner.address.reconnects() {
-                    break;
-                }
-            } else if let Some(t) = inner.telemetry.borrow().target
-                && last_restream.elapsed() > Duration::from_secs(1)
-            {
-                last_restream = Instant::now();
-                let silent = silent_streams(&inner);
-                if !silent.is_empty() {
-                    tracing::info!("asking again for silent telemetry streams {silent:?}");
-                    tokio::spawn(request_streams(
-                        inner.clone(),
-                        t.system,
-                        t.component,
-                        Some(silent),
-                    ));
-                }
-            }
-        }
-        reader.abort();
+        serve(&inner, conn).await;
         *inner.conn.write().await = None;
         if inner.telemetry.borrow().link == LinkState::Up {
             note_lost(&inner);
@@ -319,6 +256,80 @@ async fn supervise(inner: Arc<Inner>) {
         }
     }
     set_state(&inner, LinkState::Down);
+}
+
+/// The first wait after a failed connection.
+const BACKOFF_FIRST: Duration = Duration::from_millis(100);
+
+/// One connection attempt (5 s at most); a failure marks the link down
+/// (and is logged once per run of failures).
+async fn connect(inner: &Inner, backoff: Duration) -> Option<Arc<Conn>> {
+    let attempt = tokio::time::timeout(
+        Duration::from_secs(5),
+        mavlink::connect_async::<MavMessage>(&inner.address.mavlink),
+    )
+    .await;
+    match attempt {
+        Ok(Ok(c)) => Some(Arc::new(c)),
+        Ok(Err(e)) => {
+            if backoff == BACKOFF_FIRST {
+                tracing::warn!(address = %inner.cfg.address, error = %e, "link down: cannot connect; retrying");
+            }
+            set_state(inner, LinkState::Down);
+            inner.telemetry.send_modify(|t| {
+                t.status_text = Some(format!("cannot connect to {}: {e}", inner.cfg.address))
+            });
+            None
+        }
+        Err(_) => {
+            set_state(inner, LinkState::Down);
+            None
+        }
+    }
+}
+
+/// Reads a connection until it dies, the link is stopped, or (on a
+/// transport that can reconnect) the autopilot falls silent; meanwhile asks
+/// again, once a second, for telemetry streams that went silent.
+async fn serve(inner: &Arc<Inner>, conn: Arc<Conn>) {
+    let last_heard = Arc::new(std::sync::Mutex::new(Instant::now()));
+    let reader = tokio::spawn(read_loop(inner.clone(), conn, last_heard.clone()));
+    let mut last_restream = Instant::now();
+    loop {
+        tokio::select! {
+            _ = tokio::time::sleep(Duration::from_millis(200)) => {}
+            _ = inner.stopped.notified() => {}
+        }
+        inner.pulse.fetch_add(1, Ordering::Relaxed);
+        if inner.stop.load(Ordering::SeqCst) || reader.is_finished() {
+            break;
+        }
+        let silent = last_heard.lock().map_or(Duration::ZERO, |t| t.elapsed());
+        if silent > inner.cfg.heartbeat_timeout {
+            if inner.telemetry.borrow().link != LinkState::Lost {
+                tracing::warn!(
+                    address = %inner.cfg.address,
+                    silent_s = format_args!("{:.1}", silent.as_secs_f64()),
+                    "link lost: the autopilot fell silent"
+                );
+                note_lost(inner);
+                set_state(inner, LinkState::Lost);
+            }
+            if inner.address.reconnects() {
+                break;
+            }
+        } else if let Some(t) = inner.telemetry.borrow().target
+            && last_restream.elapsed() > Duration::from_secs(1)
+        {
+            last_restream = Instant::now();
+            let silent = silent_streams(inner);
+            if !silent.is_empty() {
+                tracing::info!("asking again for silent telemetry streams {silent:?}");
+                tokio::spawn(request_streams(inner.clone(), t.system, t.component, Some(silent)));
+            }
+        }
+    }
+    reader.abort();
 }
 
 fn note_lost(inner: &Inner) {
