@@ -121,7 +121,7 @@ fn bus_opener(
 }
 
 pub fn run_daemon(args: &DaemonArgs) -> Result<()> {
-    let mut cfg = DaemonConfig::load(&args.config).map_err(|m| anyhow!(m))?;
+    let mut cfg = DaemonConfig::load(&args.config)?;
     if let Some(s) = &args.store {
         cfg.store.dir = s.clone();
     }
@@ -181,7 +181,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         bail!("--leg-noise {} is not valid: use 0 ≤ noise < 0.5", args.leg_noise);
     }
     let mut cfg = match &args.config {
-        Some(p) => DaemonConfig::load(p).map_err(|m| anyhow!(m))?,
+        Some(p) => DaemonConfig::load(p)?,
         None => {
             let mut c = DaemonConfig::default();
             c.sense.sensor = "acs712-30a".into();

@@ -169,62 +169,75 @@ pub fn run_mav(args: &MavArgs) -> Result<()> {
                 println!("uploaded {} items ({} retries)", r.items, r.retries);
             }
             MavCommand::Download { out } => {
-                let (items, _) = download(&link, &tcfg).await?;
-                let skip =
-                    usize::from(target.autopilot == Autopilot::ArduPilot && !items.is_empty());
-                let home = items
-                    .first()
-                    .map(|h| LatLon { lat: h.lat, lon: h.lon })
-                    .unwrap_or(LatLon { lat: 0.0, lon: 0.0 });
-                // ArduPilot's item 0 is home, its altitude AMSL.
-                let home_alt_m = if skip == 1 { items[0].alt } else { 0.0 };
-                let (firmware, default_speed) = match target.autopilot {
-                    // The firmware's own defaults when the mission sets no
-                    // speed: ArduCopter WPNAV_SPEED 10 m/s, PX4 MPC_XY_CRUISE 5 m/s.
-                    Autopilot::Px4 => (eecpp::mission::FIRMWARE_PX4, 5.0),
-                    _ => (eecpp::mission::FIRMWARE_ARDUPILOT, 10.0),
-                };
-                let speed_m_s = Mission::speed_from_items(&items).unwrap_or(default_speed);
-                let m = Mission { home, home_alt_m, items: items[skip..].to_vec(), speed_m_s };
-                let text = serde_json::to_string_pretty(&eecpp::mission::write_qgc_plan_for(
-                    &m, firmware,
-                ))?;
-                match out {
-                    Some(p) => std::fs::write(p, text)
-                        .with_context(|| format!("writing {}", p.display()))?,
-                    None => println!("{text}"),
-                }
+                download_to(&link, target.autopilot, out.as_deref(), &tcfg).await?
             }
             MavCommand::Fly { mission } => {
-                let m = load_mission(mission)?;
-                let items = eecpp::mav::mission::items_for(&m, target.autopilot);
-                let r = upload(&link, &items, &tcfg).await?;
-                println!("uploaded {} items", r.items);
-                let s = eecpp::mav::start::start_mission(&link, Duration::from_secs(120), &ccfg)
-                    .await?;
-                println!(
-                    "armed (after {} attempt(s), {:.0} s waiting for a position; was in {}); mission started",
-                    s.arm_attempts, s.waited_for_position_s, s.mode_before
-                );
-                let first = u16::from(target.autopilot == Autopilot::ArduPilot);
-                let landed = eecpp::mav::follow::follow(
-                    &link,
-                    &items,
-                    first,
-                    Duration::from_secs(4 * 3600),
-                    |p| {
-                        let how = if p.reported { "reached" } else { "passed" };
-                        println!("{how} item {} ({})", p.seq, command_name(p.command));
-                    },
-                )
-                .await?;
-                println!(
-                    "landed and disarmed: {} items flown ({} without their own MISSION_ITEM_REACHED), {:.0} s, up to {:.1} m",
-                    landed.items_passed, landed.inferred, landed.seconds, landed.max_alt_m
-                );
+                fly(&link, target.autopilot, mission, &tcfg, &ccfg).await?
             }
         }
         link.shutdown();
         Ok(())
     })
+}
+
+/// Downloads the vehicle's mission as a QGroundControl plan (to `out`, or stdout).
+async fn download_to(
+    link: &Link,
+    autopilot: Autopilot,
+    out: Option<&std::path::Path>,
+    tcfg: &TransferConfig,
+) -> Result<()> {
+    let (items, _) = download(link, tcfg).await?;
+    let skip = usize::from(autopilot == Autopilot::ArduPilot && !items.is_empty());
+    let home = items
+        .first()
+        .map(|h| LatLon { lat: h.lat, lon: h.lon })
+        .unwrap_or(LatLon { lat: 0.0, lon: 0.0 });
+    // ArduPilot's item 0 is home, its altitude AMSL.
+    let home_alt_m = if skip == 1 { items[0].alt } else { 0.0 };
+    let (firmware, default_speed) = match autopilot {
+        // The firmware's own defaults when the mission sets no
+        // speed: ArduCopter WPNAV_SPEED 10 m/s, PX4 MPC_XY_CRUISE 5 m/s.
+        Autopilot::Px4 => (eecpp::mission::FIRMWARE_PX4, 5.0),
+        _ => (eecpp::mission::FIRMWARE_ARDUPILOT, 10.0),
+    };
+    let speed_m_s = Mission::speed_from_items(&items).unwrap_or(default_speed);
+    let m = Mission { home, home_alt_m, items: items[skip..].to_vec(), speed_m_s };
+    let text = serde_json::to_string_pretty(&eecpp::mission::write_qgc_plan_for(&m, firmware))?;
+    match out {
+        Some(p) => std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?,
+        None => println!("{text}"),
+    }
+    Ok(())
+}
+
+/// Uploads a mission, arms, starts it and follows the flight to the landing.
+async fn fly(
+    link: &Link,
+    autopilot: Autopilot,
+    mission: &std::path::Path,
+    tcfg: &TransferConfig,
+    ccfg: &CommandConfig,
+) -> Result<()> {
+    let m = load_mission(mission)?;
+    let items = eecpp::mav::mission::items_for(&m, autopilot);
+    let r = upload(link, &items, tcfg).await?;
+    println!("uploaded {} items", r.items);
+    let s = eecpp::mav::start::start_mission(link, Duration::from_secs(120), ccfg).await?;
+    println!(
+        "armed (after {} attempt(s), {:.0} s waiting for a position; was in {}); mission started",
+        s.arm_attempts, s.waited_for_position_s, s.mode_before
+    );
+    let first = u16::from(autopilot == Autopilot::ArduPilot);
+    let landed =
+        eecpp::mav::follow::follow(link, &items, first, Duration::from_secs(4 * 3600), |p| {
+            let how = if p.reported { "reached" } else { "passed" };
+            println!("{how} item {} ({})", p.seq, command_name(p.command));
+        })
+        .await?;
+    println!(
+        "landed and disarmed: {} items flown ({} without their own MISSION_ITEM_REACHED), {:.0} s, up to {:.1} m",
+        landed.items_passed, landed.inferred, landed.seconds, landed.max_alt_m
+    );
+    Ok(())
 }

@@ -107,6 +107,38 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     {
         bail!("--home-amsl {h} is not a ground elevation: use -500 to 9000 m above mean sea level");
     }
+    let area = load_area(args)?;
+    let homes = pick_homes(&area, &args.start, args.drones)?;
+    let tours = SolveOptions {
+        algo: args.algo.into(),
+        lkhd: LkhdOptions {
+            seed: args.seed,
+            kicks: args.kicks,
+            time_limit: args.time_ms.map(Duration::from_millis),
+            ..LkhdOptions::default()
+        },
+        dls_depth: args.dls_depth,
+    };
+    let outcome = plan_area(&area, &homes, model, tours, args)?;
+    let mut summary = summary_json(&area, &model, &outcome, args);
+    if let Some(dir) = &args.out {
+        let written = write_outputs(dir, &area, &outcome, &settings, &model, args.home_amsl)?;
+        summary["files"] = json!(written);
+        let text = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(dir.join("summary.json"), text + "\n")
+            .map_err(|e| anyhow!("cannot write {}: {e}", dir.join("summary.json").display()))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print_human(&area, &outcome, &model, args);
+    }
+    Ok(())
+}
+
+/// The area from `--map`, geo-referenced by `--origin` when asked (with a
+/// note when its position looks swapped).
+fn load_area(args: &PlanArgs) -> Result<Area> {
     let opts = LoadOptions {
         cell_m: args.cell_m,
         neighbourhood: args.neighbourhood,
@@ -128,18 +160,18 @@ pub fn run(args: &PlanArgs) -> Result<()> {
             area.source, f.origin.lat, f.origin.lon, f.origin.lon, f.origin.lat
         );
     }
-    let homes = pick_homes(&area, &args.start, args.drones)?;
-    let tours = SolveOptions {
-        algo: args.algo.into(),
-        lkhd: LkhdOptions {
-            seed: args.seed,
-            kicks: args.kicks,
-            time_limit: args.time_ms.map(Duration::from_millis),
-            ..LkhdOptions::default()
-        },
-        dls_depth: args.dls_depth,
-    };
-    let outcome = if homes.len() == 1 {
+    Ok(area)
+}
+
+/// One drone's tour over the whole area, or the fleet's split and tours.
+fn plan_area(
+    area: &Area,
+    homes: &[CellId],
+    model: EnergyModel,
+    tours: SolveOptions,
+    args: &PlanArgs,
+) -> Result<Outcome> {
+    Ok(if homes.len() == 1 {
         area.check_connected()?;
         let started = Instant::now();
         let problem = Problem::closed_tour(&area.grid, homes[0], model)?;
@@ -155,7 +187,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         let fleet_opts =
             FleetOptions { tours, split: args.split.into(), ..FleetOptions::default() };
         let fleet = with_progress(fleet_opts.max_rounds + fleet_opts.polish_rounds, |report| {
-            plan_fleet(&area.grid, &homes, model, &fleet_opts, report)
+            plan_fleet(&area.grid, homes, model, &fleet_opts, report)
         })
         .with_context(|| format!("planning {} for {} drones", area.source, homes.len()))?;
         Outcome {
@@ -163,21 +195,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
             split: Some((fleet.split, fleet.rounds, fleet.transfers)),
             drones: fleet.drones,
         }
-    };
-    let mut summary = summary_json(&area, &model, &outcome, args);
-    if let Some(dir) = &args.out {
-        let written = write_outputs(dir, &area, &outcome, &settings, &model, args.home_amsl)?;
-        summary["files"] = json!(written);
-        let text = serde_json::to_string_pretty(&summary)?;
-        std::fs::write(dir.join("summary.json"), text + "\n")
-            .map_err(|e| anyhow!("cannot write {}: {e}", dir.join("summary.json").display()))?;
-    }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
-        print_human(&area, &outcome, &model, args);
-    }
-    Ok(())
+    })
 }
 
 /// Runs `work`, showing a progress bar on stderr only once it has taken a second.

@@ -105,8 +105,8 @@ impl Daemon {
         F: FnMut() -> Result<I2C, String> + Send + 'static,
     {
         cfg.validate().map_err(|e| e.to_string())?;
-        let token = cfg.api_token()?;
-        let read_token = cfg.api_read_token()?;
+        let token = cfg.api_token().map_err(|e| e.to_string())?;
+        let read_token = cfg.api_read_token().map_err(|e| e.to_string())?;
         let api_tls = startup::api_tls(&cfg)?;
         let (store, resume) = startup::open_store(&cfg)?;
         let start = startup::policy_start(&cfg, &store, resume.clone());

@@ -145,18 +145,7 @@ pub fn fit_with_noise(
     let source_weight = |i: usize| {
         noise.get(i).copied().filter(|n| n.is_finite() && *n > 0.0).map_or(1.0, |n| 1.0 / (n * n))
     };
-    let usable: Vec<usize> = (0..obs.len())
-        .filter(|&i| {
-            let o = &obs[i];
-            o.energy_kj.is_finite()
-                && o.distance_m.is_finite()
-                && o.turn_deg.is_finite()
-                && o.energy_kj > 0.0
-                && o.distance_m >= 0.0
-                && o.turn_deg >= 0.0
-                && (o.distance_m > 0.0 || o.turn_deg > 0.0)
-        })
-        .collect();
+    let usable: Vec<usize> = (0..obs.len()).filter(|&i| usable(&obs[i])).collect();
     // λ and γ separate only when the legs turn: demand two real turns
     // (≥ MIN_TURN_CONTENT_DEG), so that rounding noise on straight legs can
     // never pass for turn content.
@@ -185,24 +174,54 @@ pub fn fit_with_noise(
         w = weights_for(lambda, gamma, &usable);
         (lambda, gamma, _) = solve(obs, &usable, &w)?;
     }
+    let kept = without_outliers(obs, &usable, &w, (lambda, gamma), opts.outlier_k);
+    let (l2, g2, _) = solve(obs, &kept, &w)?;
+    let w = weights_for(l2, g2, &kept);
+    let (lambda, gamma, inv) = solve(obs, &kept, &w)?;
+    Ok(summarise(obs, &kept, w, (lambda, gamma), inv))
+}
+
+/// A leg that can be fitted: finite, positive energy, some distance or turn.
+fn usable(o: &Observation) -> bool {
+    o.energy_kj.is_finite()
+        && o.distance_m.is_finite()
+        && o.turn_deg.is_finite()
+        && o.energy_kj > 0.0
+        && o.distance_m >= 0.0
+        && o.turn_deg >= 0.0
+        && (o.distance_m > 0.0 || o.turn_deg > 0.0)
+}
+
+/// The legs whose weighted residual is within `k` robust standard
+/// deviations (1.4826 × the median absolute residual); all when that is 0.
+fn without_outliers(
+    obs: &[Observation],
+    usable: &[usize],
+    w: &[f64],
+    (lambda, gamma): (f64, f64),
+    k: f64,
+) -> Vec<usize> {
     let res: Vec<f64> =
         usable.iter().map(|&i| residual(&obs[i], lambda, gamma) * w[i].sqrt()).collect();
     let mut abs: Vec<f64> = res.iter().map(|r| r.abs()).collect();
     abs.sort_by(f64::total_cmp);
     let sigma = 1.4826 * median(&abs);
-    let kept: Vec<usize> = if sigma > 0.0 {
-        usable
-            .iter()
-            .zip(&res)
-            .filter(|(_, r)| r.abs() <= opts.outlier_k * sigma)
-            .map(|(&i, _)| i)
-            .collect()
+    if sigma > 0.0 {
+        usable.iter().zip(&res).filter(|(_, r)| r.abs() <= k * sigma).map(|(&i, _)| i).collect()
     } else {
-        usable.clone()
-    };
-    let (l2, g2, _) = solve(obs, &kept, &w)?;
-    let w = weights_for(l2, g2, &kept);
-    let (lambda, gamma, inv) = solve(obs, &kept, &w)?;
+        usable.to_vec()
+    }
+}
+
+/// The fit's figures from the kept legs, their weights and the normal
+/// equations' inverse: standard errors, 95 % intervals, residuals, spread.
+fn summarise(
+    obs: &[Observation],
+    kept: &[usize],
+    w: Vec<f64>,
+    (lambda, gamma): (f64, f64),
+    inv: [f64; 3],
+) -> Fit {
     let n = kept.len();
     let sse: f64 = kept.iter().map(|&i| w[i] * residual(&obs[i], lambda, gamma).powi(2)).sum();
     let dof = (n - 2) as f64;
@@ -212,7 +231,7 @@ pub fn fit_with_noise(
     let mean_e = kept.iter().map(|&i| obs[i].energy_kj).sum::<f64>() / n as f64;
     let plain_sse: f64 = kept.iter().map(|&i| residual(&obs[i], lambda, gamma).powi(2)).sum();
     let outliers = (0..obs.len()).filter(|i| !kept.contains(i)).collect();
-    Ok(Fit {
+    Fit {
         lambda_kj_per_m: lambda,
         gamma_kj_per_deg: gamma,
         lambda_se,
@@ -225,7 +244,7 @@ pub fn fit_with_noise(
         sse,
         weights: w,
         relative_rms: if mean_e > 0.0 { (plain_sse / n as f64).sqrt() / mean_e } else { 0.0 },
-    })
+    }
 }
 
 fn residual(o: &Observation, lambda: f64, gamma: f64) -> f64 {

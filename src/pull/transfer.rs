@@ -84,6 +84,48 @@ pub async fn fetch(
     Err(last)
 }
 
+/// A refusal's status and the daemon's own words (its JSON `error`, else the body).
+async fn refusal(status: StatusCode, resp: hyper::Response<hyper::body::Incoming>) -> FetchError {
+    let mut body = Vec::new();
+    let _ = read_body(resp.into_body(), STALL, |b| {
+        body.extend_from_slice(b);
+        Ok(())
+    })
+    .await;
+    let text = String::from_utf8_lossy(&body);
+    let msg = serde_json::from_str::<serde_json::Value>(&text)
+        .ok()
+        .and_then(|v| v["error"].as_str().map(str::to_string))
+        .unwrap_or_else(|| text.into_owned());
+    FetchError::Refused { status: status.as_u16(), msg }
+}
+
+/// Writes the answer's body to the part file (appended to a range
+/// answer, else from the start), durably, reporting progress.
+async fn write_part(
+    resp: hyper::Response<hyper::body::Incoming>,
+    part: &Path,
+    append: bool,
+    progress: &mut dyn FnMut(u64),
+) -> Result<(), FetchError> {
+    let mut file = std::fs::File::options()
+        .create(true)
+        .write(true)
+        .append(append)
+        .truncate(!append)
+        .open(part)
+        .map_err(|e| FetchError::Cut(format!("{}: {e}", part.display())))?;
+    let body = read_body(resp.into_body(), STALL, |b| {
+        file.write_all(b).map_err(|e| format!("{}: {e}", part.display()))?;
+        progress(b.len() as u64);
+        Ok(())
+    })
+    .await;
+    file.sync_data().map_err(|e| FetchError::Cut(format!("{}: {e}", part.display())))?;
+    drop(file);
+    body.map_err(FetchError::Cut)
+}
+
 async fn fetch_once(
     ep: &Endpoint,
     path: &str,
@@ -115,20 +157,7 @@ async fn fetch_once(
                 "{have} bytes kept from before, more than the file holds"
             )));
         }
-        other => {
-            let mut body = Vec::new();
-            let _ = read_body(resp.into_body(), STALL, |b| {
-                body.extend_from_slice(b);
-                Ok(())
-            })
-            .await;
-            let text = String::from_utf8_lossy(&body);
-            let msg = serde_json::from_str::<serde_json::Value>(&text)
-                .ok()
-                .and_then(|v| v["error"].as_str().map(str::to_string))
-                .unwrap_or_else(|| text.into_owned());
-            return Err(FetchError::Refused { status: other.as_u16(), msg });
-        }
+        other => return Err(refusal(other, resp).await),
     };
     let open = resp.headers().get(&OPEN).is_some_and(|v| v.as_bytes() == b"true");
     let Some(digest) =
@@ -145,22 +174,7 @@ async fn fetch_once(
         std::fs::create_dir_all(dir)
             .map_err(|e| FetchError::Cut(format!("{}: {e}", dir.display())))?;
     }
-    let mut file = std::fs::File::options()
-        .create(true)
-        .write(true)
-        .append(append)
-        .truncate(!append)
-        .open(part)
-        .map_err(|e| FetchError::Cut(format!("{}: {e}", part.display())))?;
-    let body = read_body(resp.into_body(), STALL, |b| {
-        file.write_all(b).map_err(|e| format!("{}: {e}", part.display()))?;
-        progress(b.len() as u64);
-        Ok(())
-    })
-    .await;
-    file.sync_data().map_err(|e| FetchError::Cut(format!("{}: {e}", part.display())))?;
-    drop(file);
-    body.map_err(FetchError::Cut)?;
+    write_part(resp, part, append, progress).await?;
     let bytes =
         std::fs::read(part).map_err(|e| FetchError::Cut(format!("{}: {e}", part.display())))?;
     let got = sha256_hex(&bytes);

@@ -15,6 +15,25 @@ mod validate;
 pub use sections::*;
 pub use validate::FieldError;
 
+/// Why a configuration cannot be used: the file, its TOML, a field's value
+/// or a token; each message names the file or field and what would do.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ConfigError {
+    #[error("{}: cannot read the config: {error}", path.display())]
+    Unreadable { path: PathBuf, error: String },
+    /// Not TOML, an unknown field, a value of the wrong type (toml's words).
+    #[error("{0}")]
+    Syntax(String),
+    #[error(transparent)]
+    Field(#[from] FieldError),
+    /// A token that cannot be read or is too short (`from`: the field, or the file).
+    #[error("{from}: {why}")]
+    Token { from: String, why: String },
+    /// Any of the above in a file.
+    #[error("{}: {error}", path.display())]
+    InFile { path: PathBuf, error: Box<ConfigError> },
+}
+
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DaemonConfig {
@@ -35,12 +54,14 @@ fn token_from(
     field: &str,
     inline: &Option<String>,
     file: &Option<PathBuf>,
-) -> Result<Option<String>, String> {
+) -> Result<Option<String>, ConfigError> {
     let (t, from) = match (inline, file) {
         (Some(t), _) => (t.trim().to_string(), field.to_string()),
         (None, Some(p)) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| format!("{field}_file {}: cannot read: {e}", p.display()))?;
+            let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Token {
+                from: format!("{field}_file {}", p.display()),
+                why: format!("cannot read: {e}"),
+            })?;
             (
                 text.lines().next().unwrap_or("").trim().to_string(),
                 format!("{field}_file {}", p.display()),
@@ -49,23 +70,29 @@ fn token_from(
         (None, None) => return Ok(None),
     };
     if t.len() < 16 {
-        return Err(format!("{from}: the token must be at least 16 characters"));
+        return Err(ConfigError::Token {
+            from,
+            why: "the token must be at least 16 characters".into(),
+        });
     }
     Ok(Some(t))
 }
 
 impl DaemonConfig {
     /// Reads and checks a config file.
-    pub fn load(path: &Path) -> Result<DaemonConfig, String> {
-        let text = crate::limited::read_text(path, crate::limited::CONFIG_BYTES)
-            .map_err(|e| format!("{}: cannot read the config: {e}", path.display()))?;
-        Self::parse(&text).map_err(|m| format!("{}: {m}", path.display()))
+    pub fn load(path: &Path) -> Result<DaemonConfig, ConfigError> {
+        let text = crate::limited::read_text(path, crate::limited::CONFIG_BYTES).map_err(|e| {
+            ConfigError::Unreadable { path: path.to_path_buf(), error: e.to_string() }
+        })?;
+        Self::parse(&text)
+            .map_err(|e| ConfigError::InFile { path: path.to_path_buf(), error: Box::new(e) })
     }
 
     /// Parses and checks config text.
-    pub fn parse(text: &str) -> Result<DaemonConfig, String> {
-        let cfg: DaemonConfig = toml::from_str(text).map_err(|e| e.to_string())?;
-        cfg.validate().map_err(|e| e.to_string())?;
+    pub fn parse(text: &str) -> Result<DaemonConfig, ConfigError> {
+        let cfg: DaemonConfig =
+            toml::from_str(text).map_err(|e| ConfigError::Syntax(e.to_string()))?;
+        cfg.validate()?;
         Ok(cfg)
     }
 
@@ -89,12 +116,12 @@ impl DaemonConfig {
     }
 
     /// The read-only token, from `api.read_token` or `api.read_token_file`.
-    pub fn api_read_token(&self) -> Result<Option<String>, String> {
+    pub fn api_read_token(&self) -> Result<Option<String>, ConfigError> {
         token_from("api.read_token", &self.api.read_token, &self.api.read_token_file)
     }
 
     /// The bearer token, read from `api.token` or `api.token_file`.
-    pub fn api_token(&self) -> Result<Option<String>, String> {
+    pub fn api_token(&self) -> Result<Option<String>, ConfigError> {
         token_from("api.token", &self.api.token, &self.api.token_file)
     }
 
@@ -186,17 +213,18 @@ mod tests {
 
     #[test]
     fn errors_name_the_field() {
-        let e = DaemonConfig::parse("[fit]\nmin_segments = 1\n").unwrap_err();
+        let parse_err = |text: &str| DaemonConfig::parse(text).unwrap_err().to_string();
+        let e = parse_err("[fit]\nmin_segments = 1\n");
         assert!(e.contains("fit.min_segments = 1"), "{e}");
-        let e = DaemonConfig::parse("[api]\nbind = \"0.0.0.0:8787\"\n").unwrap_err();
+        let e = parse_err("[api]\nbind = \"0.0.0.0:8787\"\n");
         assert!(e.contains("api.bind") && e.contains("token"), "{e}");
-        let e = DaemonConfig::parse("[sense]\ndata_rate_sps = 900\n").unwrap_err();
+        let e = parse_err("[sense]\ndata_rate_sps = 900\n");
         assert!(e.contains("sense.data_rate_sps = 900"), "{e}");
-        let e = DaemonConfig::parse("[replan]\nratio = 0.1\n").unwrap_err();
+        let e = parse_err("[replan]\nratio = 0.1\n");
         assert!(e.contains("unknown field") && e.contains("ratio"), "{e}");
-        let e = DaemonConfig::parse("[link]\naddress = \"carrier-pigeon\"\n").unwrap_err();
+        let e = parse_err("[link]\naddress = \"carrier-pigeon\"\n");
         assert!(e.contains("link.address"), "{e}");
-        let e = DaemonConfig::parse("[reserve]\naction = \"panic\"\n").unwrap_err();
+        let e = parse_err("[reserve]\naction = \"panic\"\n");
         assert!(e.contains("drop-cells"), "{e}");
         let ok = DaemonConfig::parse(
             "[api]\nbind = \"0.0.0.0:8787\"\ntoken = \"0123456789abcdef0123\"\n",

@@ -175,7 +175,7 @@ impl DaemonConfig {
         let field =
             if self.api.read_token.is_some() { "api.read_token" } else { "api.read_token_file" };
         match (self.api_read_token(), self.api_token()) {
-            (Err(e), _) => Err(bad(field, "(hidden)", &e)),
+            (Err(e), _) => Err(bad(field, "(hidden)", &e.to_string())),
             (Ok(r), Ok(c)) if r.is_some() && r == c => {
                 Err(bad(field, "(hidden)", "must differ from the control token"))
             }

@@ -97,7 +97,7 @@ impl Policy {
                 let a = Arc::new(a);
                 self.p.assignment.send_replace(Some((version, a.clone())));
                 self.assignment = Some((version, a, mtime));
-                self.dropped.clear();
+                self.flight.dropped.clear();
             }
             Err(e) => {
                 tracing::error!("{e}; replanning is off until the file is fixed");

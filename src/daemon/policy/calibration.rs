@@ -35,7 +35,7 @@ impl Policy {
             .await
             .map_err(|e| PolicyError::Autopilot(format!("upload failed: {e}")))?;
         self.uploaded_at = Some(Instant::now());
-        self.home = Some(mission.home);
+        self.flight.home = Some(mission.home);
         self.set_mission(items.clone(), target.autopilot);
         self.calibration_items = Some(items.clone());
         let _ = self.p.to_ingest.send(ToIngest::LegTags(Some(Arc::new(tags))));

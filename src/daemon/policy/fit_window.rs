@@ -6,7 +6,7 @@ use super::*;
 
 impl Policy {
     pub(super) async fn on_segment(&mut self, flight: u64, seg: SegmentRecord) {
-        self.segments_this_flight += 1;
+        self.flight.segments += 1;
         self.vertical.learn(&seg, &self.st.model);
         self.window.push_back((flight, seg));
         let fit = &self.p.cfg.fit;
@@ -53,38 +53,9 @@ impl Policy {
             .collect();
         let opts = self.p.cfg.fit.options();
         let Ok(pre) = fit(&obs, &opts) else { return false };
-        // Each source's relative scatter about the preliminary fit.
-        let scatter_of = |autopilot: bool| -> (Option<f64>, usize) {
-            let rel: Vec<f64> = legs
-                .iter()
-                .zip(&obs)
-                .enumerate()
-                .filter(|(i, (s, _))| from_autopilot(s) == autopilot && !pre.outliers.contains(i))
-                .map(|(i, (_, o))| {
-                    let e = pre.lambda_kj_per_m * o.distance_m + pre.gamma_kj_per_deg * o.turn_deg;
-                    pre.residuals[i] / e.max(1e-9)
-                })
-                .collect();
-            let n = rel.len();
-            let rms = (n >= crate::daemon::reports::SCATTER_MIN_LEGS)
-                .then(|| (rel.iter().map(|r| r * r).sum::<f64>() / n as f64).sqrt());
-            (rms, n)
-        };
-        let (adc, adc_n) = scatter_of(false);
-        let (ap, ap_n) = scatter_of(true);
-        let ap_noise = match (adc, ap) {
-            (Some(a), Some(b)) if a > 0.0 => b / a,
-            _ => 1.0,
-        };
-        let noise: Vec<f64> =
-            legs.iter().map(|s| if from_autopilot(s) { ap_noise } else { 1.0 }).collect();
-        self.st.source_scatter = Some(SourceScatter {
-            ads1115: adc,
-            autopilot: ap,
-            ads1115_legs: adc_n,
-            autopilot_legs: ap_n,
-            autopilot_weight: 1.0 / (ap_noise * ap_noise),
-        });
+        let sources: Vec<bool> = legs.iter().map(|s| from_autopilot(s)).collect();
+        let (noise, scatter) = source_noise(&sources, &obs, &pre);
+        self.st.source_scatter = Some(scatter);
         let Ok(f) = fit_with_noise(&obs, &noise, &opts) else { return false };
         let verdict = judge(&obs, &f, &self.st.model, &opts);
         let record = FitRecord {
@@ -125,4 +96,46 @@ impl Policy {
     }
 
     // ----- replan -----
+}
+
+/// Each source's relative scatter about the preliminary fit `pre` (legs
+/// marked true in `from_autopilot` are the battery monitor's), and each
+/// leg's noise relative to the ADC's: the monitor's scatter over the ADC's
+/// when both have enough legs, else 1.
+fn source_noise(
+    from_autopilot: &[bool],
+    obs: &[Observation],
+    pre: &crate::energy::fit::Fit,
+) -> (Vec<f64>, SourceScatter) {
+    let scatter_of = |autopilot: bool| -> (Option<f64>, usize) {
+        let rel: Vec<f64> = from_autopilot
+            .iter()
+            .zip(obs)
+            .enumerate()
+            .filter(|(i, (ap, _))| **ap == autopilot && !pre.outliers.contains(i))
+            .map(|(i, (_, o))| {
+                let e = pre.lambda_kj_per_m * o.distance_m + pre.gamma_kj_per_deg * o.turn_deg;
+                pre.residuals[i] / e.max(1e-9)
+            })
+            .collect();
+        let n = rel.len();
+        let rms = (n >= crate::daemon::reports::SCATTER_MIN_LEGS)
+            .then(|| (rel.iter().map(|r| r * r).sum::<f64>() / n as f64).sqrt());
+        (rms, n)
+    };
+    let (adc, adc_n) = scatter_of(false);
+    let (ap, ap_n) = scatter_of(true);
+    let ap_noise = match (adc, ap) {
+        (Some(a), Some(b)) if a > 0.0 => b / a,
+        _ => 1.0,
+    };
+    let noise = from_autopilot.iter().map(|&ap| if ap { ap_noise } else { 1.0 }).collect();
+    let scatter = SourceScatter {
+        ads1115: adc,
+        autopilot: ap,
+        ads1115_legs: adc_n,
+        autopilot_legs: ap_n,
+        autopilot_weight: 1.0 / (ap_noise * ap_noise),
+    };
+    (noise, scatter)
 }

@@ -13,9 +13,8 @@ impl Policy {
             self.fetch_mission().await;
         } else if t.armed && !self.was_armed {
             self.was_armed = true;
-            self.home = t.position.map(|p| LatLon { lat: p.lat, lon: p.lon });
-            self.dropped.clear();
-            self.reserve_acted = false;
+            let home = t.position.map(|p| LatLon { lat: p.lat, lon: p.lon });
+            self.flight = ThisFlight { home, ..ThisFlight::default() };
             self.st.replans.clear();
             self.st.reserve = None;
             self.st.plan_model = Some(self.st.model);
@@ -38,7 +37,7 @@ impl Policy {
 
     pub(super) fn on_flight_opened(&mut self, id: u64, resumed: bool) {
         self.st.flight = Some(id);
-        self.segments_this_flight = 0;
+        self.flight.segments = 0;
         let kept = self.p.resume.take();
         if resumed && let Some(s) = kept.filter(|s| s.flight == id) {
             self.was_armed = true;
@@ -49,11 +48,13 @@ impl Policy {
                 s.dropped.len()
             );
             self.st.replans = s.replans;
-            self.dropped = s.dropped;
             self.st.plan_model = s.plan_model.or(self.st.plan_model);
-            self.home = s.home.or(self.home);
-            self.reserve_acted = s.reserve_acted;
-            self.segments_this_flight = s.segments;
+            self.flight = ThisFlight {
+                home: s.home.or(self.flight.home),
+                dropped: s.dropped,
+                reserve_acted: s.reserve_acted,
+                segments: s.segments,
+            };
         }
         self.publish();
     }
@@ -80,11 +81,11 @@ impl Policy {
             covered: (0..view.mask.len() as u32).filter(|&c| view.mask[c as usize]).collect(),
             mission_next: view.mission_next,
             replans: self.st.replans.clone(),
-            dropped: self.dropped.clone(),
+            dropped: self.flight.dropped.clone(),
             plan_model: self.st.plan_model,
-            home: self.home,
-            reserve_acted: self.reserve_acted,
-            segments: self.segments_this_flight,
+            home: self.flight.home,
+            reserve_acted: self.flight.reserve_acted,
+            segments: self.flight.segments,
         };
         if let Err(e) = state.save(&path) {
             tracing::warn!("cannot keep the flight's state for a restart: {e}");
@@ -146,7 +147,7 @@ impl Policy {
         let report = FlightReport {
             id: meta.id,
             energy_kj: energy,
-            segments: self.segments_this_flight,
+            segments: self.flight.segments,
             replans: self.st.replans.len(),
             predicted_remainder_kj: predicted,
             logged_remainder_kj: logged,

@@ -21,7 +21,7 @@ impl Policy {
                 if target.autopilot == Autopilot::ArduPilot
                     && let Some(h) = items.first()
                 {
-                    self.home = Some(LatLon { lat: h.lat, lon: h.lon });
+                    self.flight.home = Some(LatLon { lat: h.lat, lon: h.lon });
                 }
                 tracing::info!("mission downloaded: {} items", items.len());
                 // Calibration tags belong to the calibration mission only.

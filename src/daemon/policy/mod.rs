@@ -100,13 +100,11 @@ struct Policy {
     window: VecDeque<(u64, SegmentRecord)>,
     st: PolicyStatus,
     assignment: Option<(u64, Arc<Assignment>, Option<SystemTime>)>,
-    dropped: Vec<CellId>,
     was_armed: bool,
-    home: Option<LatLon>,
-    segments_this_flight: usize,
+    /// The flight being flown (or about to be), rebuilt at arming.
+    flight: ThisFlight,
     tcfg: TransferConfig,
     ccfg: CommandConfig,
-    reserve_acted: bool,
     uploaded_at: Option<Instant>,
     /// When `calibration.json` was last looked at (its modification time).
     calibration_seen: Option<SystemTime>,
@@ -120,6 +118,20 @@ struct Policy {
     /// The span of the flight being flown (none on the ground): every line
     /// the policy logs in flight carries its id.
     flight_span: tracing::Span,
+}
+
+/// What the policy knows of one flight: rebuilt at arming, or taken over
+/// from the state the previous daemon kept of a flight it left open.
+#[derive(Default)]
+struct ThisFlight {
+    /// Where the vehicle armed (before arming: the uploaded mission's home).
+    home: Option<LatLon>,
+    /// Cells given up for the energy reserve.
+    dropped: Vec<CellId>,
+    /// Whether the reserve has acted in this flight (it acts once).
+    reserve_acted: bool,
+    /// Legs logged in this flight.
+    segments: usize,
 }
 
 /// How often the open flight's state is kept for a restart of the daemon.
@@ -146,13 +158,10 @@ pub async fn run(p: PolicyParts) {
         window,
         st,
         assignment: None,
-        dropped: Vec::new(),
         was_armed: false,
-        home: None,
-        segments_this_flight: 0,
+        flight: ThisFlight::default(),
         tcfg: TransferConfig::default(),
         ccfg: CommandConfig::default(),
-        reserve_acted: false,
         uploaded_at: None,
         calibration_seen: None,
         assignment_seen: None,
@@ -285,7 +294,7 @@ impl Policy {
         self.st.vertical = Some(self.vertical.terms(&self.st.model));
         self.st.covered_cells = self.p.coverage.borrow().count;
         self.st.dropped_cells = match &self.assignment {
-            Some((_, a, _)) => self.dropped.iter().map(|&c| a.grid.cell(c)).collect(),
+            Some((_, a, _)) => self.flight.dropped.iter().map(|&c| a.grid.cell(c)).collect(),
             None => Vec::new(),
         };
         self.p.status.send_replace(self.st.clone());

@@ -151,7 +151,7 @@ impl Policy {
         }
         remaining_cells(a, &covered)
             .into_iter()
-            .filter(|c| *c != anchor.cell && !self.dropped.contains(c))
+            .filter(|c| *c != anchor.cell && !self.flight.dropped.contains(c))
             .collect()
     }
 
@@ -179,6 +179,41 @@ impl Policy {
         }
         self.publish();
         result
+    }
+
+    /// Holds the vehicle in LOITER for an upload (the monitor is told the
+    /// LOITER is ours; the heartbeat that shows it comes up to a second late).
+    async fn hold_for_upload(&mut self) -> Result<(), PolicyError> {
+        if let Ok(mut h) = self.p.upload_hold.lock() {
+            *h = Some(Instant::now() + Duration::from_secs(5));
+        }
+        let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
+        command::set_mode_hold(&self.p.link, &self.ccfg).await.map_err(|e| {
+            PolicyError::Autopilot(format!("cannot hold position for the upload: {e}"))
+        })
+    }
+
+    /// After an upload made in LOITER: AUTO again when it went through;
+    /// either way the error says what the vehicle does now.
+    async fn resume_after_upload(
+        &mut self,
+        outcome: &Result<ReplanReport, PolicyError>,
+    ) -> Result<(), PolicyError> {
+        if let Err(e) = outcome {
+            return Err(e.clone().and_then_say(
+                "the vehicle holds position in LOITER (its mission may be partly replaced): check it and resume from the ground station",
+            ));
+        }
+        let resumed = command::set_mode_auto(&self.p.link, &self.ccfg).await;
+        // The heartbeat that shows AUTO again comes up to a second late.
+        if let Ok(mut h) = self.p.upload_hold.lock() {
+            *h = Some(Instant::now() + Duration::from_millis(2500));
+        }
+        resumed.map_err(|e| {
+            PolicyError::Autopilot(format!(
+                "uploaded, but AUTO was refused after the upload ({e}): the vehicle holds position, switch to AUTO from the ground station"
+            ))
+        })
     }
 
     pub(super) async fn replan_inner(
@@ -216,15 +251,8 @@ impl Policy {
                     }
                 };
             if autopilot == Autopilot::ArduPilot && !held {
-                // The heartbeat that shows LOITER comes up to a second late.
-                if let Ok(mut h) = self.p.upload_hold.lock() {
-                    *h = Some(Instant::now() + Duration::from_secs(5));
-                }
-                let _ = self.p.to_ingest.send(ToIngest::MissionChanged { t: self.p.clock.now() });
-                if let Err(e) = command::set_mode_hold(&self.p.link, &self.ccfg).await {
-                    outcome = Err(PolicyError::Autopilot(format!(
-                        "cannot hold position for the upload: {e}"
-                    )));
+                if let Err(e) = self.hold_for_upload().await {
+                    outcome = Err(e);
                     break;
                 }
                 held = true;
@@ -239,25 +267,7 @@ impl Policy {
             break;
         }
         if held {
-            match &outcome {
-                Ok(_) => {
-                    let resumed = command::set_mode_auto(&self.p.link, &self.ccfg).await;
-                    // The heartbeat that shows AUTO again comes up to a second late.
-                    if let Ok(mut h) = self.p.upload_hold.lock() {
-                        *h = Some(Instant::now() + Duration::from_millis(2500));
-                    }
-                    if let Err(e) = resumed {
-                        return Err(PolicyError::Autopilot(format!(
-                            "uploaded, but AUTO was refused after the upload ({e}): the vehicle holds position, switch to AUTO from the ground station"
-                        )));
-                    }
-                }
-                Err(e) => {
-                    return Err(e.clone().and_then_say(
-                        "the vehicle holds position in LOITER (its mission may be partly replaced): check it and resume from the ground station",
-                    ));
-                }
-            }
+            self.resume_after_upload(&outcome).await?;
         }
         let report = outcome?;
         self.check_reserve().await;

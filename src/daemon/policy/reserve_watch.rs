@@ -8,7 +8,7 @@ impl Policy {
     pub(super) fn predict_current(&self) -> Option<f64> {
         let t = self.telemetry();
         let p = t.position?;
-        let home = self.home?;
+        let home = self.flight.home?;
         let frame = crate::area::LocalFrame::new(home);
         let km = self.p.mission.borrow().clone();
         let cur = usize::from(self.current_item(&t)?);
@@ -56,9 +56,9 @@ impl Policy {
         let check = self.reserve_check(predicted);
         let mut report = ReserveReport { check, action: None, at_s: self.now_s() };
         if let Some(configured) =
-            decide::reserve_action(check.ok, self.reserve_acted, self.p.cfg.reserve.action)
+            decide::reserve_action(check.ok, self.flight.reserve_acted, self.p.cfg.reserve.action)
         {
-            self.reserve_acted = true;
+            self.flight.reserve_acted = true;
             tracing::warn!(
                 "energy reserve: {:.1} kJ needed + {:.1} kJ reserve > {:.1} kJ left",
                 check.predicted_kj,
@@ -128,7 +128,7 @@ impl Policy {
             }
         }
         let (m, predicted, dropped) = best;
-        self.dropped.extend_from_slice(&targets[..dropped]);
+        self.flight.dropped.extend_from_slice(&targets[..dropped]);
         let r =
             self.upload(&a, &anchor, m, predicted, 0.0, "reserve", n - dropped, autopilot).await?;
         Ok(format!(

@@ -82,7 +82,7 @@ impl Policy {
             flight_kj_at: self.p.energy.borrow().flight_kj,
             plan_ms,
             upload_ms,
-            dropped_cells: self.dropped.len(),
+            dropped_cells: self.flight.dropped.len(),
         };
         self.st.replans.push(report.clone());
         Ok(report)

@@ -143,36 +143,55 @@ impl Session {
         self.send(self.mission_current());
     }
 
+    /// MISSION_COUNT: an empty mission clears at once; otherwise the upload
+    /// begins with a request for item 0 (ArduPilot cuts its mission to the
+    /// new length at once and then writes each item as it arrives).
+    fn begin_upload(&mut self, count: u16) {
+        if count == 0 {
+            if let Ok(mut v) = self.shared.vehicle.lock() {
+                v.items.clear();
+            }
+            self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
+            return;
+        }
+        self.accepted_count = None;
+        if self.shared.cfg.flavour == Autopilot::ArduPilot
+            && let Ok(mut v) = self.shared.vehicle.lock()
+        {
+            let n = usize::from(count);
+            if v.items.len() > n {
+                v.items.truncate(n);
+            }
+        }
+        self.receiving = Some(Receiving {
+            count,
+            next: 0,
+            items: Vec::new(),
+            asked_at: Instant::now(),
+            asks: 1,
+        });
+        self.request(0);
+    }
+
+    /// MISSION_CLEAR_ALL: refused while flying AUTO, as ArduCopter does.
+    fn clear_all(&mut self) {
+        let flying = self.shared.vehicle.lock().map(|v| v.armed && v.auto_mode).unwrap_or(false);
+        if flying {
+            self.mission_ack(apm::MavMissionResult::MAV_MISSION_ERROR);
+        } else {
+            if let Ok(mut v) = self.shared.vehicle.lock() {
+                v.items.clear();
+                v.current = 0;
+            }
+            self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
+        }
+    }
+
     /// The mission protocol's messages (uploads, downloads, clear, current).
     pub(super) fn handle_mission(&mut self, msg: &MavMessage) {
         match msg {
             MavMessage::MISSION_COUNT(c) if c.mission_type == Self::mission_type() => {
-                if c.count == 0 {
-                    if let Ok(mut v) = self.shared.vehicle.lock() {
-                        v.items.clear();
-                    }
-                    self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
-                    return;
-                }
-                self.accepted_count = None;
-                if self.shared.cfg.flavour == Autopilot::ArduPilot
-                    && let Ok(mut v) = self.shared.vehicle.lock()
-                {
-                    // ArduPilot cuts its mission to the new length at once
-                    // and then writes each item as it arrives.
-                    let n = usize::from(c.count);
-                    if v.items.len() > n {
-                        v.items.truncate(n);
-                    }
-                }
-                self.receiving = Some(Receiving {
-                    count: c.count,
-                    next: 0,
-                    items: Vec::new(),
-                    asked_at: Instant::now(),
-                    asks: 1,
-                });
-                self.request(0);
+                self.begin_upload(c.count)
             }
             MavMessage::MISSION_ITEM_INT(m) if m.mission_type == Self::mission_type() => {
                 self.receive_item(m);
@@ -203,17 +222,7 @@ impl Session {
                 }
             }
             MavMessage::MISSION_CLEAR_ALL(c) if c.mission_type == Self::mission_type() => {
-                let flying =
-                    self.shared.vehicle.lock().map(|v| v.armed && v.auto_mode).unwrap_or(false);
-                if flying {
-                    self.mission_ack(apm::MavMissionResult::MAV_MISSION_ERROR);
-                } else {
-                    if let Ok(mut v) = self.shared.vehicle.lock() {
-                        v.items.clear();
-                        v.current = 0;
-                    }
-                    self.mission_ack(apm::MavMissionResult::MAV_MISSION_ACCEPTED);
-                }
+                self.clear_all()
             }
             MavMessage::MISSION_SET_CURRENT(m) => {
                 if let Ok(mut v) = self.shared.vehicle.lock()
