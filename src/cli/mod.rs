@@ -12,6 +12,7 @@ mod gen_map;
 mod logs_cmd;
 mod mav_cmd;
 mod plan_cmd;
+mod plan_outputs;
 mod pull_cmd;
 
 use clap::{Parser, Subcommand};

@@ -3,22 +3,20 @@
 
 use super::choices::{AlgoArg, EndArg, SplitArg};
 use super::draw::draw_path;
+use super::plan_outputs::write_outputs;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use eecpp::area::{
     self, Area, BoundaryRule, CellId, Grid, LatLon, LoadOptions, LocalFrame, Neighbourhood,
 };
 use eecpp::energy::EnergyModel;
-use eecpp::mission::{MissionSettings, mission_for_path, turn_points, write_qgc_plan, write_wpl};
-use eecpp::picture::{DroneLayer, plan_svg};
+use eecpp::mission::{MissionSettings, turn_points};
 use eecpp::plan::{
-    Assignment, DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split, plan_fleet,
-    solve,
+    DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split, plan_fleet, solve,
 };
-use eecpp::render;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{Value, json};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 #[derive(Args, Debug)]
@@ -92,10 +90,10 @@ pub struct PlanArgs {
 }
 
 /// The plan of every drone, however it was made.
-struct Outcome {
-    drones: Vec<DronePlan>,
-    runtime: Duration,
-    split: Option<(Split, usize, usize)>,
+pub(super) struct Outcome {
+    pub(super) drones: Vec<DronePlan>,
+    pub(super) runtime: Duration,
+    pub(super) split: Option<(Split, usize, usize)>,
 }
 
 pub fn run(args: &PlanArgs) -> Result<()> {
@@ -347,126 +345,6 @@ fn summary_json(area: &Area, model: &EnergyModel, o: &Outcome, args: &PlanArgs) 
         "drones": o.drones.iter().enumerate().map(|(k, d)| drone_json(&area.grid, k, d, args.seed)).collect::<Vec<_>>(),
         "peak_rss_kb": peak_rss_kb(),
     })
-}
-
-fn write_file(path: &Path, text: &str) -> Result<String> {
-    std::fs::write(path, text).map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;
-    Ok(path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default())
-}
-
-fn write_outputs(
-    dir: &Path,
-    area: &Area,
-    o: &Outcome,
-    s: &MissionSettings,
-    model: &EnergyModel,
-    home_amsl: Option<f64>,
-) -> Result<Vec<String>> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| anyhow!("cannot create the output directory {}: {e}", dir.display()))?;
-    let mut written = match area.grid.frame() {
-        Some(frame) => write_missions(dir, area, frame, o, s, model, home_amsl)?,
-        None => {
-            eprintln!(
-                "note: missions not written: {} has no geographic position; give --origin LAT,LON (its north-west corner) to write .plan and .waypoints files",
-                area.source
-            );
-            Vec::new()
-        }
-    };
-    written.extend(write_pictures(dir, area, o, s, model)?);
-    written.push("summary.json".to_string());
-    Ok(written)
-}
-
-/// Each drone's mission (.plan and .waypoints) and assignment file.
-fn write_missions(
-    dir: &Path,
-    area: &Area,
-    frame: &LocalFrame,
-    o: &Outcome,
-    s: &MissionSettings,
-    model: &EnergyModel,
-    home_amsl: Option<f64>,
-) -> Result<Vec<String>> {
-    let g = &area.grid;
-    let mut written = Vec::new();
-    for (k, d) in o.drones.iter().enumerate() {
-        let mut m = mission_for_path(g, frame, &d.solution.path, s);
-        m.home_alt_m = home_amsl.unwrap_or(0.0);
-        let plan = serde_json::to_string_pretty(&write_qgc_plan(&m))?;
-        written.push(write_file(&dir.join(format!("drone-{}.plan", k + 1)), &(plan + "\n"))?);
-        written.push(write_file(&dir.join(format!("drone-{}.waypoints", k + 1)), &write_wpl(&m))?);
-        if let Some(a) = Assignment::for_drone(g, &area.source, k + 1, d.home, &d.region, s, *model)
-        {
-            let text = serde_json::to_string_pretty(&a)? + "\n";
-            written.push(write_file(&dir.join(format!("drone-{}.assignment.json", k + 1)), &text)?);
-        }
-    }
-    Ok(written)
-}
-
-/// The briefing picture, as SVG and (when fonts allow) PNG.
-fn write_pictures(
-    dir: &Path,
-    area: &Area,
-    o: &Outcome,
-    s: &MissionSettings,
-    model: &EnergyModel,
-) -> Result<Vec<String>> {
-    let g = &area.grid;
-    let layers: Vec<DroneLayer> = o
-        .drones
-        .iter()
-        .map(|d| DroneLayer {
-            region: &d.region,
-            path: &d.solution.path,
-            home: d.home,
-            legend: format!(
-                "{:.1} kJ · {} cells · {:.2} km · {:.0}° turns",
-                d.solution.stats.energy_kj,
-                d.region.len(),
-                d.solution.stats.distance_m / 1000.0,
-                d.solution.stats.turn_deg
-            ),
-        })
-        .collect();
-    let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
-    let max = e.iter().copied().fold(0.0, f64::max);
-    let mean = e.iter().sum::<f64>() / e.len().max(1) as f64;
-    let title = format!(
-        "{} — {} drone{}, {} cells of {} m",
-        area.source,
-        o.drones.len(),
-        if o.drones.len() == 1 { "" } else { "s" },
-        g.free_count(),
-        g.cell_m()
-    );
-    let footer = vec![
-        format!(
-            "fleet max {max:.1} kJ · mean {mean:.1} kJ · max/mean {:.3}",
-            if mean > 0.0 { max / mean } else { 1.0 }
-        ),
-        format!(
-            "λ = {} kJ/m · γ = {} kJ/deg · altitude {} m · {} m/s",
-            model.lambda_kj_per_m, model.gamma_kj_per_deg, s.alt_m, s.speed_m_s
-        ),
-        "numbers: launch points; arrows: direction of flight".to_string(),
-    ];
-    let svg = plan_svg(g, &title, &layers, &footer).to_string();
-    let mut written = vec![write_file(&dir.join("plan.svg"), &svg)?];
-    // The PNG is a convenience copy: without fonts it is skipped, loudly,
-    // rather than failing a plan whose missions are already written.
-    let png = dir.join("plan.png");
-    match render::svg_to_png(&svg, 2.0) {
-        Ok(bytes) => {
-            std::fs::write(&png, bytes)
-                .map_err(|e| anyhow!("cannot write {}: {e}", png.display()))?;
-            written.push("plan.png".to_string());
-        }
-        Err(e) => eprintln!("note: {} not written: {e}", png.display()),
-    }
-    Ok(written)
 }
 
 fn print_human(area: &Area, o: &Outcome, model: &EnergyModel, args: &PlanArgs) {
