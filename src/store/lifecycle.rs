@@ -66,21 +66,7 @@ impl Store {
         let mut m = meta.clone();
         m.bytes = good_len;
         self.index.put_flight(&m)?;
-        Ok(FlightWriter {
-            meta,
-            path,
-            file,
-            good_len,
-            buf: Vec::with_capacity(1024),
-            autopilot_buf: Vec::new(),
-            pending: Vec::new(),
-            totals: Totals::default(),
-            last_flush_us: 0,
-            flush_us: self.cfg.flush_interval.as_micros().max(1) as u64,
-            dropped: 0,
-            shift_us: 0,
-            last_written_us: 0,
-        })
+        Ok(FlightWriter::open(meta, path, file, good_len, self.flush_us()))
     }
 
     /// Carries on with a flight that was left open: appends to its file,
@@ -101,21 +87,14 @@ impl Store {
         let file = File::options().append(true).open(&path).map_err(io(&path))?;
         let good_len = file.metadata().map_err(io(&path))?.len();
         let last = c.samples.last().map_or(0, |s| s.t_us);
-        Ok(FlightWriter {
-            meta,
-            path,
-            file,
-            good_len,
-            buf: Vec::with_capacity(1024),
-            autopilot_buf: Vec::new(),
-            pending: Vec::new(),
-            totals: Totals::of(&c.samples),
-            last_flush_us: last,
-            flush_us: self.cfg.flush_interval.as_micros().max(1) as u64,
-            dropped: 0,
-            shift_us,
-            last_written_us: last,
-        })
+        let mut w = FlightWriter::open(meta, path, file, good_len, self.flush_us());
+        w.totals = Totals::of(&c.samples);
+        (w.last_flush_us, w.last_written_us, w.shift_us) = (last, last, shift_us);
+        Ok(w)
+    }
+
+    fn flush_us(&self) -> u64 {
+        self.cfg.flush_interval.as_micros().max(1) as u64
     }
 
     /// The time (µs, as written) of a flight's last sample.

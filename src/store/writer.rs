@@ -31,6 +31,32 @@ pub struct FlightWriter {
 const MAX_PENDING: usize = 8 << 20;
 
 impl FlightWriter {
+    /// A writer appending to `file` (of `good_len` good bytes), nothing
+    /// buffered yet, totals from zero.
+    pub(super) fn open(
+        meta: FlightMeta,
+        path: PathBuf,
+        file: File,
+        good_len: u64,
+        flush_us: u64,
+    ) -> Self {
+        FlightWriter {
+            meta,
+            path,
+            file,
+            good_len,
+            buf: Vec::with_capacity(1024),
+            autopilot_buf: Vec::new(),
+            pending: Vec::new(),
+            totals: Totals::default(),
+            last_flush_us: 0,
+            flush_us,
+            dropped: 0,
+            shift_us: 0,
+            last_written_us: 0,
+        }
+    }
+
     pub fn id(&self) -> u64 {
         self.meta.id
     }
