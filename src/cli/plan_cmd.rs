@@ -12,7 +12,8 @@ use eecpp::area::{
 use eecpp::energy::EnergyModel;
 use eecpp::mission::{MissionSettings, turn_points};
 use eecpp::plan::{
-    DronePlan, FleetOptions, LkhdOptions, Problem, SolveOptions, Split, plan_fleet, solve,
+    DronePlan, FleetOptions, LkhdOptions, LowerBound, Problem, SolveOptions, Split, lower_bound,
+    plan_fleet, solve,
 };
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{Value, json};
@@ -87,6 +88,10 @@ pub struct PlanArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Also compute each drone's lower bound (the LP relaxation of the passage
+    /// formulation) and the tour's gap to it.
+    #[arg(long)]
+    pub bound: bool,
 }
 
 /// The plan of every drone, however it was made.
@@ -94,6 +99,8 @@ pub(super) struct Outcome {
     pub(super) drones: Vec<DronePlan>,
     pub(super) runtime: Duration,
     pub(super) split: Option<(Split, usize, usize)>,
+    /// Each drone's lower bound, with `--bound`.
+    pub(super) bounds: Vec<LowerBound>,
 }
 
 pub fn run(args: &PlanArgs) -> Result<()> {
@@ -117,7 +124,10 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         },
         dls_depth: args.dls_depth,
     };
-    let outcome = plan_area(&area, &homes, model, tours, args)?;
+    let mut outcome = plan_area(&area, &homes, model, tours, args)?;
+    if args.bound {
+        outcome.bounds = bounds(&area, &outcome, model)?;
+    }
     let mut summary = summary_json(&area, &model, &outcome, args);
     if let Some(dir) = &args.out {
         let written = write_outputs(dir, &area, &outcome, &settings, &model, args.home_amsl)?;
@@ -180,6 +190,7 @@ fn plan_area(
             drones: vec![DronePlan { home: homes[0], region, solution }],
             runtime: started.elapsed(),
             split: None,
+            bounds: Vec::new(),
         }
     } else {
         let fleet_opts =
@@ -192,8 +203,20 @@ fn plan_area(
             runtime: fleet.runtime,
             split: Some((fleet.split, fleet.rounds, fleet.transfers)),
             drones: fleet.drones,
+            bounds: Vec::new(),
         }
     })
+}
+
+/// Each drone's lower bound for the tour it was given (its region from its home).
+fn bounds(area: &Area, o: &Outcome, model: EnergyModel) -> Result<Vec<LowerBound>> {
+    o.drones
+        .iter()
+        .map(|d| {
+            let problem = Problem::region_tour(&area.grid, &d.region, d.home, model)?;
+            Ok(lower_bound(&problem)?)
+        })
+        .collect()
 }
 
 /// Runs `work`, showing a progress bar on stderr only once it has taken a second.
@@ -321,6 +344,12 @@ fn drone_json(grid: &Grid, k: usize, d: &DronePlan, seed: u64) -> Value {
     })
 }
 
+fn bound_json(b: &LowerBound, energy_kj: f64) -> Value {
+    let mut v = json!(b);
+    v["gap"] = json!(energy_kj / b.kj - 1.0);
+    v
+}
+
 fn summary_json(area: &Area, model: &EnergyModel, o: &Outcome, args: &PlanArgs) -> Value {
     let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
     let max = e.iter().copied().fold(0.0, f64::max);
@@ -333,6 +362,10 @@ fn summary_json(area: &Area, model: &EnergyModel, o: &Outcome, args: &PlanArgs) 
         "total_kj": e.iter().sum::<f64>(),
         "runtime_ms": o.runtime.as_secs_f64() * 1e3,
     });
+    if !o.bounds.is_empty() {
+        // A bound on this split's dearest tour (not on every split's).
+        fleet["bound_max_kj"] = json!(o.bounds.iter().map(|b| b.kj).fold(0.0, f64::max));
+    }
     if let Some((split, rounds, transfers)) = o.split {
         fleet["split"] = json!(split);
         fleet["transfer_rounds"] = json!(rounds);
@@ -342,7 +375,13 @@ fn summary_json(area: &Area, model: &EnergyModel, o: &Outcome, args: &PlanArgs) 
         "area": area_json(area),
         "model": model,
         "fleet": fleet,
-        "drones": o.drones.iter().enumerate().map(|(k, d)| drone_json(&area.grid, k, d, args.seed)).collect::<Vec<_>>(),
+        "drones": o.drones.iter().enumerate().map(|(k, d)| {
+            let mut v = drone_json(&area.grid, k, d, args.seed);
+            if let Some(b) = o.bounds.get(k) {
+                v["bound"] = bound_json(b, d.solution.stats.energy_kj);
+            }
+            v
+        }).collect::<Vec<_>>(),
         "peak_rss_kb": peak_rss_kb(),
     })
 }
@@ -392,6 +431,20 @@ fn print_human(area: &Area, o: &Outcome, model: &EnergyModel, args: &PlanArgs) {
             sol.runtime.as_secs_f64() * 1e3,
             sol.time_to_best.as_secs_f64() * 1e3
         );
+        if let Some(b) = o.bounds.get(k) {
+            println!(
+                "  bound     {:.2} kJ (LP of {} passages, {:.0} ms): the tour is {:.2} % above it{}",
+                b.kj,
+                b.passages,
+                b.solve_ms,
+                (s.energy_kj / b.kj - 1.0) * 100.0,
+                if b.negative_reduced_costs > 0 {
+                    " (approximate: the dual was not quite feasible)"
+                } else {
+                    ""
+                }
+            );
+        }
     }
     if o.drones.len() > 1 {
         let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();

@@ -5,6 +5,7 @@
 
 pub mod assignment;
 mod balance;
+mod bound;
 mod candidates;
 mod dls;
 mod exact;
@@ -20,6 +21,7 @@ mod validate;
 
 pub use assignment::{Assignment, AssignmentError, AssignmentFile};
 pub use balance::{DronePlan, FleetOptions, FleetPlan, Progress, Split, plan_fleet, spread_homes};
+pub use bound::{LowerBound, lower_bound};
 pub use candidates::Candidates;
 pub use exact::MAX_EXACT_CELLS;
 pub use links::{LinkOracle, LinkRef, OracleStats, TurnCosts, Variant, Variants, dominates};
