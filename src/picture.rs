@@ -94,7 +94,8 @@ pub fn plan_svg(grid: &Grid, title: &str, drones: &[DroneLayer], footer: &[Strin
     for (k, d) in drones.iter().enumerate() {
         doc = doc.add(launch_point(at.centre(grid, d.home), at.s, k));
     }
-    doc = doc.add(north_arrow(&at)).add(scale_bar(grid, &at));
+    let rotation = grid.frame().map_or(0.0, |f| f.rotation_deg);
+    doc = doc.add(north_arrow(&at, rotation)).add(scale_bar(grid, &at));
     legend(doc, &at, drones, footer)
 }
 
@@ -215,35 +216,41 @@ fn launch_point((x, y): (f64, f64), s: f64, k: usize) -> Group {
         )
 }
 
-/// The north arrow in the map's top right corner.
-fn north_arrow(at: &Layout) -> Group {
+/// The north arrow in the map's top right corner, pointing to true north
+/// on a grid turned `rotation_deg` anticlockwise from east/north.
+fn north_arrow(at: &Layout, rotation_deg: f64) -> Group {
     let (nx, ny) = (at.left + at.map_w - 18.0, at.top + 14.0);
-    Group::new()
-        .add(
-            Polygon::new()
-                .set(
-                    "points",
-                    format!(
-                        "{nx},{} {},{} {nx},{} {},{}",
-                        ny - 10.0,
-                        nx - 7.0,
-                        ny + 10.0,
-                        ny + 5.0,
-                        nx + 7.0,
-                        ny + 10.0
-                    ),
-                )
-                .set("fill", "#222")
-                .set("stroke", "white"),
-        )
-        .add(
-            Text::new("N")
-                .set("x", nx)
-                .set("y", ny + 24.0)
-                .set("font-size", 12)
-                .set("text-anchor", "middle")
-                .set("font-weight", "bold"),
-        )
+    let g = Group::new();
+    let g = if rotation_deg == 0.0 {
+        g
+    } else {
+        g.set("transform", format!("rotate({rotation_deg:.2} {nx} {})", ny + 5.0))
+    };
+    g.add(
+        Polygon::new()
+            .set(
+                "points",
+                format!(
+                    "{nx},{} {},{} {nx},{} {},{}",
+                    ny - 10.0,
+                    nx - 7.0,
+                    ny + 10.0,
+                    ny + 5.0,
+                    nx + 7.0,
+                    ny + 10.0
+                ),
+            )
+            .set("fill", "#222")
+            .set("stroke", "white"),
+    )
+    .add(
+        Text::new("N")
+            .set("x", nx)
+            .set("y", ny + 24.0)
+            .set("font-size", 12)
+            .set("text-anchor", "middle")
+            .set("font-weight", "bold"),
+    )
 }
 
 /// A scale bar of a round length near a quarter of the map, and the key.

@@ -43,18 +43,39 @@ impl LatLon {
     }
 }
 
-/// A local east/north frame in metres about `origin`.
+/// A local frame in metres about `origin`: x east and y north, or with a
+/// `rotation_deg` the grid's axes turned that many degrees anticlockwise
+/// from east/north (the cell grid laid along the area's long edge).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LocalFrame {
     pub origin: LatLon,
+    #[serde(default)]
+    pub rotation_deg: f64,
 }
 
 impl LocalFrame {
     pub fn new(origin: LatLon) -> Self {
-        LocalFrame { origin }
+        LocalFrame { origin, rotation_deg: 0.0 }
     }
 
-    /// (east, north) metres of a position.
+    /// A frame whose x axis points `rotation_deg` anticlockwise from east.
+    pub fn rotated(origin: LatLon, rotation_deg: f64) -> Self {
+        LocalFrame { origin, rotation_deg }
+    }
+
+    /// (east, north) metres of a frame position (x, y).
+    pub fn east_north(&self, x: f64, y: f64) -> (f64, f64) {
+        let (s, c) = self.rotation_deg.to_radians().sin_cos();
+        (x * c - y * s, x * s + y * c)
+    }
+
+    /// The frame position (x, y) of (east, north) metres.
+    pub fn from_east_north(&self, east: f64, north: f64) -> (f64, f64) {
+        let (s, c) = self.rotation_deg.to_radians().sin_cos();
+        (east * c + north * s, -east * s + north * c)
+    }
+
+    /// Frame metres (x, y) of a position (east, north without a rotation).
     pub fn to_local(&self, p: LatLon) -> (f64, f64) {
         let o = self.origin.point();
         let q = p.point();
@@ -63,11 +84,12 @@ impl LocalFrame {
             return (0.0, 0.0);
         }
         let b = Geodesic.bearing(o, q).to_radians();
-        (d * b.sin(), d * b.cos())
+        self.from_east_north(d * b.sin(), d * b.cos())
     }
 
-    /// The position at (east, north) metres.
-    pub fn to_geo(&self, east: f64, north: f64) -> LatLon {
+    /// The position at frame metres (x, y).
+    pub fn to_geo(&self, x: f64, y: f64) -> LatLon {
+        let (east, north) = self.east_north(x, y);
         let d = east.hypot(north);
         if d < 1e-9 {
             return self.origin;
@@ -98,6 +120,19 @@ mod tests {
         let (e, n) = f.to_local(LatLon::new(46.0, 7.0).unwrap());
         assert!(e.abs() < 1e-6);
         assert!((n - 111_141.0).abs() < 50.0, "{n}");
+    }
+
+    #[test]
+    fn a_rotated_frame_turns_its_axes_anticlockwise() {
+        let o = LatLon::new(43.0008, -78.789).unwrap();
+        let f = LocalFrame::rotated(o, 30.0);
+        // 100 m along the frame's x axis is 100 m at 30° north of east.
+        let (e, n) = LocalFrame::new(o).to_local(f.to_geo(100.0, 0.0));
+        assert!((e - 86.6025).abs() < 1e-3 && (n - 50.0).abs() < 1e-3, "{e},{n}");
+        for &(x, y) in &[(0.0, 0.0), (1500.0, -800.0), (-250.0, 40.0)] {
+            let (x2, y2) = f.to_local(f.to_geo(x, y));
+            assert!((x - x2).abs() < 1e-3 && (y - y2).abs() < 1e-3, "{x},{y} -> {x2},{y2}");
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! Coordinates are projected to a local metric frame about the area's centre.
 
 use super::{Area, AreaError, LatLon, LoadOptions, LocalFrame, rasterise};
-use geo::{Coord, LineString, Polygon};
+use geo::{Coord, LineString, MapCoords, Polygon};
 use geojson::{GeoJson, GeometryValue};
 use serde_json::Value;
 
@@ -30,6 +30,42 @@ pub struct GeoArea {
 }
 
 impl GeoArea {
+    /// The same area in a frame whose axes are turned `deg` anticlockwise
+    /// from east/north: cut into cells, its grid then runs along that angle.
+    pub fn rotated(mut self, deg: f64) -> GeoArea {
+        let from = self.frame;
+        let to = LocalFrame::rotated(from.origin, from.rotation_deg + deg);
+        let turn = |p: &Polygon<f64>| {
+            p.map_coords(|c| {
+                let (e, n) = from.east_north(c.x, c.y);
+                let (x, y) = to.from_east_north(e, n);
+                Coord { x, y }
+            })
+        };
+        self.include = self.include.iter().map(turn).collect();
+        self.exclude = self.exclude.iter().map(turn).collect();
+        self.frame = to;
+        self
+    }
+
+    /// The directions of the area's outer edges, degrees in [0, 90) (a grid
+    /// at any of them runs along that edge), longest edges first.
+    pub fn edge_directions(&self) -> Vec<f64> {
+        let mut edges: Vec<(f64, f64)> = Vec::new();
+        for p in &self.include {
+            for l in p.exterior().lines() {
+                let (dx, dy) = (l.end.x - l.start.x, l.end.y - l.start.y);
+                let len = dx.hypot(dy);
+                if len > 1e-6 {
+                    let (e, n) = self.frame.east_north(dx, dy);
+                    edges.push((len, n.atan2(e).to_degrees().rem_euclid(90.0)));
+                }
+            }
+        }
+        edges.sort_by(|a, b| b.0.total_cmp(&a.0));
+        edges.into_iter().map(|(_, a)| a).collect()
+    }
+
     /// Cuts the area into cells and snaps the launch points to them.
     pub fn into_area(self, name: &str, opts: &LoadOptions) -> Result<Area, AreaError> {
         let grid = rasterise(name, &self, opts)?;

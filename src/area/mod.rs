@@ -77,9 +77,24 @@ impl Default for LoadOptions {
 /// Cell sides the planner accepts, metres.
 pub const CELL_M_RANGE: (f64, f64) = (0.1, 1000.0);
 
+/// An area file as read: polygons not yet cut into cells, or a cell map.
+pub enum AreaFile {
+    Geo { name: String, geo: GeoArea },
+    Cells(Area),
+}
+
 /// Loads an area file by extension: `.geojson`/`.json` GeoJSON, `.plan`
 /// QGroundControl plan (geofence), anything else an ASCII map.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Area, AreaError> {
+    match read(path, opts)? {
+        AreaFile::Geo { name, geo } => geo.into_area(&name, opts),
+        AreaFile::Cells(area) => Ok(area),
+    }
+}
+
+/// Reads an area file by extension (see [`load`]) without cutting a geo
+/// area into cells yet (so that its grid can still be turned).
+pub fn read(path: &Path, opts: &LoadOptions) -> Result<AreaFile, AreaError> {
     let name = path.display().to_string();
     if !(opts.cell_m.is_finite() && (CELL_M_RANGE.0..=CELL_M_RANGE.1).contains(&opts.cell_m)) {
         return Err(AreaError::new(
@@ -95,18 +110,11 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Area, AreaError> {
         .map_err(|e| AreaError::new(&name, None, format!("cannot read the area file: {e}")))?;
     let ext =
         path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
-    let area = match ext.as_str() {
-        "geojson" | "json" => {
-            let geo = parse_geojson(&name, &text)?;
-            geo.into_area(&name, opts)?
-        }
-        "plan" => {
-            let geo = parse_qgc_plan(&name, &text)?;
-            geo.into_area(&name, opts)?
-        }
-        _ => parse_ascii(&name, &text, opts.cell_m, opts.neighbourhood)?,
-    };
-    Ok(area)
+    Ok(match ext.as_str() {
+        "geojson" | "json" => AreaFile::Geo { geo: parse_geojson(&name, &text)?, name },
+        "plan" => AreaFile::Geo { geo: parse_qgc_plan(&name, &text)?, name },
+        _ => AreaFile::Cells(parse_ascii(&name, &text, opts.cell_m, opts.neighbourhood)?),
+    })
 }
 
 impl Area {

@@ -11,6 +11,7 @@ mod draw;
 mod gen_map;
 mod logs_cmd;
 mod mav_cmd;
+mod plan_angle;
 mod plan_cmd;
 mod plan_outputs;
 mod pull_cmd;

@@ -3,11 +3,13 @@
 
 use super::choices::{AlgoArg, EndArg, SplitArg};
 use super::draw::draw_path;
+use super::plan_angle::{AngleArg, AngleChoice, candidates, parse_angle};
 use super::plan_outputs::write_outputs;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use eecpp::area::{
-    self, Area, BoundaryRule, CellId, Grid, LatLon, LoadOptions, LocalFrame, Neighbourhood,
+    self, Area, AreaFile, BoundaryRule, CellId, Grid, LatLon, LoadOptions, LocalFrame,
+    Neighbourhood,
 };
 use eecpp::energy::EnergyModel;
 use eecpp::mission::{MissionSettings, turn_points};
@@ -88,6 +90,11 @@ pub struct PlanArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Geo areas: turn the cell grid this many degrees anticlockwise from
+    /// east/north, or `auto`: the angle (0°, the area's edge directions, every
+    /// 15°) whose plan has the cheapest dearest drone.
+    #[arg(long, value_name = "auto|DEG", value_parser = parse_angle, allow_hyphen_values = true)]
+    pub angle: Option<AngleArg>,
     /// Also compute each drone's lower bound (the LP relaxation of the passage
     /// formulation) and the tour's gap to it.
     #[arg(long)]
@@ -112,8 +119,6 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     {
         bail!("--home-amsl {h} is not a ground elevation: use -500 to 9000 m above mean sea level");
     }
-    let area = load_area(args)?;
-    let homes = pick_homes(&area, &args.start, args.drones)?;
     let tours = SolveOptions {
         algo: args.algo.into(),
         lkhd: LkhdOptions {
@@ -124,11 +129,25 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         },
         dls_depth: args.dls_depth,
     };
-    let mut outcome = plan_area(&area, &homes, model, tours, args)?;
+    let (area, mut outcome, angle) = match args.angle {
+        None => {
+            let area = load_area(args)?;
+            let homes = pick_homes(&area, &args.start, args.drones)?;
+            let outcome = plan_area(&area, &homes, model, tours, args)?;
+            (area, outcome, None)
+        }
+        Some(a) => plan_turned(args, a, model, &tours)?,
+    };
     if args.bound {
         outcome.bounds = bounds(&area, &outcome, model)?;
     }
     let mut summary = summary_json(&area, &model, &outcome, args);
+    if let Some(f) = area.grid.frame() {
+        summary["grid_angle_deg"] = json!(f.rotation_deg);
+    }
+    if let Some(c) = &angle {
+        summary["grid_angle_auto"] = json!(c);
+    }
     if let Some(dir) = &args.out {
         let written = write_outputs(dir, &area, &outcome, &settings, &model, args.home_amsl)?;
         summary["files"] = json!(written);
@@ -140,19 +159,81 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print_human(&area, &outcome, &model, args);
+        if let Some(c) = &angle {
+            println!("{}", c.line());
+        }
     }
     Ok(())
+}
+
+fn load_options(args: &PlanArgs) -> LoadOptions {
+    LoadOptions { cell_m: args.cell_m, neighbourhood: args.neighbourhood, boundary: args.boundary }
+}
+
+/// A geo area planned on a turned grid: at the angle given, or at each
+/// candidate of `auto` (angles where the area cannot be planned — a launch
+/// point on an obstacle, cells cut off — are passed over), keeping the plan
+/// whose dearest drone is cheapest.
+fn plan_turned(
+    args: &PlanArgs,
+    angle: AngleArg,
+    model: EnergyModel,
+    tours: &SolveOptions,
+) -> Result<(Area, Outcome, Option<AngleChoice>)> {
+    if args.origin.is_some() {
+        bail!(
+            "--angle turns the grid of a geo area; an ASCII map placed with --origin keeps its own"
+        );
+    }
+    let opts = load_options(args);
+    let AreaFile::Geo { name, geo } = area::read(&args.map, &opts)? else {
+        bail!(
+            "--angle turns the grid of a geo area (.geojson, .plan); {} is a cell map",
+            args.map.display()
+        );
+    };
+    let plan_at = |deg: f64| -> Result<(Area, Outcome)> {
+        let area = geo.clone().rotated(deg).into_area(&name, &opts)?;
+        let homes = pick_homes(&area, &args.start, args.drones)?;
+        let outcome = plan_area(&area, &homes, model, tours.clone(), args)?;
+        Ok((area, outcome))
+    };
+    if let AngleArg::Deg(d) = angle {
+        let (area, outcome) = plan_at(d)?;
+        return Ok((area, outcome, None));
+    }
+    let started = Instant::now();
+    let mut best: Option<(Area, Outcome)> = None;
+    let mut tried = Vec::new();
+    for deg in candidates(&geo.edge_directions()) {
+        let (area, outcome) = match plan_at(deg) {
+            Ok(p) => p,
+            Err(e) if deg != 0.0 => {
+                eprintln!("note: grid angle {deg:.1}° passed over: {e:#}");
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let max = dearest(&outcome);
+        tried.push((deg, max));
+        if best.as_ref().is_none_or(|(_, b)| max < dearest(b)) {
+            best = Some((area, outcome));
+        }
+    }
+    let choice = AngleChoice::best(tried, started.elapsed().as_secs_f64());
+    let (area, outcome) = best.ok_or_else(|| anyhow!("no grid angle could be planned"))?;
+    Ok((area, outcome, choice))
+}
+
+/// The energy of the plan's dearest drone, kJ.
+fn dearest(o: &Outcome) -> f64 {
+    o.drones.iter().map(|d| d.solution.stats.energy_kj).fold(0.0, f64::max)
 }
 
 /// The area from `--map`, geo-referenced by `--origin` when asked (with a
 /// note when its position looks swapped).
 fn load_area(args: &PlanArgs) -> Result<Area> {
-    let opts = LoadOptions {
-        cell_m: args.cell_m,
-        neighbourhood: args.neighbourhood,
-        boundary: args.boundary,
-    };
-    let mut area = area::load(&args.map, &opts)?;
+    let mut area = area::load(&args.map, &load_options(args))?;
     if let Some(o) = &args.origin {
         if area.grid.frame().is_some() {
             bail!("--origin is only for ASCII maps; {} is already geo-referenced", area.source);

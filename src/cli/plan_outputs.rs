@@ -104,7 +104,7 @@ fn write_pictures(
         g.free_count(),
         g.cell_m()
     );
-    let footer = vec![
+    let mut footer = vec![
         format!(
             "fleet max {max:.1} kJ · mean {mean:.1} kJ · max/mean {:.3}",
             if mean > 0.0 { max / mean } else { 1.0 }
@@ -115,6 +115,12 @@ fn write_pictures(
         ),
         "numbers: launch points; arrows: direction of flight".to_string(),
     ];
+    if let Some(f) = g.frame().filter(|f| f.rotation_deg != 0.0) {
+        footer.push(format!(
+            "grid turned {:.1}° anticlockwise from east/north; N points to true north",
+            f.rotation_deg
+        ));
+    }
     let svg = plan_svg(g, &title, &layers, &footer).to_string();
     let mut written = vec![write_file(&dir.join("plan.svg"), &svg)?];
     // The PNG is a convenience copy: without fonts it is skipped, loudly,

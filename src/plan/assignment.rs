@@ -29,6 +29,10 @@ pub struct AssignmentFile {
     pub neighbourhood: u8,
     /// Geographic origin of the local frame and the grid's north-west corner in it, m.
     pub origin: LatLon,
+    /// The grid's axes, degrees anticlockwise from east/north (0: not rotated,
+    /// and then not written, so older daemons read the file).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rotation_deg: f64,
     pub west_m: f64,
     pub north_m: f64,
     pub map: Vec<String>,
@@ -102,6 +106,7 @@ impl Assignment {
                 Neighbourhood::Four => 4,
             },
             origin: frame.origin,
+            rotation_deg: frame.rotation_deg,
             west_m: w - grid.cell_m() / 2.0,
             north_m: n + grid.cell_m() / 2.0,
             map,
@@ -128,7 +133,7 @@ impl Assignment {
     fn check(file: AssignmentFile) -> Result<Assignment, Bad> {
         let nb = check_header(&file)?;
         let map = parse_map(&file.map)?;
-        let frame = LocalFrame::new(file.origin);
+        let frame = LocalFrame::rotated(file.origin, file.rotation_deg);
         let grid = Grid::new(map.rows as u32, map.cols as u32, file.cell_m, map.free)
             .with_outside(map.outside)
             .with_neighbourhood(nb)
@@ -154,6 +159,10 @@ impl Assignment {
             end: crate::mission::MissionEnd::Rtl,
         }
     }
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// A bad field of an assignment file: (field, what is wrong).
@@ -188,6 +197,12 @@ fn check_header(file: &AssignmentFile) -> Result<Neighbourhood, Bad> {
     }
     if !(file.west_m.is_finite() && file.north_m.is_finite()) {
         return bad("west_m/north_m", "must be finite numbers".into());
+    }
+    if !(file.rotation_deg.is_finite() && file.rotation_deg.abs() <= 180.0) {
+        return bad(
+            "rotation_deg",
+            format!("{} is not valid: use -180 to 180 degrees", file.rotation_deg),
+        );
     }
     Ok(nb)
 }
