@@ -14,6 +14,7 @@ mod mav_cmd;
 mod plan_angle;
 mod plan_cmd;
 mod plan_outputs;
+mod plan_report;
 mod pull_cmd;
 
 use clap::{Parser, Subcommand};

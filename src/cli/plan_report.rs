@@ -1,0 +1,192 @@
+//! What `eecpp plan` reports: the summary (JSON: the area, the model, the
+//! fleet, each drone's tour, waypoints and bound) and the text a person reads.
+
+use super::draw::draw_path;
+use super::plan_cmd::{Outcome, PlanArgs};
+use eecpp::area::{Area, Grid, Neighbourhood};
+use eecpp::energy::EnergyModel;
+use eecpp::mission::turn_points;
+use eecpp::plan::{DronePlan, LowerBound};
+use serde_json::{Value, json};
+
+fn area_json(area: &Area) -> Value {
+    let g = &area.grid;
+    json!({
+        "source": area.source,
+        "rows": g.rows(),
+        "cols": g.cols(),
+        "cell_m": g.cell_m(),
+        "free_cells": g.free_count(),
+        "neighbourhood": match g.neighbourhood() { Neighbourhood::Eight => 8, Neighbourhood::Four => 4 },
+        "origin": g.frame().map(|f| f.origin),
+    })
+}
+
+/// Peak resident memory of this process (Linux), for the benchmark's memory figure.
+pub fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+fn drone_json(grid: &Grid, k: usize, d: &DronePlan, seed: u64) -> Value {
+    let sol = &d.solution;
+    let tour: Vec<[u32; 2]> = sol.order.iter().map(|&c| grid.cell(c).into()).collect();
+    let wps: Vec<Value> = turn_points(grid, &sol.path)
+        .into_iter()
+        .map(|c| {
+            let cell = grid.cell(c);
+            let (x, y) = grid.centre_m(c);
+            let mut v = json!({"row": cell.row, "col": cell.col, "x_m": x, "y_m": y});
+            if let Some(f) = grid.frame() {
+                let g = f.to_geo(x, y);
+                v["lat"] = json!(g.lat);
+                v["lon"] = json!(g.lon);
+            }
+            v
+        })
+        .collect();
+    json!({
+        "drone": k + 1,
+        "algo": sol.algo,
+        "seed": seed,
+        "start": <[u32; 2]>::from(grid.cell(d.home)),
+        "cells": d.region.len(),
+        "energy_kj": sol.stats.energy_kj,
+        "distance_m": sol.stats.distance_m,
+        "turn_deg": sol.stats.turn_deg,
+        "turns": sol.stats.turns,
+        "runtime_ms": sol.runtime.as_secs_f64() * 1e3,
+        "time_to_best_ms": sol.time_to_best.as_secs_f64() * 1e3,
+        "search": sol.search,
+        "links": sol.links,
+        "tour": tour,
+        "waypoints": wps,
+    })
+}
+
+fn bound_json(b: &LowerBound, energy_kj: f64) -> Value {
+    let mut v = json!(b);
+    v["gap"] = json!(energy_kj / b.kj - 1.0);
+    v
+}
+
+pub(super) fn summary_json(
+    area: &Area,
+    model: &EnergyModel,
+    o: &Outcome,
+    args: &PlanArgs,
+) -> Value {
+    let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
+    let max = e.iter().copied().fold(0.0, f64::max);
+    let mean = e.iter().sum::<f64>() / e.len().max(1) as f64;
+    let mut fleet = json!({
+        "drones": o.drones.len(),
+        "max_kj": max,
+        "mean_kj": mean,
+        "max_over_mean": if mean > 0.0 { max / mean } else { 1.0 },
+        "total_kj": e.iter().sum::<f64>(),
+        "runtime_ms": o.runtime.as_secs_f64() * 1e3,
+    });
+    if !o.bounds.is_empty() {
+        // A bound on this split's dearest tour (not on every split's).
+        fleet["bound_max_kj"] = json!(o.bounds.iter().map(|b| b.kj).fold(0.0, f64::max));
+    }
+    if let Some((split, rounds, transfers)) = o.split {
+        fleet["split"] = json!(split);
+        fleet["transfer_rounds"] = json!(rounds);
+        fleet["transfers"] = json!(transfers);
+    }
+    json!({
+        "area": area_json(area),
+        "model": model,
+        "fleet": fleet,
+        "drones": o.drones.iter().enumerate().map(|(k, d)| {
+            let mut v = drone_json(&area.grid, k, d, args.seed);
+            if let Some(b) = o.bounds.get(k) {
+                v["bound"] = bound_json(b, d.solution.stats.energy_kj);
+            }
+            v
+        }).collect::<Vec<_>>(),
+        "peak_rss_kb": peak_rss_kb(),
+    })
+}
+
+pub(super) fn print_human(area: &Area, o: &Outcome, model: &EnergyModel, args: &PlanArgs) {
+    let g = &area.grid;
+    let nb = match g.neighbourhood() {
+        Neighbourhood::Eight => 8,
+        Neighbourhood::Four => 4,
+    };
+    println!(
+        "area {}: {}×{} cells of {} m, {} free, {}-neighbourhood; λ = {} kJ/m, γ = {} kJ/deg",
+        area.source,
+        g.rows(),
+        g.cols(),
+        g.cell_m(),
+        g.free_count(),
+        nb,
+        model.lambda_kj_per_m,
+        model.gamma_kj_per_deg
+    );
+    for (k, d) in o.drones.iter().enumerate() {
+        let sol = &d.solution;
+        let s = &sol.stats;
+        let t = &s.turns;
+        println!(
+            "drone {} from {} — {} (seed {})",
+            k + 1,
+            g.cell(d.home),
+            sol.algo.name(),
+            args.seed
+        );
+        println!("  energy    {:.2} kJ", s.energy_kj);
+        println!("  distance  {:.1} m", s.distance_m);
+        println!(
+            "  turns     {:.0}° (45°×{} 90°×{} 135°×{} 180°×{})",
+            s.turn_deg, t.deg45, t.deg90, t.deg135, t.deg180
+        );
+        println!(
+            "  cells     {} ({} flown over, {} waypoints)",
+            d.region.len(),
+            sol.path.len() - 1,
+            turn_points(g, &sol.path).len()
+        );
+        println!(
+            "  runtime   {:.1} ms (best found at {:.1} ms)",
+            sol.runtime.as_secs_f64() * 1e3,
+            sol.time_to_best.as_secs_f64() * 1e3
+        );
+        if let Some(b) = o.bounds.get(k) {
+            println!(
+                "  bound     {:.2} kJ (LP of {} passages, {:.0} ms): the tour is {:.2} % above it{}",
+                b.kj,
+                b.passages,
+                b.solve_ms,
+                (s.energy_kj / b.kj - 1.0) * 100.0,
+                if b.negative_reduced_costs > 0 {
+                    " (approximate: the dual was not quite feasible)"
+                } else {
+                    ""
+                }
+            );
+        }
+    }
+    if o.drones.len() > 1 {
+        let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
+        let max = e.iter().copied().fold(0.0, f64::max);
+        let mean = e.iter().sum::<f64>() / e.len() as f64;
+        println!(
+            "fleet: max {max:.2} kJ, mean {mean:.2} kJ, max/mean {:.3}; planned in {:.0} ms",
+            max / mean,
+            o.runtime.as_secs_f64() * 1e3
+        );
+    }
+    if let Some(dir) = &args.out {
+        println!("wrote {}", dir.display());
+    }
+    if o.drones.len() == 1 && g.cols() <= 100 && g.rows() <= 60 && args.out.is_none() {
+        println!();
+        print!("{}", draw_path(g, &o.drones[0].solution.path));
+    }
+}
