@@ -48,7 +48,7 @@ pub struct PlanArgs {
     /// Stop searching after this many milliseconds (LKH-D kicks, DLS look-ahead), per tour.
     #[arg(long, value_name = "MS")]
     pub time_ms: Option<u64>,
-    /// Number of LKH-D kicks per tour (default: 3 per cell, 300..4000).
+    /// Number of LKH-D kicks per tour (default: 6 per cell, 300..8000).
     #[arg(long)]
     pub kicks: Option<usize>,
     /// Moves between cells: 8 (diagonals, no corner cutting) or 4.

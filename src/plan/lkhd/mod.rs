@@ -70,9 +70,13 @@ impl Default for LkhdOptions {
     }
 }
 
-/// The default kick budget for a tour of `n` cells.
+/// The default kick budget for a tour of `n` cells: 6 per cell, 300 to
+/// 8,000 — on a 2-core machine the 3,251-cell campus map then plans in about
+/// a second (4,000 kicks: 0.78 s, 4,950 kJ; 8,000: 1.07 s, −0.8 %; 10,000:
+/// 1.19 s, −1.1 %; 19,500: 1.8 s, −1.6 %), a 1,044-cell one in 0.5 s. The
+/// onboard replan sets its own budget (`replan.kicks_per_cell`).
 pub fn default_kicks(n: usize) -> usize {
-    (3 * n).clamp(300, 4_000)
+    (6 * n).clamp(300, 8_000)
 }
 
 /// What the search did.
