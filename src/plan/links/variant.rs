@@ -94,7 +94,7 @@ impl TurnCosts {
     }
 }
 
-/// A cheap handle on a link's variants, resolved with [`LinkOracle::get`].
+/// A cheap handle on a link's variants, resolved with [`LinkOracle::get`](super::LinkOracle::get).
 #[derive(Clone, Copy, Debug)]
 pub enum LinkRef {
     /// Neighbouring cells: the single step.
