@@ -5,8 +5,10 @@
 //! modules (top-level, or the daemon's parts) use each other; the command
 //! line is the binary's own.
 
+mod common;
+
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Modules that must stay pure.
 const PURE: &[&str] = &["area", "plan", "energy", "mission"];
@@ -26,22 +28,9 @@ struct Source {
     code: String,
 }
 
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).expect("src is readable") {
-        let path = entry.expect("a directory entry").path();
-        if path.is_dir() {
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
-}
-
 fn sources() -> Vec<Source> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut files = Vec::new();
-    rust_files(&root, &mut files);
-    files.sort();
+    let files = common::rust_files(&root);
     files
         .iter()
         .filter_map(|path| {

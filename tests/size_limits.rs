@@ -3,21 +3,12 @@
 //! apart (`tests.rs`, `*_tests.rs` and everything after `#[cfg(test)]`).
 //! A long function is split into named steps; a long file by concern.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 
 const MAX_FILE_LINES: usize = 500;
 const MAX_FN_LINES: usize = 85;
-
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).expect("src is readable") {
-        let path = entry.expect("a directory entry").path();
-        if path.is_dir() {
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
-}
 
 /// The lines before any `#[cfg(test)]`.
 fn code_lines(text: &str) -> Vec<&str> {
@@ -65,9 +56,7 @@ fn is_test_file(path: &Path) -> bool {
 #[test]
 fn no_source_file_or_function_is_too_long() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut files = Vec::new();
-    rust_files(&root, &mut files);
-    files.sort();
+    let files = common::rust_files(&root);
     let mut too_long = Vec::new();
     for path in files.iter().filter(|p| !is_test_file(p)) {
         let text = std::fs::read_to_string(path).expect("a readable source file");
