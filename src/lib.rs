@@ -24,6 +24,8 @@
 //!   the fit of λ and γ from the tagged legs, the Fig. 2 plots.
 //! - [`daemon`] — the onboard service: energy log, legs, refit of λ and γ,
 //!   onboard replan and upload, reserve, GCS display, control API, systemd.
+//! - [`survey`] — camera footprint and cell size, camera triggers, flight
+//!   time and battery estimates.
 //! - [`simulate`] — the whole system in one process in accelerated time.
 //! - `cli` (in the binary, `src/main.rs`) — the `eecpp` command line.
 //!
@@ -49,4 +51,5 @@ pub mod sense;
 pub mod sim;
 pub mod simulate;
 pub mod store;
+pub mod survey;
 pub mod tls_pin;

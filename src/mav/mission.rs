@@ -73,13 +73,16 @@ pub fn to_item_int(it: &MissionItem, seq: u16, t: &Target) -> apm::MISSION_ITEM_
         f => apm::MavFrame::from_u8(f).unwrap_or(apm::MavFrame::MAV_FRAME_MISSION),
     };
     let p = |x: f64| if x.is_nan() { f32::NAN } else { x as f32 };
+    // Global frames carry degrees × 1e7; the others param5/param6 as they are.
+    let global = is_global(it.frame);
+    let xy = |v: f64| if global { (v * 1e7).round() as i32 } else { v.round() as i32 };
     apm::MISSION_ITEM_INT_DATA {
         param1: p(it.params[0]),
         param2: p(it.params[1]),
         param3: p(it.params[2]),
         param4: p(it.params[3]),
-        x: (it.lat * 1e7).round() as i32,
-        y: (it.lon * 1e7).round() as i32,
+        x: xy(it.lat),
+        y: xy(it.lon),
         z: it.alt as f32,
         seq,
         command: apm::MavCmd::from_u16(it.command).unwrap_or(apm::MavCmd::MAV_CMD_NAV_WAYPOINT),
@@ -92,6 +95,13 @@ pub fn to_item_int(it: &MissionItem, seq: u16, t: &Target) -> apm::MISSION_ITEM_
     }
 }
 
+/// Whether an item's x/y are a position: MAV_FRAME_GLOBAL (0),
+/// GLOBAL_RELATIVE_ALT (3), their `_INT` twins (5, 6) and the terrain
+/// frames (10, 11).
+fn is_global(f: u8) -> bool {
+    matches!(f, 0 | 3 | 5 | 6 | 10 | 11)
+}
+
 /// MISSION_ITEM_INT back to our item.
 #[allow(deprecated)]
 pub fn from_item_int(m: &apm::MISSION_ITEM_INT_DATA) -> MissionItem {
@@ -101,6 +111,7 @@ pub fn from_item_int(m: &apm::MISSION_ITEM_INT_DATA) -> MissionItem {
         apm::MavFrame::MAV_FRAME_GLOBAL_INT | apm::MavFrame::MAV_FRAME_GLOBAL => frame::GLOBAL,
         f => f.to_u8().unwrap_or(frame::MISSION),
     };
+    let scale = if is_global(frame) { 1e7 } else { 1.0 };
     MissionItem {
         command: m.command.to_u16().unwrap_or(0),
         frame,
@@ -110,8 +121,8 @@ pub fn from_item_int(m: &apm::MISSION_ITEM_INT_DATA) -> MissionItem {
             f64::from(m.param3),
             f64::from(m.param4),
         ],
-        lat: f64::from(m.x) / 1e7,
-        lon: f64::from(m.y) / 1e7,
+        lat: f64::from(m.x) / scale,
+        lon: f64::from(m.y) / scale,
         alt: f64::from(m.z),
         autocontinue: m.autocontinue != 0,
     }

@@ -21,6 +21,8 @@ pub mod cmd {
     pub const NAV_LAND: u16 = 21;
     pub const NAV_TAKEOFF: u16 = 22;
     pub const DO_CHANGE_SPEED: u16 = 178;
+    pub const DO_DIGICAM_CONTROL: u16 = 203;
+    pub const DO_SET_CAM_TRIGG_DIST: u16 = 206;
 }
 
 /// MAVLink `MAV_FRAME` numbers used in our missions.
@@ -75,7 +77,10 @@ impl MissionSettings {
     }
 }
 
-/// One mission item, as MAVLink's MISSION_ITEM_INT carries it (x/y as degrees).
+/// One mission item, as MAVLink's MISSION_ITEM_INT carries it: in global
+/// frames x/y are degrees (`lat`, `lon`); in other frames they are the
+/// command's param5/param6 as plain numbers (DO_DIGICAM_CONTROL's
+/// "shoot" is `lat` = 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MissionItem {
     pub command: u16,
@@ -140,6 +145,34 @@ impl MissionItem {
             alt: 0.0,
             autocontinue: true,
         }
+    }
+
+    /// A non-positional command (MAV_FRAME_MISSION) with params 1–4 and param5.
+    fn command(command: u16, params: [f64; 4], param5: f64) -> Self {
+        MissionItem {
+            command,
+            frame: frame::MISSION,
+            params,
+            lat: param5,
+            lon: 0.0,
+            alt: 0.0,
+            autocontinue: true,
+        }
+    }
+
+    /// DO_SET_CAM_TRIGG_DIST: an image every `distance_m` (0 stops), and
+    /// one at once when `shoot_now`.
+    pub fn camera_distance(distance_m: f64, shoot_now: bool) -> Self {
+        Self::command(
+            cmd::DO_SET_CAM_TRIGG_DIST,
+            [distance_m, 0.0, if shoot_now { 1.0 } else { 0.0 }, 0.0],
+            0.0,
+        )
+    }
+
+    /// DO_DIGICAM_CONTROL with "shoot" set: one image now.
+    pub fn camera_shoot() -> Self {
+        Self::command(cmd::DO_DIGICAM_CONTROL, [0.0; 4], 1.0)
     }
 
     /// The last item: RTL, or LAND at `home`.
@@ -226,17 +259,20 @@ impl MissionError {
 /// where the heading changes. Collinear cell centres in between are merged
 /// into one leg; they all still lie on it.
 pub fn turn_points(grid: &Grid, path: &[CellId]) -> Vec<CellId> {
+    turn_indices(grid, path).into_iter().map(|k| path[k]).collect()
+}
+
+/// Where in `path` its turn points are (see [`turn_points`]).
+pub fn turn_indices(grid: &Grid, path: &[CellId]) -> Vec<usize> {
     let mask = grid.free_mask();
-    let mut out = Vec::new();
-    for (k, &c) in path.iter().enumerate() {
-        let keep = k == 0
-            || k + 1 == path.len()
-            || grid.step_dir(mask, path[k - 1], c) != grid.step_dir(mask, c, path[k + 1]);
-        if keep {
-            out.push(c);
-        }
-    }
-    out
+    (0..path.len())
+        .filter(|&k| {
+            k == 0
+                || k + 1 == path.len()
+                || grid.step_dir(mask, path[k - 1], path[k])
+                    != grid.step_dir(mask, path[k], path[k + 1])
+        })
+        .collect()
 }
 
 /// The geographic position of a cell centre.
