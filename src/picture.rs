@@ -1,9 +1,12 @@
-//! Briefing pictures: an SVG of the area with obstacles, each drone's region
-//! in its own colour, its path with direction arrows, the launch points, a
-//! north arrow, a scale bar and a legend with each drone's energy. Drawn with
-//! the `svg` crate.
+//! Briefing pictures: an SVG of the area with obstacles and (geo areas) its
+//! outline, each drone's region in its own colour, its path with direction
+//! arrows — a line flown more than once drawn as side-by-side passes, each
+//! to the right of its direction — its waypoints numbered as the mission
+//! numbers them, the launch points, a north arrow, a scale bar and a legend
+//! with each drone's figures. Drawn with the `svg` crate.
 
-use crate::area::{CellId, Grid};
+use crate::area::{CellId, Grid, Outline};
+use std::collections::HashMap;
 use svg::Document;
 use svg::node::element::{Circle, Group, Line, Polygon, Polyline, Rectangle, Text};
 
@@ -12,9 +15,14 @@ pub struct DroneLayer<'a> {
     pub region: &'a [CellId],
     pub path: &'a [CellId],
     pub home: CellId,
-    /// Legend text after "Drone k".
-    pub legend: String,
+    /// Legend lines: the first after "Drone k", the others under it.
+    pub legend: Vec<String>,
+    /// Waypoint cells with their mission sequence numbers.
+    pub waypoints: &'a [(CellId, u16)],
 }
+
+/// Cell size in pixels from which waypoint numbers are drawn.
+pub const MIN_CELL_PX_FOR_NUMBERS: f64 = 10.0;
 
 /// Distinct, print-safe colours (dark variant for paths, light for regions).
 const PALETTE: [(&str, &str); 12] = [
@@ -50,13 +58,14 @@ struct Layout {
 }
 
 impl Layout {
-    fn new(grid: &Grid, legend_lines: usize) -> Self {
+    fn new(grid: &Grid, legend_lines: usize, widest_chars: usize) -> Self {
         let (rows, cols) = (f64::from(grid.rows()), f64::from(grid.cols()));
         let s = (760.0 / cols.max(rows)).clamp(4.0, 32.0);
         let (left, top) = (20.0, 56.0);
         let (map_w, map_h) = (cols * s, rows * s);
         let legend_x = left + map_w + 30.0;
-        let width = legend_x + 430.0;
+        // DejaVu Sans at 12 px averages under 7 px a character.
+        let width = legend_x + (widest_chars as f64 * 6.3 + 30.0).max(430.0);
         let height = (top + map_h + 60.0).max(top + 30.0 + 22.0 * (legend_lines as f64 + 2.0));
         Layout { s, left, top, map_w, map_h, legend_x, width, height }
     }
@@ -71,9 +80,28 @@ impl Layout {
     }
 }
 
+/// Whether a plan of `grid` is drawn with waypoint numbers.
+pub fn numbers_drawn(grid: &Grid) -> bool {
+    Layout::new(grid, 0, 0).s >= MIN_CELL_PX_FOR_NUMBERS
+}
+
 /// Draws a plan. `title` heads the picture, `footer` sits under the legend.
-pub fn plan_svg(grid: &Grid, title: &str, drones: &[DroneLayer], footer: &[String]) -> Document {
-    let at = Layout::new(grid, drones.len() + footer.len());
+pub fn plan_svg(
+    grid: &Grid,
+    outline: &Outline,
+    title: &str,
+    drones: &[DroneLayer],
+    footer: &[String],
+) -> Document {
+    let lines = drones.iter().map(|d| d.legend.len().max(1)).sum::<usize>() + footer.len();
+    let widest = drones
+        .iter()
+        .flat_map(|d| d.legend.iter())
+        .chain(footer)
+        .map(|l| l.chars().count() + 10)
+        .max()
+        .unwrap_or(0);
+    let at = Layout::new(grid, lines, widest);
     let mut doc = Document::new()
         .set("viewBox", (0, 0, at.width.ceil(), at.height.ceil()))
         .set("width", at.width.ceil())
@@ -88,8 +116,14 @@ pub fn plan_svg(grid: &Grid, title: &str, drones: &[DroneLayer], footer: &[Strin
             .set("font-weight", "bold"),
     );
     doc = doc.add(cells(grid, &at, &owners(grid, drones)));
+    doc = doc.add(outline_layer(grid, &at, outline));
     for (k, d) in drones.iter().enumerate() {
         doc = doc.add(path(grid, &at, d.path, colour(k).0));
+    }
+    if at.s >= MIN_CELL_PX_FOR_NUMBERS {
+        for (k, d) in drones.iter().enumerate() {
+            doc = doc.add(waypoint_numbers(grid, &at, d, colour(k).0));
+        }
     }
     for (k, d) in drones.iter().enumerate() {
         doc = doc.add(launch_point(at.centre(grid, d.home), at.s, k));
@@ -139,15 +173,35 @@ fn cells(grid: &Grid, at: &Layout, owner: &[usize]) -> Group {
     cells
 }
 
-/// One drone's path, with a direction arrow every few cells.
+/// One drone's path, with a direction arrow every few cells. A line
+/// between two cells flown more than once is drawn as passes side by side,
+/// each moved to the right of its own direction, so that out and back
+/// can be told apart and every arrow can be followed.
 fn path(grid: &Grid, at: &Layout, cells: &[CellId], dark: &str) -> Group {
     let s = at.s;
-    let pts: Vec<String> = cells
-        .iter()
-        .map(|&c| {
-            let (x, y) = at.centre(grid, c);
-            format!("{x:.1},{y:.1}")
+    let mut flown: HashMap<(CellId, CellId), u32> = HashMap::new();
+    for w in cells.windows(2) {
+        *flown.entry((w[0].min(w[1]), w[0].max(w[1]))).or_default() += 1;
+    }
+    let off = s * 0.2;
+    let segments: Vec<((f64, f64), (f64, f64))> = cells
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (at.centre(grid, w[0]), at.centre(grid, w[1]));
+            if flown[&(w[0].min(w[1]), w[0].max(w[1]))] < 2 {
+                return (a, b);
+            }
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let len = dx.hypot(dy).max(1e-9);
+            // Right of the direction of flight on a page whose y grows down.
+            let (nx, ny) = (-dy / len * off, dx / len * off);
+            ((a.0 + nx, a.1 + ny), (b.0 + nx, b.1 + ny))
         })
+        .collect();
+    let pts: Vec<String> = segments
+        .iter()
+        .flat_map(|(a, b)| [a, b])
+        .map(|p| format!("{:.1},{:.1}", p.0, p.1))
         .collect();
     let mut g = Group::new();
     g = g.add(
@@ -155,20 +209,75 @@ fn path(grid: &Grid, at: &Layout, cells: &[CellId], dark: &str) -> Group {
             .set("points", pts.join(" "))
             .set("fill", "none")
             .set("stroke", dark)
-            .set("stroke-width", (s / 5.0).max(1.2))
+            .set("stroke-width", (s / 7.0).max(1.0))
             .set("stroke-linejoin", "round")
             .set("stroke-linecap", "round"),
     );
     let every = (cells.len() / 40).clamp(3, 12);
-    for (i, w) in cells.windows(2).enumerate() {
+    for (i, &(a, b)) in segments.iter().enumerate() {
         if i % every == every / 2 {
-            g = g.add(arrow(
-                at.centre(grid, w[0]),
-                at.centre(grid, w[1]),
-                (s * 0.42).max(3.0),
-                dark,
-            ));
+            g = g.add(arrow(a, b, (s * 0.42).max(3.0), dark));
         }
+    }
+    g
+}
+
+/// The area's outline (dark) and the obstacles' (red), dashed, over the cells.
+fn outline_layer(grid: &Grid, at: &Layout, outline: &Outline) -> Group {
+    let (west, north) = grid.corner_m();
+    let page = |&(e, n): &(f64, f64)| {
+        let x = at.left + (e - west) / grid.cell_m() * at.s;
+        let y = at.top + (north - n) / grid.cell_m() * at.s;
+        format!("{x:.1},{y:.1}")
+    };
+    let mut g = Group::new().set("fill", "none").set("stroke-width", 1.6);
+    for (rings, stroke) in [(&outline.area, "#222"), (&outline.obstacles, "#b00020")] {
+        for ring in rings {
+            let pts: Vec<String> = ring.iter().map(page).collect();
+            g = g.add(
+                Polygon::new()
+                    .set("points", pts.join(" "))
+                    .set("stroke", stroke)
+                    .set("stroke-dasharray", "6 3"),
+            );
+        }
+    }
+    g
+}
+
+/// Each waypoint's mission sequence number in a small tag beside it (the
+/// numbers of a cell passed more than once in one tag: "3,57").
+/// A launch cell's tag goes beyond its circle.
+fn waypoint_numbers(grid: &Grid, at: &Layout, d: &DroneLayer, dark: &str) -> Group {
+    let waypoints = d.waypoints;
+    let size = (at.s * 0.42).clamp(6.0, 11.0);
+    let mut g = Group::new().set("font-size", size).set("text-anchor", "middle");
+    let mut tags: Vec<(CellId, String)> = Vec::new();
+    for &(c, seq) in waypoints {
+        match tags.iter_mut().find(|t| t.0 == c) {
+            Some(t) => t.1 = format!("{},{seq}", t.1),
+            None => tags.push((c, seq.to_string())),
+        }
+    }
+    for (c, text) in tags {
+        let (x, y) = at.centre(grid, c);
+        let reach = if c == d.home { at.s * 0.55 + 4.0 } else { at.s * 0.22 };
+        let (tx, ty) = (x + at.s * 0.06 + reach, y - reach);
+        let w = size * 0.62 * text.len() as f64 + 3.0;
+        g = g
+            .add(
+                Rectangle::new()
+                    .set("x", tx - w / 2.0)
+                    .set("y", ty - size * 0.85)
+                    .set("width", w)
+                    .set("height", size * 1.1)
+                    .set("rx", 2)
+                    .set("fill", "white")
+                    .set("fill-opacity", 0.85)
+                    .set("stroke", dark)
+                    .set("stroke-width", 0.6),
+            )
+            .add(Text::new(text).set("x", tx).set("y", ty).set("fill", dark));
     }
     g
 }
@@ -296,7 +405,7 @@ fn legend(mut doc: Document, at: &Layout, drones: &[DroneLayer], footer: &[Strin
     let x = at.legend_x;
     let mut ly = at.top + 8.0;
     doc = doc.add(
-        Text::new("Drone energy (λ·distance + γ·turns)")
+        Text::new("Drones: energy (λ·distance + γ·turns), flight time, cells, distance")
             .set("x", x)
             .set("y", ly)
             .set("font-size", 13)
@@ -316,11 +425,25 @@ fn legend(mut doc: Document, at: &Layout, drones: &[DroneLayer], footer: &[Strin
                     .set("stroke-width", 2),
             )
             .add(
-                Text::new(format!("Drone {}  {}", k + 1, d.legend))
+                Text::new(format!(
+                    "Drone {}  {}",
+                    k + 1,
+                    d.legend.first().map_or("", String::as_str)
+                ))
+                .set("x", x + 22.0)
+                .set("y", ly + 1.0)
+                .set("font-size", 12),
+            );
+        for line in d.legend.iter().skip(1) {
+            ly += 17.0;
+            doc = doc.add(
+                Text::new(line.as_str())
                     .set("x", x + 22.0)
                     .set("y", ly + 1.0)
-                    .set("font-size", 12),
+                    .set("font-size", 12)
+                    .set("fill", "#333"),
             );
+        }
     }
     ly += 14.0;
     for line in footer {

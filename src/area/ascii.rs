@@ -65,7 +65,7 @@ pub fn parse_ascii(
         ));
     };
     let grid = Grid::new(rows, cols as u32, cell_m, free).with_neighbourhood(neighbourhood);
-    let area = Area { grid, starts, source: name.to_string() };
+    let area = Area { grid, starts, source: name.to_string(), outline: Default::default() };
     if area.grid.free_count() == 0 {
         return Err(AreaError::new(name, None, "the map has no free cell ('.' or 'S')"));
     }

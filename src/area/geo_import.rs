@@ -69,7 +69,12 @@ impl GeoArea {
     /// Cuts the area into cells and snaps the launch points to them.
     pub fn into_area(self, name: &str, opts: &LoadOptions) -> Result<Area, AreaError> {
         let grid = rasterise(name, &self, opts)?;
-        let mut area = Area { grid, starts: Vec::new(), source: name.to_string() };
+        let ring = |p: &Polygon<f64>| p.exterior().coords().map(|c| (c.x, c.y)).collect();
+        let outline = super::Outline {
+            area: self.include.iter().map(ring).collect(),
+            obstacles: self.exclude.iter().map(ring).collect(),
+        };
+        let mut area = Area { grid, starts: Vec::new(), source: name.to_string(), outline };
         if area.grid.free_count() == 0 {
             return Err(AreaError::new(
                 name,

@@ -133,6 +133,10 @@ impl Grid {
     pub fn cell_m(&self) -> f64 {
         self.cell_m
     }
+    /// The grid's north-west corner in local metres (west, north).
+    pub fn corner_m(&self) -> (f64, f64) {
+        (self.west_m, self.north_m)
+    }
     pub fn neighbourhood(&self) -> Neighbourhood {
         self.neighbourhood
     }

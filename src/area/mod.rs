@@ -30,6 +30,16 @@ pub struct Area {
     pub starts: Vec<CellId>,
     /// Where the area came from, for messages.
     pub source: String,
+    /// The polygons of a geo area in the grid's local metres (empty for cell maps).
+    pub outline: Outline,
+}
+
+/// A geo area's polygons as drawn on its briefing picture: rings of
+/// (east, north) points in the grid's frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Outline {
+    pub area: Vec<Vec<(f64, f64)>>,
+    pub obstacles: Vec<Vec<(f64, f64)>>,
 }
 
 /// Something wrong with an area file or a start position, located as

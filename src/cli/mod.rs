@@ -15,6 +15,7 @@ mod plan_angle;
 mod plan_cmd;
 mod plan_outputs;
 mod plan_report;
+mod plan_survey;
 mod pull_cmd;
 
 use clap::{Parser, Subcommand};

@@ -3,8 +3,9 @@
 
 use super::choices::{AlgoArg, EndArg, SplitArg};
 use super::plan_angle::{AngleArg, AngleChoice, candidates, parse_angle};
-use super::plan_outputs::write_outputs;
+use super::plan_outputs::{Outputs, write_outputs};
 use super::plan_report::{print_human, summary_json};
+use super::plan_survey::{Survey, SurveyArgs, brief};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use eecpp::area::{
@@ -21,14 +22,14 @@ use serde_json::json;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct PlanArgs {
     /// Area file: ASCII map (.txt), GeoJSON (.geojson) or QGroundControl plan (.plan).
     #[arg(long = "map", visible_alias = "area", value_name = "FILE")]
     pub map: PathBuf,
-    /// Cell side in metres.
-    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
-    pub cell_m: f64,
+    /// Cell side in metres (default 10; with a camera, the line spacing).
+    #[arg(long, allow_negative_numbers = true)]
+    pub cell_m: Option<f64>,
     /// Number of drones (default: one per launch point).
     #[arg(long)]
     pub drones: Option<usize>,
@@ -72,9 +73,9 @@ pub struct PlanArgs {
     /// Write drone-<k>.plan, drone-<k>.waypoints, drone-<k>.assignment.json (for the onboard daemon), plan.svg, plan.png and summary.json here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Mission altitude above home, metres.
-    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
-    pub alt: f64,
+    /// Mission altitude above home, metres (default 30; or from --gsd).
+    #[arg(long, allow_negative_numbers = true)]
+    pub alt: Option<f64>,
     /// The launch point's ground elevation above mean sea level, metres, written as the
     /// missions' home altitude (QGroundControl's planned home, the .waypoints home row).
     /// Without it home is written at 0 m AMSL; the autopilot replaces it with its own on arming.
@@ -98,6 +99,8 @@ pub struct PlanArgs {
     /// formulation) and the tour's gap to it.
     #[arg(long)]
     pub bound: bool,
+    #[command(flatten)]
+    pub survey: SurveyArgs,
 }
 
 /// The plan of every drone, however it was made.
@@ -111,13 +114,16 @@ pub(super) struct Outcome {
 
 pub fn run(args: &PlanArgs) -> Result<()> {
     let model = EnergyModel::new(args.lambda, args.gamma)?;
-    let settings = MissionSettings { alt_m: args.alt, speed_m_s: args.speed, end: args.end.into() };
-    settings.check().map_err(|e| anyhow!("--alt/--speed: {e}"))?;
     if let Some(h) = args.home_amsl
         && !(h.is_finite() && (-500.0..=9000.0).contains(&h))
     {
         bail!("--home-amsl {h} is not a ground elevation: use -500 to 9000 m above mean sea level");
     }
+    let survey = Survey::resolve(&args.survey, args.cell_m, args.alt, args.speed, args.home_amsl)?;
+    let args = &PlanArgs { cell_m: Some(survey.cell_m), alt: Some(survey.alt_m), ..args.clone() };
+    let settings =
+        MissionSettings { alt_m: survey.alt_m, speed_m_s: args.speed, end: args.end.into() };
+    settings.check().map_err(|e| anyhow!("--alt/--speed: {e}"))?;
     let tours = SolveOptions {
         algo: args.algo.into(),
         lkhd: LkhdOptions {
@@ -140,7 +146,8 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     if args.bound {
         outcome.bounds = bounds(&area, &outcome, model)?;
     }
-    let mut summary = summary_json(&area, &model, &outcome, args);
+    let briefs = brief(&area, &outcome, &survey, &model);
+    let mut summary = summary_json(&area, &model, &outcome, args, &survey, &briefs);
     if let Some(f) = area.grid.frame() {
         summary["grid_angle_deg"] = json!(f.rotation_deg);
     }
@@ -148,7 +155,13 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         summary["grid_angle_auto"] = json!(c);
     }
     if let Some(dir) = &args.out {
-        let written = write_outputs(dir, &area, &outcome, &settings, &model, args.home_amsl)?;
+        let written = write_outputs(
+            dir,
+            &area,
+            &outcome,
+            &Outputs { settings: &settings, model: &model, survey: &survey, briefs: &briefs },
+            args.home_amsl,
+        )?;
         summary["files"] = json!(written);
         let text = serde_json::to_string_pretty(&summary)?;
         std::fs::write(dir.join("summary.json"), text + "\n")
@@ -157,7 +170,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
-        print_human(&area, &outcome, &model, args);
+        print_human(&area, &outcome, &model, args, &survey, &briefs);
         if let Some(c) = &angle {
             println!("{}", c.line());
         }
@@ -166,7 +179,11 @@ pub fn run(args: &PlanArgs) -> Result<()> {
 }
 
 fn load_options(args: &PlanArgs) -> LoadOptions {
-    LoadOptions { cell_m: args.cell_m, neighbourhood: args.neighbourhood, boundary: args.boundary }
+    LoadOptions {
+        cell_m: args.cell_m.unwrap_or(10.0),
+        neighbourhood: args.neighbourhood,
+        boundary: args.boundary,
+    }
 }
 
 /// A geo area planned on a turned grid: at the angle given, or at each

@@ -3,10 +3,11 @@
 
 use super::draw::draw_path;
 use super::plan_cmd::{Outcome, PlanArgs};
+use super::plan_survey::{DroneBrief, Survey};
 use eecpp::area::{Area, Grid, Neighbourhood};
 use eecpp::energy::EnergyModel;
-use eecpp::mission::turn_points;
 use eecpp::plan::{DronePlan, LowerBound};
+use eecpp::survey::Estimate;
 use serde_json::{Value, json};
 
 fn area_json(area: &Area) -> Value {
@@ -29,15 +30,17 @@ pub fn peak_rss_kb() -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-fn drone_json(grid: &Grid, k: usize, d: &DronePlan, seed: u64) -> Value {
+fn drone_json(grid: &Grid, k: usize, d: &DronePlan, b: &DroneBrief, seed: u64) -> Value {
     let sol = &d.solution;
     let tour: Vec<[u32; 2]> = sol.order.iter().map(|&c| grid.cell(c).into()).collect();
-    let wps: Vec<Value> = turn_points(grid, &sol.path)
+    let wps: Vec<Value> = b
+        .steps
+        .numbered_waypoints()
         .into_iter()
-        .map(|c| {
+        .map(|(c, seq)| {
             let cell = grid.cell(c);
             let (x, y) = grid.centre_m(c);
-            let mut v = json!({"row": cell.row, "col": cell.col, "x_m": x, "y_m": y});
+            let mut v = json!({"seq": seq, "row": cell.row, "col": cell.col, "x_m": x, "y_m": y});
             if let Some(f) = grid.frame() {
                 let g = f.to_geo(x, y);
                 v["lat"] = json!(g.lat);
@@ -62,6 +65,26 @@ fn drone_json(grid: &Grid, k: usize, d: &DronePlan, seed: u64) -> Value {
         "links": sol.links,
         "tour": tour,
         "waypoints": wps,
+        "estimate": estimate_json(&b.estimate),
+    })
+}
+
+fn estimate_json(e: &Estimate) -> Value {
+    let mut v = json!(e);
+    v["more_than_one_battery"] = json!(e.batteries.map(|n| n > 1));
+    v
+}
+
+fn survey_json(s: &Survey) -> Value {
+    json!({
+        "cell_m": s.cell_m,
+        "alt_m": s.alt_m,
+        "alt_mode": if s.amsl_ground_m.is_some() { "amsl" } else { "relative" },
+        "amsl_ground_m": s.amsl_ground_m,
+        "camera": s.footprint,
+        "trigger": s.trigger,
+        "trigger_m": s.footprint.as_ref().map(|f| f.trigger_m),
+        "profile": s.profile,
     })
 }
 
@@ -76,6 +99,8 @@ pub(super) fn summary_json(
     model: &EnergyModel,
     o: &Outcome,
     args: &PlanArgs,
+    survey: &Survey,
+    briefs: &[DroneBrief],
 ) -> Value {
     let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
     let max = e.iter().copied().fold(0.0, f64::max);
@@ -87,6 +112,9 @@ pub(super) fn summary_json(
         "max_over_mean": if mean > 0.0 { max / mean } else { 1.0 },
         "total_kj": e.iter().sum::<f64>(),
         "runtime_ms": o.runtime.as_secs_f64() * 1e3,
+        "time_max_s": briefs.iter().map(|b| b.estimate.time_s).fold(0.0, f64::max),
+        "photos": briefs.iter().map(|b| b.estimate.photos).sum::<usize>(),
+        "batteries": briefs.iter().map(|b| b.estimate.batteries).sum::<Option<u32>>(),
     });
     if !o.bounds.is_empty() {
         // A bound on this split's dearest tour (not on every split's).
@@ -100,9 +128,10 @@ pub(super) fn summary_json(
     json!({
         "area": area_json(area),
         "model": model,
+        "survey": survey_json(survey),
         "fleet": fleet,
-        "drones": o.drones.iter().enumerate().map(|(k, d)| {
-            let mut v = drone_json(&area.grid, k, d, args.seed);
+        "drones": o.drones.iter().zip(briefs).enumerate().map(|(k, (d, b))| {
+            let mut v = drone_json(&area.grid, k, d, b, args.seed);
             if let Some(b) = o.bounds.get(k) {
                 v["bound"] = bound_json(b, d.solution.stats.energy_kj);
             }
@@ -112,7 +141,14 @@ pub(super) fn summary_json(
     })
 }
 
-pub(super) fn print_human(area: &Area, o: &Outcome, model: &EnergyModel, args: &PlanArgs) {
+pub(super) fn print_human(
+    area: &Area,
+    o: &Outcome,
+    model: &EnergyModel,
+    args: &PlanArgs,
+    survey: &Survey,
+    briefs: &[DroneBrief],
+) {
     let g = &area.grid;
     let nb = match g.neighbourhood() {
         Neighbourhood::Eight => 8,
@@ -129,7 +165,10 @@ pub(super) fn print_human(area: &Area, o: &Outcome, model: &EnergyModel, args: &
         model.lambda_kj_per_m,
         model.gamma_kj_per_deg
     );
-    for (k, d) in o.drones.iter().enumerate() {
+    if let Some(line) = survey.describe() {
+        println!("{line}");
+    }
+    for (k, (d, b)) in o.drones.iter().zip(briefs).enumerate() {
         let sol = &d.solution;
         let s = &sol.stats;
         let t = &s.turns;
@@ -150,8 +189,9 @@ pub(super) fn print_human(area: &Area, o: &Outcome, model: &EnergyModel, args: &
             "  cells     {} ({} flown over, {} waypoints)",
             d.region.len(),
             sol.path.len() - 1,
-            turn_points(g, &sol.path).len()
+            b.steps.numbered_waypoints().len()
         );
+        print_estimate(&b.estimate, survey);
         println!(
             "  runtime   {:.1} ms (best found at {:.1} ms)",
             sol.runtime.as_secs_f64() * 1e3,
@@ -181,6 +221,20 @@ pub(super) fn print_human(area: &Area, o: &Outcome, model: &EnergyModel, args: &
             max / mean,
             o.runtime.as_secs_f64() * 1e3
         );
+        let longest =
+            briefs.iter().map(|b| &b.estimate).max_by(|a, b| a.time_s.total_cmp(&b.time_s));
+        if let Some(e) = longest {
+            let photos: usize = briefs.iter().map(|b| b.estimate.photos).sum();
+            println!(
+                "fleet: longest flight {}{}",
+                e.time_text(),
+                if survey.footprint.is_some() {
+                    format!(", {photos} photos")
+                } else {
+                    String::new()
+                }
+            );
+        }
     }
     if let Some(dir) = &args.out {
         println!("wrote {}", dir.display());
@@ -188,5 +242,37 @@ pub(super) fn print_human(area: &Area, o: &Outcome, model: &EnergyModel, args: &
     if o.drones.len() == 1 && g.cols() <= 100 && g.rows() <= 60 && args.out.is_none() {
         println!();
         print!("{}", draw_path(g, &o.drones[0].solution.path));
+    }
+}
+
+/// A drone's time, battery and photo lines.
+fn print_estimate(e: &Estimate, survey: &Survey) {
+    println!(
+        "  time      {} (climb {:.0} s, cruise {:.0} s, turns {:.0} s, landing {:.0} s)",
+        e.time_text(),
+        e.climb_s,
+        e.cruise_s,
+        e.turns_s,
+        e.landing_s
+    );
+    if let (Some(share), Some(n), Some(wh)) =
+        (e.battery_share, e.batteries, survey.profile.battery_wh)
+    {
+        let more = if n > 1 {
+            format!(
+                ": needs {n} batteries with a {:.0} % reserve — more than one battery, split it (more drones) or plan a battery change",
+                survey.profile.reserve * 100.0
+            )
+        } else {
+            format!(" (one battery, {:.0} % reserve kept)", survey.profile.reserve * 100.0)
+        };
+        println!(
+            "  battery   {:.0} % of {wh} Wh ({:.1} kJ with climb and descent){more}",
+            share * 100.0,
+            e.energy_kj
+        );
+    }
+    if survey.footprint.is_some() {
+        println!("  photos    {}", e.photos);
     }
 }

@@ -227,6 +227,20 @@ impl Mission {
         Mission { home, home_alt_m: 0.0, items, speed_m_s: s.speed_m_s }
     }
 
+    /// The same mission with altitudes above mean sea level: every item
+    /// above home becomes MAV_FRAME_GLOBAL at `ground_amsl_m` plus its
+    /// altitude (flat ground), and home sits at `ground_amsl_m`.
+    pub fn to_amsl(mut self, ground_amsl_m: f64) -> Mission {
+        for it in &mut self.items {
+            if it.frame == frame::GLOBAL_RELATIVE_ALT {
+                it.frame = frame::GLOBAL;
+                it.alt += ground_amsl_m;
+            }
+        }
+        self.home_alt_m = ground_amsl_m;
+        self
+    }
+
     /// Index in `items` of the first NAV_WAYPOINT.
     pub fn first_waypoint_index(&self) -> Option<usize> {
         self.items.iter().position(|i| i.command == cmd::NAV_WAYPOINT)

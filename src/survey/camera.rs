@@ -168,13 +168,15 @@ impl Footprint {
 
     /// The square cell side: the line spacing, or — when every cell centre
     /// is photographed — the smaller of line spacing and trigger distance,
-    /// so that both overlaps are at least those asked for.
+    /// so that both overlaps are at least those asked for. Rounded down to
+    /// the centimetre (the overlaps stay at least as asked).
     pub fn cell_m(&self, one_image_per_cell: bool) -> f64 {
-        if one_image_per_cell {
+        let side = if one_image_per_cell {
             self.line_spacing_m.min(self.trigger_m)
         } else {
             self.line_spacing_m
-        }
+        };
+        ((side * 100.0 + 1e-6).floor() / 100.0).max(0.01)
     }
 }
 
