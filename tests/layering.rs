@@ -11,7 +11,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// Modules that must stay pure.
-const PURE: &[&str] = &["area", "plan", "energy", "mission"];
+const PURE: &[&str] = &["area", "plan", "energy", "mission", "survey"];
 /// Crates a pure module must not touch.
 const IMPURE_CRATES: &[&str] =
     &["tokio", "mavlink", "sled", "clap", "axum", "hyper", "ureq", "rppal", "tracing"];
@@ -19,7 +19,7 @@ const IMPURE_CRATES: &[&str] =
 const IMPURE_MODULES: &[&str] =
     &["daemon", "mav", "sim", "store", "cli", "simulate", "sense", "calib", "charts", "render"];
 /// Modules that may not read files themselves (they parse text they are given).
-const NO_FILES: &[&str] = &["plan", "mission"];
+const NO_FILES: &[&str] = &["plan", "mission", "survey"];
 
 struct Source {
     /// Module path under `src`, e.g. ["daemon", "policy", "replan"].

@@ -11,10 +11,10 @@ use serde_json::Value;
 
 /// Polygons of an area in lat/lon before projection.
 #[derive(Clone, Debug, Default)]
-struct RawArea {
-    include: Vec<Vec<LatLon>>,
-    exclude: Vec<Vec<LatLon>>,
-    homes: Vec<LatLon>,
+pub(super) struct RawArea {
+    pub(super) include: Vec<Vec<LatLon>>,
+    pub(super) exclude: Vec<Vec<LatLon>>,
+    pub(super) homes: Vec<LatLon>,
 }
 
 /// An area as polygons in a local metric frame, before it is cut into cells.
@@ -93,7 +93,7 @@ impl GeoArea {
     }
 }
 
-fn latlon(name: &str, loc: &str, lat: f64, lon: f64) -> Result<LatLon, AreaError> {
+pub(super) fn latlon(name: &str, loc: &str, lat: f64, lon: f64) -> Result<LatLon, AreaError> {
     LatLon::new(lat, lon).map_err(|m| AreaError::new(name, Some(loc.to_string()), m))
 }
 
@@ -120,7 +120,11 @@ fn ring_from_positions(
     check_ring(name, loc, out)
 }
 
-fn check_ring(name: &str, loc: &str, mut ring: Vec<LatLon>) -> Result<Vec<LatLon>, AreaError> {
+pub(super) fn check_ring(
+    name: &str,
+    loc: &str,
+    mut ring: Vec<LatLon>,
+) -> Result<Vec<LatLon>, AreaError> {
     if ring.first() == ring.last() && ring.len() > 1 {
         ring.pop();
     }
@@ -361,7 +365,7 @@ fn circle_ring(centre: LatLon, radius: f64, circumscribe: bool) -> Vec<LatLon> {
         .collect()
 }
 
-fn project(name: &str, raw: RawArea, none_msg: &str) -> Result<GeoArea, AreaError> {
+pub(super) fn project(name: &str, raw: RawArea, none_msg: &str) -> Result<GeoArea, AreaError> {
     if raw.include.is_empty() {
         return Err(AreaError::new(name, None, none_msg));
     }

@@ -1,6 +1,6 @@
 //! Areas to survey: the cell grid with its obstacles and legal moves, the
 //! local metric frame of geo-referenced areas, and the importers that turn an
-//! ASCII map, a GeoJSON polygon or a QGroundControl `.plan` geofence into a
+//! ASCII map, a GeoJSON or KML polygon or a QGroundControl `.plan` geofence into a
 //! grid. Everything here is checked on the way in: bad input is an
 //! [`AreaError`] naming the file, line or feature, never a panic.
 
@@ -10,6 +10,7 @@ mod dir;
 mod frame;
 mod geo_import;
 mod grid;
+mod kml_import;
 mod rasterise;
 
 pub use ascii::parse_ascii;
@@ -18,6 +19,7 @@ pub use dir::Dir;
 pub use frame::{LatLon, LocalFrame};
 pub use geo_import::{GeoArea, parse_geojson, parse_qgc_plan};
 pub use grid::{Cell, CellId, Grid, Neighbourhood};
+pub use kml_import::parse_kml;
 pub use rasterise::{BoundaryRule, rasterise};
 
 use std::path::Path;
@@ -94,7 +96,7 @@ pub enum AreaFile {
 }
 
 /// Loads an area file by extension: `.geojson`/`.json` GeoJSON, `.plan`
-/// QGroundControl plan (geofence), anything else an ASCII map.
+/// QGroundControl plan (geofence), `.kml` KML, anything else an ASCII map.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Area, AreaError> {
     match read(path, opts)? {
         AreaFile::Geo { name, geo } => geo.into_area(&name, opts),
@@ -123,6 +125,7 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<AreaFile, AreaError> {
     Ok(match ext.as_str() {
         "geojson" | "json" => AreaFile::Geo { geo: parse_geojson(&name, &text)?, name },
         "plan" => AreaFile::Geo { geo: parse_qgc_plan(&name, &text)?, name },
+        "kml" => AreaFile::Geo { geo: parse_kml(&name, &text)?, name },
         _ => AreaFile::Cells(parse_ascii(&name, &text, opts.cell_m, opts.neighbourhood)?),
     })
 }

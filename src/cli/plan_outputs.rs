@@ -11,7 +11,7 @@ use eecpp::mission::{MissionSettings, write_qgc_plan, write_wpl};
 use eecpp::picture::{DroneLayer, numbers_drawn, plan_svg};
 use eecpp::plan::Assignment;
 use eecpp::render;
-use eecpp::survey::Estimate;
+use eecpp::survey::{CameraTrigger, Estimate, TriggerMode};
 use std::path::Path;
 
 fn write_file(path: &Path, text: &str) -> Result<String> {
@@ -71,8 +71,15 @@ fn write_missions(
         let plan = serde_json::to_string_pretty(&write_qgc_plan(&m))?;
         written.push(write_file(&dir.join(format!("drone-{}.plan", k + 1)), &(plan + "\n"))?);
         written.push(write_file(&dir.join(format!("drone-{}.waypoints", k + 1)), &write_wpl(&m))?);
-        if let Some(a) = Assignment::for_drone(g, &area.source, k + 1, d.home, &d.region, s, *model)
+        if let Some(mut a) =
+            Assignment::for_drone(g, &area.source, k + 1, d.home, &d.region, s, *model)
         {
+            if out.survey.trigger != TriggerMode::None {
+                a.camera = Some(CameraTrigger {
+                    mode: out.survey.trigger,
+                    distance_m: out.survey.trigger_m,
+                });
+            }
             let text = serde_json::to_string_pretty(&a)? + "\n";
             written.push(write_file(&dir.join(format!("drone-{}.assignment.json", k + 1)), &text)?);
         }

@@ -24,6 +24,7 @@ use crate::area::{CellId, Dir, LatLon};
 use crate::mav::progress::is_nav;
 use crate::mission::{MissionEnd, MissionItem, cmd, turn_points};
 use crate::plan::Assignment;
+use crate::survey::{SurveySteps, TriggerMode};
 
 /// Waypoints kept unchanged from the one being flown (it included).
 pub const FIXED_WAYPOINTS: usize = 1;
@@ -143,10 +144,12 @@ pub fn mission_for(
     let s = a.settings();
     let mut out: Vec<MissionItem> = items[..=usize::from(anchor_seq)].to_vec();
     let pts = turn_points(&a.grid, path);
-    // The first turn point is the anchor itself, the last the home cell.
-    for &c in pts.iter().skip(1) {
-        out.push(MissionItem::waypoint(cell_latlon(a, c), s.alt_m, 0.0));
-    }
+    // The first turn point is the anchor itself, the last the home cell;
+    // the camera commands of the ground plan's triggering come with them.
+    let (mode, distance) =
+        a.file.camera.map_or((TriggerMode::None, 0.0), |c| (c.mode, c.distance_m));
+    let steps = SurveySteps::new(&a.grid, path, mode, distance);
+    out.extend(steps.items_after_first_waypoint(&a.grid, &a.frame, &s));
     if pts.len() <= 1 {
         out.push(MissionItem::waypoint(cell_latlon(a, a.home), s.alt_m, 0.0));
     }

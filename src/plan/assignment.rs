@@ -42,6 +42,10 @@ pub struct AssignmentFile {
     pub alt_m: f64,
     pub speed_m_s: f64,
     pub model: EnergyModel,
+    /// Camera triggers of the ground plan's mission, kept by onboard replans
+    /// (absent: none; daemons older than this field refuse such files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<crate::survey::CameraTrigger>,
 }
 
 /// A checked assignment, ready to plan on.
@@ -115,6 +119,7 @@ impl Assignment {
             alt_m: settings.alt_m,
             speed_m_s: settings.speed_m_s,
             model,
+            camera: None,
         })
     }
 
@@ -284,6 +289,15 @@ fn check_flight(file: &AssignmentFile) -> Result<(), Bad> {
     }
     if let Err(e) = EnergyModel::new(file.model.lambda_kj_per_m, file.model.gamma_kj_per_deg) {
         return bad("model", e.to_string());
+    }
+    if let Some(c) = file.camera
+        && c.mode == crate::survey::TriggerMode::Distance
+        && !(c.distance_m.is_finite() && c.distance_m > 0.0 && c.distance_m <= 10_000.0)
+    {
+        return bad(
+            "camera.distance_m",
+            format!("{} m is not a trigger distance: use 0 < distance ≤ 10000 m", c.distance_m),
+        );
     }
     Ok(())
 }

@@ -8,4 +8,4 @@ mod triggers;
 
 pub use camera::{Camera, Footprint, SurveyError};
 pub use estimate::{Estimate, FlightProfile};
-pub use triggers::{Step, SurveySteps, TriggerMode};
+pub use triggers::{CameraTrigger, Step, SurveySteps, TriggerMode};

@@ -7,12 +7,12 @@
 //! waypoint as soon as that waypoint is reached, so an item placed after a
 //! run's first waypoint acts along that run.
 
-use crate::area::{CellId, Grid, LocalFrame};
+use crate::area::{CellId, Grid, LatLon, LocalFrame};
 use crate::mission::{Mission, MissionItem, MissionSettings, cell_position, turn_indices};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// How a mission triggers the camera.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TriggerMode {
     /// No camera commands.
@@ -22,6 +22,16 @@ pub enum TriggerMode {
     Distance,
     /// DO_DIGICAM_CONTROL at every cell centre.
     Cell,
+}
+
+/// The camera triggering an assignment carries, so that an onboard replan
+/// keeps photographing as the ground plan did.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraTrigger {
+    pub mode: TriggerMode,
+    /// Distance between images on a run, m (distance mode).
+    pub distance_m: f64,
 }
 
 /// One step of a survey mission, before it is placed on the globe.
@@ -88,22 +98,47 @@ impl SurveySteps {
                 _ => None,
             })
             .unwrap_or(frame.origin);
-        let items = self
-            .steps
-            .iter()
-            .map(|st| match *st {
-                Step::Takeoff => MissionItem::takeoff(home, s.alt_m),
-                Step::Speed => MissionItem::change_speed(s.speed_m_s),
-                Step::Waypoint(c) => {
-                    MissionItem::waypoint(cell_position(grid, frame, c), s.alt_m, 0.0)
-                }
-                Step::CameraOn(d) => MissionItem::camera_distance(d, true),
-                Step::CameraOff => MissionItem::camera_distance(0.0, false),
-                Step::Shoot => MissionItem::camera_shoot(),
-                Step::End => MissionItem::end(s.end, home),
-            })
-            .collect();
+        let items = self.steps.iter().map(|st| st.item(grid, frame, s, home)).collect();
         Mission { home, home_alt_m: 0.0, items, speed_m_s: s.speed_m_s }
+    }
+
+    /// The items after the first waypoint, without the end: what follows
+    /// an anchor waypoint when a mission is continued from it.
+    pub fn items_after_first_waypoint(
+        &self,
+        grid: &Grid,
+        frame: &LocalFrame,
+        s: &MissionSettings,
+    ) -> Vec<MissionItem> {
+        let home = frame.origin; // only the take-off and end use it; both are skipped
+        self.steps
+            .iter()
+            .skip_while(|st| !matches!(st, Step::Waypoint(_)))
+            .skip(1)
+            .filter(|st| **st != Step::End)
+            .map(|st| st.item(grid, frame, s, home))
+            .collect()
+    }
+}
+
+impl Step {
+    /// The mission item of this step.
+    fn item(
+        &self,
+        grid: &Grid,
+        frame: &LocalFrame,
+        s: &MissionSettings,
+        home: LatLon,
+    ) -> MissionItem {
+        match *self {
+            Step::Takeoff => MissionItem::takeoff(home, s.alt_m),
+            Step::Speed => MissionItem::change_speed(s.speed_m_s),
+            Step::Waypoint(c) => MissionItem::waypoint(cell_position(grid, frame, c), s.alt_m, 0.0),
+            Step::CameraOn(d) => MissionItem::camera_distance(d, true),
+            Step::CameraOff => MissionItem::camera_distance(0.0, false),
+            Step::Shoot => MissionItem::camera_shoot(),
+            Step::End => MissionItem::end(s.end, home),
+        }
     }
 }
 
