@@ -73,8 +73,8 @@ pub fn to_item_int(it: &MissionItem, seq: u16, t: &Target) -> apm::MISSION_ITEM_
         f => apm::MavFrame::from_u8(f).unwrap_or(apm::MavFrame::MAV_FRAME_MISSION),
     };
     let p = |x: f64| if x.is_nan() { f32::NAN } else { x as f32 };
-    // Global frames carry degrees × 1e7; the others param5/param6 as they are.
-    let global = is_global(it.frame);
+    // Positions carry degrees × 1e7; other commands param5/param6 as they are.
+    let global = is_global(it.frame) && carries_position(it.command);
     let xy = |v: f64| if global { (v * 1e7).round() as i32 } else { v.round() as i32 };
     apm::MISSION_ITEM_INT_DATA {
         param1: p(it.params[0]),
@@ -102,6 +102,15 @@ fn is_global(f: u8) -> bool {
     matches!(f, 0 | 3 | 5 | 6 | 10 | 11)
 }
 
+/// Whether a command's x/y are a position: ArduPilot's `stored_in_location`
+/// list (NAV_WAYPOINT, the loiters, LAND, TAKEOFF, CONTINUE_AND_CHANGE_ALT,
+/// LOITER_TO_ALT, SPLINE_WAYPOINT, GUIDED_ENABLE, DO_SET_HOME,
+/// DO_LAND_START, DO_GO_AROUND, DO_SET_ROI, the VTOL take-off and landing,
+/// PAYLOAD_PLACE).
+pub fn carries_position(command: u16) -> bool {
+    matches!(command, 16..=19 | 21 | 22 | 30 | 31 | 82 | 84 | 85 | 92 | 94 | 179 | 189 | 191 | 201)
+}
+
 /// MISSION_ITEM_INT back to our item.
 #[allow(deprecated)]
 pub fn from_item_int(m: &apm::MISSION_ITEM_INT_DATA) -> MissionItem {
@@ -111,9 +120,12 @@ pub fn from_item_int(m: &apm::MISSION_ITEM_INT_DATA) -> MissionItem {
         apm::MavFrame::MAV_FRAME_GLOBAL_INT | apm::MavFrame::MAV_FRAME_GLOBAL => frame::GLOBAL,
         f => f.to_u8().unwrap_or(frame::MISSION),
     };
-    let scale = if is_global(frame) { 1e7 } else { 1.0 };
+    // ArduPilot gives commands without a position back in frame 0 (GLOBAL)
+    // with param5/param6 unscaled: the command decides, not the frame.
+    let command = m.command.to_u16().unwrap_or(0);
+    let scale = if is_global(frame) && carries_position(command) { 1e7 } else { 1.0 };
     MissionItem {
-        command: m.command.to_u16().unwrap_or(0),
+        command,
         frame,
         params: [
             f64::from(m.param1),

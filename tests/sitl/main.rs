@@ -16,3 +16,4 @@ mod gcs_probe;
 mod ground_station;
 mod harness;
 mod link_and_fly;
+mod survey;

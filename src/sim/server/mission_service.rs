@@ -77,8 +77,16 @@ impl Session {
         if self.shared.cfg.flavour == Autopilot::ArduPilot {
             let mut events = Vec::new();
             if let Ok(mut v) = self.shared.vehicle.lock() {
-                // Item 0 is home: the vehicle keeps its own.
-                let item = if seq == 0 { v.home_item() } else { item };
+                // Item 0 is home: the vehicle keeps its own. Commands
+                // without a position are kept (and given back) in frame 0,
+                // as ArduPilot's storage does.
+                let item = if seq == 0 {
+                    v.home_item()
+                } else if crate::mav::mission::carries_position(item.command) {
+                    item
+                } else {
+                    crate::mission::MissionItem { frame: crate::mission::frame::GLOBAL, ..item }
+                };
                 if seq < v.items.len() {
                     v.items[seq] = item;
                 } else {
