@@ -1,55 +1,126 @@
 //! Charts drawn with `plotters` (SVG backend): a flight's power and
-//! cumulative energy against time.
+//! cumulative energy against time (holes in the log shown as gaps, legs
+//! marked), and the fleet report's fits and energies.
 
 use crate::fleet_report::{DroneReport, FlightRow};
-use crate::store::{FitRecord, SampleRecord, Totals};
+use crate::store::{FitRecord, SampleRecord, SegmentRecord, Totals};
 use plotters::prelude::*;
 
-/// Renders power (W) and cumulative energy (kJ) against time as SVG text.
-/// Long flights are thinned to about 2,000 points (mean power per bucket).
-pub fn power_chart(title: &str, samples: &[SampleRecord]) -> Result<String, String> {
+/// A pause between samples longer than this many times the usual spacing
+/// (and at least [`MIN_GAP_S`]) is a hole in the log, drawn as one.
+const GAP_FACTOR: f64 = 10.0;
+const MIN_GAP_S: f64 = 1.0;
+
+/// Samples as (time s, power W, energy kJ so far), in runs without holes;
+/// long runs thinned to about 2,000 points in all (mean power per bucket).
+fn sample_runs(samples: &[SampleRecord]) -> Vec<Vec<(f64, f64, f64)>> {
     let mut totals = Totals::default();
-    let mut pts: Vec<(f64, f64, f64)> = Vec::with_capacity(samples.len());
-    for s in samples {
-        totals.add(s);
-        pts.push((s.t_us as f64 / 1e6, s.power_w(), totals.energy_kj));
-    }
-    let step = (pts.len() / 2000).max(1);
-    let thin: Vec<(f64, f64, f64)> = pts
-        .chunks(step)
-        .map(|c| {
-            let p = c.iter().map(|x| x.1).sum::<f64>() / c.len() as f64;
-            let last = c[c.len() - 1];
-            (last.0, p, last.2)
+    let pts: Vec<(f64, f64, f64)> = samples
+        .iter()
+        .map(|s| {
+            totals.add(s);
+            (s.t_us as f64 / 1e6, s.power_w(), totals.energy_kj)
         })
         .collect();
-    let t_max = thin.last().map_or(1.0, |p| p.0).max(1e-3);
-    let p_max = thin.iter().map(|p| p.1).fold(1.0, f64::max) * 1.1;
-    let e_max = thin.last().map_or(1.0, |p| p.2).max(1e-3) * 1.05;
+    let mut dts: Vec<f64> = pts.windows(2).map(|w| w[1].0 - w[0].0).collect();
+    dts.sort_by(f64::total_cmp);
+    let usual = dts.get(dts.len() / 2).copied().unwrap_or(0.0);
+    let gap = (usual * GAP_FACTOR).max(MIN_GAP_S);
+    let mut runs: Vec<Vec<(f64, f64, f64)>> = Vec::new();
+    for (k, p) in pts.iter().enumerate() {
+        if k == 0 || p.0 - pts[k - 1].0 > gap {
+            runs.push(Vec::new());
+        }
+        if let Some(r) = runs.last_mut() {
+            r.push(*p);
+        }
+    }
+    let step = (pts.len() / 2000).max(1);
+    runs.into_iter()
+        .map(|r| {
+            r.chunks(step)
+                .map(|c| {
+                    let p = c.iter().map(|x| x.1).sum::<f64>() / c.len() as f64;
+                    let last = c[c.len() - 1];
+                    (last.0, p, last.2)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Renders power (W) and cumulative energy (kJ) against time as SVG text:
+/// holes in the log are left as gaps (shaded, "no samples"), and each leg
+/// of the flight starts at a dotted line with its number (grey: take-off
+/// and landing, green: calibration patterns, blue: survey legs).
+pub fn power_chart(
+    title: &str,
+    samples: &[SampleRecord],
+    legs: &[SegmentRecord],
+) -> Result<String, String> {
+    let runs = sample_runs(samples);
+    let all = || runs.iter().flatten();
+    let t_max = all().map(|p| p.0).fold(0.0, f64::max).max(1e-3);
+    let p_max = all().map(|p| p.1).fold(1.0, f64::max) * 1.15;
+    let e_max = all().map(|p| p.2).fold(0.0, f64::max).max(1e-3) * 1.05;
+    let holes: Vec<(f64, f64)> =
+        runs.windows(2).filter_map(|w| Some((w[0].last()?.0, w[1].first()?.0))).collect();
     let mut text = String::new();
     {
-        let root = SVGBackend::with_string(&mut text, (1000, 640)).into_drawing_area();
-        let e = |e: DrawingAreaErrorKind<_>| e.to_string();
-        root.fill(&WHITE).map_err(e)?;
-        let root = root.titled(title, ("sans-serif", 22)).map_err(e)?;
-        let (top, bottom) = root.split_vertically(300);
-        let mut power = ChartBuilder::on(&top)
-            .margin(12)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_max, 0.0..p_max)
-            .map_err(e)?;
-        power.configure_mesh().y_desc("power (W)").x_desc("time (s)").draw().map_err(e)?;
-        power.draw_series(LineSeries::new(thin.iter().map(|p| (p.0, p.1)), &RED)).map_err(e)?;
-        let mut energy = ChartBuilder::on(&bottom)
-            .margin(12)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_max, 0.0..e_max)
-            .map_err(e)?;
-        energy.configure_mesh().y_desc("energy (kJ)").x_desc("time (s)").draw().map_err(e)?;
-        energy.draw_series(LineSeries::new(thin.iter().map(|p| (p.0, p.2)), &BLUE)).map_err(e)?;
-        root.present().map_err(e)?;
+        let root = SVGBackend::with_string(&mut text, (1000, 680)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let root = root.titled(title, ("sans-serif", 22)).map_err(draw_err)?;
+        let (top, bottom) = root.split_vertically(320);
+        let panels = [
+            (&top, "power (W)", p_max, RED, 1usize),
+            (&bottom, "energy so far (kJ)", e_max, BLUE, 2usize),
+        ];
+        for (area, y_desc, y_max, colour, field) in panels {
+            let mut c = ChartBuilder::on(area)
+                .margin(12)
+                .x_label_area_size(30)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.0..t_max, 0.0..y_max)
+                .map_err(draw_err)?;
+            c.configure_mesh().y_desc(y_desc).x_desc("time (s)").draw().map_err(draw_err)?;
+            for &(a, b) in &holes {
+                c.draw_series([Rectangle::new(
+                    [(a, 0.0), (b, y_max)],
+                    RGBColor(200, 200, 200).mix(0.5).filled(),
+                )])
+                .map_err(draw_err)?;
+                c.draw_series([Text::new(" no samples", (a, y_max * 0.97), ("sans-serif", 12))])
+                    .map_err(draw_err)?;
+            }
+            for (k, l) in legs.iter().enumerate() {
+                let t = l.t_start_us as f64 / 1e6;
+                let leg_colour = match l.tag.as_deref() {
+                    Some("climb" | "landing") => RGBColor(120, 120, 120),
+                    Some(_) => RGBColor(44, 160, 44),
+                    None => RGBColor(31, 119, 180),
+                };
+                c.draw_series(DashedLineSeries::new(
+                    [(t, 0.0), (t, y_max)],
+                    3,
+                    3,
+                    leg_colour.mix(0.7).stroke_width(1),
+                ))
+                .map_err(draw_err)?;
+                if field == 1 {
+                    c.draw_series([Text::new(
+                        format!("{}", k + 1),
+                        (t, y_max * 0.9),
+                        ("sans-serif", 11).into_font().color(&leg_colour),
+                    )])
+                    .map_err(draw_err)?;
+                }
+            }
+            for r in &runs {
+                let pts = r.iter().map(|p| (p.0, if field == 1 { p.1 } else { p.2 }));
+                c.draw_series(LineSeries::new(pts, colour)).map_err(draw_err)?;
+            }
+        }
+        root.present().map_err(draw_err)?;
     }
     Ok(text)
 }

@@ -187,7 +187,11 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let img = resvg::tiny_skia::Pixmap::decode_png(&std::fs::read(&png).unwrap()).unwrap();
-    assert_eq!((img.width(), img.height()), (3000, 1040), "the 1500×520 panels at 2×");
+    assert_eq!(
+        (img.width(), img.height()),
+        (3000, 1120),
+        "the 1500×560 report (panels and key) at 2×"
+    );
     // A daemon started on this store now begins from the calibration.
     let mut cfg = DaemonConfig::default();
     cfg.store.dir = store_dir.clone();

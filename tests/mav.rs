@@ -38,7 +38,11 @@ async fn connect(cfg: SimConfig) -> (SimAutopilot, Link) {
 fn same_items(a: &[eecpp::mission::MissionItem], b: &[eecpp::mission::MissionItem]) {
     assert_eq!(a.len(), b.len());
     for (k, (x, y)) in a.iter().zip(b).enumerate() {
-        assert_eq!((x.command, x.frame), (y.command, y.frame), "item {k}");
+        // Commands without a position come back in frame 0, as ArduPilot keeps them.
+        let frame = |i: &eecpp::mission::MissionItem| {
+            if eecpp::mav::mission::carries_position(i.command) { i.frame } else { 0 }
+        };
+        assert_eq!((x.command, frame(x)), (y.command, frame(y)), "item {k}");
         assert!((x.lat - y.lat).abs() < 1e-7 && (x.lon - y.lon).abs() < 1e-7, "item {k} position");
         assert!((x.alt - y.alt).abs() < 1e-4, "item {k} altitude");
     }

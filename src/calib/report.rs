@@ -1,8 +1,9 @@
 //! The paper's Fig. 2 for this airframe: energy against distance, against
 //! speed and against turn angle, each pattern's mean with ±1 standard
-//! deviation bars and every repetition as a dot, with the fitted lines
+//! deviation bars and every repetition as a dot beside its bar (spread
+//! side by side, so none hides under the mean), with the fitted lines
 //! (λ·d; the straight reference plus γ·θ). The 180° point is drawn in grey:
-//! shown, not fitted.
+//! shown, not fitted. Each panel's legend says what the marks are.
 
 use super::fit::CalibFit;
 use super::patterns::PatternKind;
@@ -38,9 +39,16 @@ fn draw_err(e: DrawingAreaErrorKind<std::io::Error>) -> String {
 pub fn report_svg(f: &CalibFit, title: &str) -> Result<String, String> {
     let mut text = String::new();
     {
-        let root = SVGBackend::with_string(&mut text, (1500, 520)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut text, (1500, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(draw_err)?;
         let root = root.titled(title, ("sans-serif", 22)).map_err(draw_err)?;
+        let (root, foot) = root.split_vertically(510);
+        foot.draw(&Text::new(
+            "red: each pattern's mean, bars ±1 standard deviation of its repetitions; blue dots: every repetition, spread beside its bar; grey: 180° (shown, not fitted)",
+            (20, 14),
+            ("sans-serif", 14),
+        ))
+        .map_err(draw_err)?;
         for (area, panel) in root.split_evenly((1, 3)).iter().zip(PANELS) {
             draw_panel(area, f, panel)?;
         }
@@ -75,11 +83,32 @@ fn panel_points(
     (means, dots)
 }
 
+/// Repetitions moved beside their pattern's bar: the k-th of a pattern at
+/// `gap + k·step` to its right, so that every one stays visible.
+fn spread(dots: &[(f64, f64)], gap: f64, step: f64) -> Vec<(f64, f64)> {
+    let mut seen: Vec<(f64, usize)> = Vec::new();
+    dots.iter()
+        .map(|&(x, y)| {
+            let k = match seen.iter_mut().find(|s| s.0 == x) {
+                Some(s) => {
+                    s.1 += 1;
+                    s.1
+                }
+                None => {
+                    seen.push((x, 0));
+                    0
+                }
+            };
+            (x + gap + step * k as f64, y)
+        })
+        .collect()
+}
+
 /// One panel: the repetitions as dots, each pattern's mean with ±1 sd
 /// bars, and the fitted line where there is one.
 fn draw_panel(area: &Area, f: &CalibFit, (caption, xdesc, x_of): Panel) -> Result<(), String> {
     let (pts, dots) = panel_points(f, x_of);
-    let x_max = pts.iter().map(|p| p.0).fold(1.0, f64::max) * 1.15;
+    let x_max = pts.iter().map(|p| p.0).fold(1.0, f64::max) * 1.2;
     let y_max =
         pts.iter().map(|p| p.1 + p.2).chain(dots.iter().map(|d| d.1)).fold(1.0, f64::max) * 1.15;
     let mut c = ChartBuilder::on(area)
@@ -90,8 +119,12 @@ fn draw_panel(area: &Area, f: &CalibFit, (caption, xdesc, x_of): Panel) -> Resul
         .build_cartesian_2d(0.0..x_max, 0.0..y_max)
         .map_err(draw_err)?;
     c.configure_mesh().x_desc(xdesc).y_desc("energy (kJ)").draw().map_err(draw_err)?;
-    c.draw_series(dots.iter().map(|&(x, y)| Circle::new((x, y), 2, BLUE.mix(0.35).filled())))
-        .map_err(draw_err)?;
+    let beside = spread(&dots, x_max * 0.02, x_max * 0.006);
+    c.draw_series(beside.iter().map(|&(x, y)| Circle::new((x, y), 3, BLUE.mix(0.6).filled())))
+        .map_err(draw_err)?
+        .label("each repetition")
+        .legend(|(x, y)| Circle::new((x + 9, y), 3, BLUE.mix(0.6).filled()));
+    let mut labelled = false;
     for &(x, m, sd, name) in &pts {
         let colour = if name == "turn-180" { GREY } else { RED };
         let w = x_max * 0.012;
@@ -105,21 +138,28 @@ fn draw_panel(area: &Area, f: &CalibFit, (caption, xdesc, x_of): Panel) -> Resul
             )))
             .map_err(draw_err)?;
         }
-        c.draw_series(std::iter::once(Circle::new((x, m), 4, colour.filled())))
+        let mean = c
+            .draw_series(std::iter::once(Circle::new((x, m), 4, colour.filled())))
             .map_err(draw_err)?;
+        if !labelled {
+            mean.label("pattern mean ± 1 sd").legend(|(x, y)| {
+                PathElement::new(vec![(x + 9, y - 6), (x + 9, y + 6)], RED.stroke_width(2))
+            });
+            labelled = true;
+        }
     }
     if let Some((l, label)) = fitted_line(f, caption, x_max) {
         c.draw_series(LineSeries::new(l, BLACK.stroke_width(2)))
             .map_err(draw_err)?
             .label(label)
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .draw()
-            .map_err(draw_err)?;
     }
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.9))
+        .draw()
+        .map_err(draw_err)?;
     Ok(())
 }
 

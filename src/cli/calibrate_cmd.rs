@@ -326,10 +326,19 @@ fn print_fit(f: &CalibFit, ids: &[u64]) {
     }
 }
 
+/// "Calibration of λ and γ — flight 3, 14 repetitions" (flights 1–3, 5 …).
+fn report_title(f: &CalibFit, ids: &[u64]) -> String {
+    let list: Vec<String> = ids.iter().map(u64::to_string).collect();
+    let flights = match list.len() {
+        1 => format!("flight {}", list[0]),
+        _ => format!("flights {}", list.join(", ")),
+    };
+    format!("Calibration of λ and γ — {flights}, {} repetitions", f.instances.len())
+}
+
 fn run_report(a: &ReportArgs) -> Result<()> {
     let (f, ids) = fit_from(&a.source)?;
-    let svg = calib::report_svg(&f, &format!("calibration, flight(s) {ids:?}"))
-        .map_err(|m| anyhow!(m))?;
+    let svg = calib::report_svg(&f, &report_title(&f, &ids)).map_err(|m| anyhow!(m))?;
     eecpp::render::write_picture(&a.out, &svg)?;
     println!("{}", a.out.display());
     Ok(())

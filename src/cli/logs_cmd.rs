@@ -363,10 +363,11 @@ fn run_direct(args: &LogsArgs) -> Result<()> {
                 bail!("flight {flight} has no samples to plot");
             }
             let title = format!(
-                "flight {flight}: {:.2} kJ",
-                data.meta.totals.unwrap_or_default().energy_kj
+                "flight {flight}: {:.2} kJ, {} legs (dotted, numbered)",
+                data.meta.totals.unwrap_or_default().energy_kj,
+                data.segments.len()
             );
-            let svg = power_chart(&title, &data.samples)
+            let svg = power_chart(&title, &data.samples, &data.segments)
                 .map_err(|e| anyhow!("drawing the chart: {e}"))?;
             eecpp::render::write_picture(out, &svg)?;
             match damage_warning(&data) {

@@ -89,7 +89,7 @@ fn write_missions(
 
 /// The briefing picture, as SVG and (when fonts allow) PNG.
 fn write_pictures(dir: &Path, area: &Area, o: &Outcome, out: &Outputs) -> Result<Vec<String>> {
-    let (g, s, model) = (&area.grid, out.settings, out.model);
+    let g = &area.grid;
     let numbered: Vec<Vec<(u32, u16)>> =
         out.briefs.iter().map(|b| b.steps.numbered_waypoints()).collect();
     let layers: Vec<DroneLayer> = o
@@ -117,9 +117,6 @@ fn write_pictures(dir: &Path, area: &Area, o: &Outcome, out: &Outputs) -> Result
             waypoints: wps,
         })
         .collect();
-    let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
-    let max = e.iter().copied().fold(0.0, f64::max);
-    let mean = e.iter().sum::<f64>() / e.len().max(1) as f64;
     let title = format!(
         "{} — {} drone{}, {} cells of {} m",
         area.source,
@@ -128,6 +125,46 @@ fn write_pictures(dir: &Path, area: &Area, o: &Outcome, out: &Outputs) -> Result
         g.free_count(),
         g.cell_m()
     );
+    let footer = footer_lines(area, o, out);
+    let svg = plan_svg(g, &area.outline, &title, &layers, &footer).to_string();
+    let mut written = vec![write_file(&dir.join("plan.svg"), &svg)?];
+    // The PNG is a convenience copy: without fonts it is skipped, loudly,
+    // rather than failing a plan whose missions are already written.
+    let png = dir.join("plan.png");
+    match render::svg_to_png(&svg, 2.0) {
+        Ok(bytes) => {
+            std::fs::write(&png, bytes)
+                .map_err(|e| anyhow!("cannot write {}: {e}", png.display()))?;
+            written.push("plan.png".to_string());
+        }
+        Err(e) => eprintln!("note: {} not written: {e}", png.display()),
+    }
+    Ok(written)
+}
+
+/// The legend's battery and photo figures, when there are any.
+fn legend_extras(e: &Estimate, survey: &Survey) -> String {
+    let mut parts = Vec::new();
+    if let (Some(share), Some(n), Some(wh)) =
+        (e.battery_share, e.batteries, survey.profile.battery_wh)
+    {
+        parts.push(format!("{:.0} % of a {wh} Wh battery", share * 100.0));
+        if n > 1 {
+            parts.push(format!("needs {n} batteries"));
+        }
+    }
+    if survey.footprint.is_some() {
+        parts.push(format!("{} photos", e.photos));
+    }
+    parts.join(" · ")
+}
+
+/// The lines under the picture's legend: the fleet, the model, the key.
+fn footer_lines(area: &Area, o: &Outcome, out: &Outputs) -> Vec<String> {
+    let (g, s, model) = (&area.grid, out.settings, out.model);
+    let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
+    let max = e.iter().copied().fold(0.0, f64::max);
+    let mean = e.iter().sum::<f64>() / e.len().max(1) as f64;
     let mut footer = vec![
         format!(
             "fleet max {max:.1} kJ · mean {mean:.1} kJ · max/mean {:.3}",
@@ -161,35 +198,5 @@ fn write_pictures(dir: &Path, area: &Area, o: &Outcome, out: &Outputs) -> Result
             f.rotation_deg
         ));
     }
-    let svg = plan_svg(g, &area.outline, &title, &layers, &footer).to_string();
-    let mut written = vec![write_file(&dir.join("plan.svg"), &svg)?];
-    // The PNG is a convenience copy: without fonts it is skipped, loudly,
-    // rather than failing a plan whose missions are already written.
-    let png = dir.join("plan.png");
-    match render::svg_to_png(&svg, 2.0) {
-        Ok(bytes) => {
-            std::fs::write(&png, bytes)
-                .map_err(|e| anyhow!("cannot write {}: {e}", png.display()))?;
-            written.push("plan.png".to_string());
-        }
-        Err(e) => eprintln!("note: {} not written: {e}", png.display()),
-    }
-    Ok(written)
-}
-
-/// The legend's battery and photo figures, when there are any.
-fn legend_extras(e: &Estimate, survey: &Survey) -> String {
-    let mut parts = Vec::new();
-    if let (Some(share), Some(n), Some(wh)) =
-        (e.battery_share, e.batteries, survey.profile.battery_wh)
-    {
-        parts.push(format!("{:.0} % of a {wh} Wh battery", share * 100.0));
-        if n > 1 {
-            parts.push(format!("needs {n} batteries"));
-        }
-    }
-    if survey.footprint.is_some() {
-        parts.push(format!("{} photos", e.photos));
-    }
-    parts.join(" · ")
+    footer
 }

@@ -169,72 +169,10 @@ pub(super) fn print_human(
         println!("{line}");
     }
     for (k, (d, b)) in o.drones.iter().zip(briefs).enumerate() {
-        let sol = &d.solution;
-        let s = &sol.stats;
-        let t = &s.turns;
-        println!(
-            "drone {} from {} — {} (seed {})",
-            k + 1,
-            g.cell(d.home),
-            sol.algo.name(),
-            args.seed
-        );
-        println!("  energy    {:.2} kJ", s.energy_kj);
-        println!("  distance  {:.1} m", s.distance_m);
-        println!(
-            "  turns     {:.0}° (45°×{} 90°×{} 135°×{} 180°×{})",
-            s.turn_deg, t.deg45, t.deg90, t.deg135, t.deg180
-        );
-        println!(
-            "  cells     {} ({} flown over, {} waypoints)",
-            d.region.len(),
-            sol.path.len() - 1,
-            b.steps.numbered_waypoints().len()
-        );
-        print_estimate(&b.estimate, survey);
-        println!(
-            "  runtime   {:.1} ms (best found at {:.1} ms)",
-            sol.runtime.as_secs_f64() * 1e3,
-            sol.time_to_best.as_secs_f64() * 1e3
-        );
-        if let Some(b) = o.bounds.get(k) {
-            println!(
-                "  bound     {:.2} kJ (LP of {} passages, {:.0} ms): the tour is {:.2} % above it{}",
-                b.kj,
-                b.passages,
-                b.solve_ms,
-                (s.energy_kj / b.kj - 1.0) * 100.0,
-                if b.negative_reduced_costs > 0 {
-                    " (approximate: the dual was not quite feasible)"
-                } else {
-                    ""
-                }
-            );
-        }
+        print_drone(g, k, d, b, o.bounds.get(k), args.seed, survey);
     }
     if o.drones.len() > 1 {
-        let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
-        let max = e.iter().copied().fold(0.0, f64::max);
-        let mean = e.iter().sum::<f64>() / e.len() as f64;
-        println!(
-            "fleet: max {max:.2} kJ, mean {mean:.2} kJ, max/mean {:.3}; planned in {:.0} ms",
-            max / mean,
-            o.runtime.as_secs_f64() * 1e3
-        );
-        let longest =
-            briefs.iter().map(|b| &b.estimate).max_by(|a, b| a.time_s.total_cmp(&b.time_s));
-        if let Some(e) = longest {
-            let photos: usize = briefs.iter().map(|b| b.estimate.photos).sum();
-            println!(
-                "fleet: longest flight {}{}",
-                e.time_text(),
-                if survey.footprint.is_some() {
-                    format!(", {photos} photos")
-                } else {
-                    String::new()
-                }
-            );
-        }
+        print_fleet(o, briefs, survey);
     }
     if let Some(dir) = &args.out {
         println!("wrote {}", dir.display());
@@ -274,5 +212,74 @@ fn print_estimate(e: &Estimate, survey: &Survey) {
     }
     if survey.footprint.is_some() {
         println!("  photos    {}", e.photos);
+    }
+}
+
+/// One drone's lines.
+fn print_drone(
+    g: &Grid,
+    k: usize,
+    d: &DronePlan,
+    b: &DroneBrief,
+    bound: Option<&LowerBound>,
+    seed: u64,
+    survey: &Survey,
+) {
+    let sol = &d.solution;
+    let s = &sol.stats;
+    let t = &s.turns;
+    println!("drone {} from {} — {} (seed {})", k + 1, g.cell(d.home), sol.algo.name(), seed);
+    println!("  energy    {:.2} kJ", s.energy_kj);
+    println!("  distance  {:.1} m", s.distance_m);
+    println!(
+        "  turns     {:.0}° (45°×{} 90°×{} 135°×{} 180°×{})",
+        s.turn_deg, t.deg45, t.deg90, t.deg135, t.deg180
+    );
+    println!(
+        "  cells     {} ({} flown over, {} waypoints)",
+        d.region.len(),
+        sol.path.len() - 1,
+        b.steps.numbered_waypoints().len()
+    );
+    print_estimate(&b.estimate, survey);
+    println!(
+        "  runtime   {:.1} ms (best found at {:.1} ms)",
+        sol.runtime.as_secs_f64() * 1e3,
+        sol.time_to_best.as_secs_f64() * 1e3
+    );
+    if let Some(b) = bound {
+        println!(
+            "  bound     {:.2} kJ (LP of {} passages, {:.0} ms): the tour is {:.2} % above it{}",
+            b.kj,
+            b.passages,
+            b.solve_ms,
+            (s.energy_kj / b.kj - 1.0) * 100.0,
+            if b.negative_reduced_costs > 0 {
+                " (approximate: the dual was not quite feasible)"
+            } else {
+                ""
+            }
+        );
+    }
+}
+
+/// The fleet's lines.
+fn print_fleet(o: &Outcome, briefs: &[DroneBrief], survey: &Survey) {
+    let e: Vec<f64> = o.drones.iter().map(|d| d.solution.stats.energy_kj).collect();
+    let max = e.iter().copied().fold(0.0, f64::max);
+    let mean = e.iter().sum::<f64>() / e.len() as f64;
+    println!(
+        "fleet: max {max:.2} kJ, mean {mean:.2} kJ, max/mean {:.3}; planned in {:.0} ms",
+        max / mean,
+        o.runtime.as_secs_f64() * 1e3
+    );
+    let longest = briefs.iter().map(|b| &b.estimate).max_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    if let Some(e) = longest {
+        let photos: usize = briefs.iter().map(|b| b.estimate.photos).sum();
+        println!(
+            "fleet: longest flight {}{}",
+            e.time_text(),
+            if survey.footprint.is_some() { format!(", {photos} photos") } else { String::new() }
+        );
     }
 }

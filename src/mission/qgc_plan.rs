@@ -53,14 +53,24 @@ pub fn write_qgc_plan_for(m: &Mission, firmware_type: u8) -> Value {
                     it.alt,
                 ],
             });
-            if it.frame == super::frame::GLOBAL_RELATIVE_ALT {
+            // QGroundControl's altitude modes: 1 relative to home, 2 AMSL.
+            let mode = match it.frame {
+                super::frame::GLOBAL_RELATIVE_ALT => Some(1),
+                super::frame::GLOBAL => Some(2),
+                _ => None,
+            };
+            if let Some(mode) = mode {
                 v["AMSLAltAboveTerrain"] = Value::Null;
                 v["Altitude"] = json!(it.alt);
-                v["AltitudeMode"] = json!(1);
+                v["AltitudeMode"] = json!(mode);
             }
             v
         })
         .collect();
+    let amsl = m
+        .items
+        .iter()
+        .any(|i| i.command == super::cmd::NAV_WAYPOINT && i.frame == super::frame::GLOBAL);
     json!({
         "fileType": "Plan",
         "version": 1,
@@ -71,7 +81,7 @@ pub fn write_qgc_plan_for(m: &Mission, firmware_type: u8) -> Value {
             "version": 2,
             "firmwareType": firmware_type,
             "vehicleType": 2,
-            "globalPlanAltitudeMode": 1,
+            "globalPlanAltitudeMode": if amsl { 2 } else { 1 },
             "cruiseSpeed": m.speed_m_s,
             "hoverSpeed": m.speed_m_s,
             "plannedHomePosition": [m.home.lat, m.home.lon, m.home_alt_m],

@@ -46,7 +46,11 @@ fn field_kml(dir: &Path) -> PathBuf {
 }
 
 /// `eecpp plan` with a camera; returns drone 1's mission items and the summary.
-fn plan_with_camera(dir: &Path, kml: &Path, extra: &[&str]) -> (Vec<MissionItem>, serde_json::Value) {
+fn plan_with_camera(
+    dir: &Path,
+    kml: &Path,
+    extra: &[&str],
+) -> (Vec<MissionItem>, serde_json::Value) {
     let out = dir.join(extra.join("_").replace(['-', ' '], ""));
     let r = eecpp()
         .args(["plan", "--area"])
@@ -108,8 +112,11 @@ async fn camera_missions_from_a_kml_area_upload_to_sitl_and_the_simulator_alike(
     let _ = std::fs::remove_dir_all(&dir);
     let kml = field_kml(&dir);
     let (distance, s1) = plan_with_camera(&dir, &kml, &["--alt", "20"]);
-    let (cell, s2) =
-        plan_with_camera(&dir, &kml, &["--alt", "40", "--front-overlap", "50", "--trigger", "cell"]);
+    let (cell, s2) = plan_with_camera(
+        &dir,
+        &kml,
+        &["--alt", "40", "--front-overlap", "50", "--trigger", "cell"],
+    );
     let count = |items: &[MissionItem], c: u16| items.iter().filter(|i| i.command == c).count();
     println!(
         "distance: {} items, {} trigger items, {} photos planned; cell: {} items, {} shots",
