@@ -2,6 +2,9 @@
 //! cumulative energy against time (holes in the log shown as gaps, legs
 //! marked), and the fleet report's fits and energies.
 
+#[cfg(test)]
+mod tests;
+
 use crate::fleet_report::{DroneReport, FlightRow};
 use crate::store::{FitRecord, SampleRecord, SegmentRecord, Totals};
 use plotters::prelude::*;
@@ -76,12 +79,15 @@ pub fn power_chart(
             (&bottom, "energy so far (kJ)", e_max, BLUE, 2usize),
         ];
         for (area, y_desc, y_max, colour, field) in panels {
-            let mut c = ChartBuilder::on(area)
-                .margin(12)
-                .x_label_area_size(30)
-                .y_label_area_size(60)
-                .build_cartesian_2d(0.0..t_max, 0.0..y_max)
-                .map_err(draw_err)?;
+            let mut b = ChartBuilder::on(area);
+            b.margin(12).x_label_area_size(30).y_label_area_size(60);
+            if field == 1 {
+                b.caption(
+                    "dotted: each leg's start, numbered (blue survey, grey climb/take-off/landing, green calibration); shaded: no samples logged",
+                    ("sans-serif", 13),
+                );
+            }
+            let mut c = b.build_cartesian_2d(0.0..t_max, 0.0..y_max).map_err(draw_err)?;
             c.configure_mesh().y_desc(y_desc).x_desc("time (s)").draw().map_err(draw_err)?;
             for &(a, b) in &holes {
                 c.draw_series([Rectangle::new(
@@ -92,10 +98,10 @@ pub fn power_chart(
                 c.draw_series([Text::new(" no samples", (a, y_max * 0.97), ("sans-serif", 12))])
                     .map_err(draw_err)?;
             }
-            for (k, l) in legs.iter().enumerate() {
+            for l in legs {
                 let t = l.t_start_us as f64 / 1e6;
                 let leg_colour = match l.tag.as_deref() {
-                    Some("climb" | "landing") => RGBColor(120, 120, 120),
+                    Some("climb" | "landing" | "takeoff" | "short") => RGBColor(120, 120, 120),
                     Some(_) => RGBColor(44, 160, 44),
                     None => RGBColor(31, 119, 180),
                 };
@@ -108,7 +114,7 @@ pub fn power_chart(
                 .map_err(draw_err)?;
                 if field == 1 {
                     c.draw_series([Text::new(
-                        format!("{}", k + 1),
+                        format!("{}", l.seq),
                         (t, y_max * 0.9),
                         ("sans-serif", 11).into_font().color(&leg_colour),
                     )])

@@ -177,6 +177,10 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
             && text.contains("energy vs turn angle")
             && text.contains("180° not fitted")
     );
+    // Every mark explained, a title without "flight(s) [1]".
+    assert!(text.contains("each repetition") && text.contains("pattern mean ± 1 sd"));
+    assert!(text.contains("bars ±1 standard deviation"));
+    assert!(text.contains("Calibration of λ and γ — flight ") && !text.contains("flight(s)"));
     let png = dir.join("fit.png");
     let r = common::eecpp()
         .args(["calibrate", "report", "--store"])
@@ -186,6 +190,9 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    if let Ok(keep) = std::env::var("EECPP_KEEP_PICTURES") {
+        std::fs::copy(&png, std::path::Path::new(&keep).join("calibration-report.png")).unwrap();
+    }
     let img = resvg::tiny_skia::Pixmap::decode_png(&std::fs::read(&png).unwrap()).unwrap();
     assert_eq!(
         (img.width(), img.height()),

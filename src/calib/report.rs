@@ -155,7 +155,7 @@ fn draw_panel(area: &Area, f: &CalibFit, (caption, xdesc, x_of): Panel) -> Resul
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
     }
     c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(SeriesLabelPosition::LowerRight)
         .border_style(BLACK)
         .background_style(WHITE.mix(0.9))
         .draw()
