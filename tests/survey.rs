@@ -69,14 +69,16 @@ fn footprints_match_the_data_sheets() {
     assert!((f.camera.alt_for_gsd(2.0) - 72.96).abs() < 1e-9);
 }
 
-/// The waypoints and camera items of a mission file, and the photos
-/// ArduPilot takes flying it: one when triggering starts, one per trigger
-/// distance flown while it is on — counted on the mission's own legs.
+/// The photos ArduPilot takes flying a mission: one when triggering starts,
+/// then one per trigger distance flown while it is on — counted on the
+/// mission's own legs, each run ending 2 m early (ArduCopter's WPNAV_RADIUS)
+/// unless it ends at the last waypoint, where the vehicle stops.
 fn photos_flown(items: &[eecpp::mission::MissionItem], frame: &LocalFrame) -> usize {
+    let last_wp = items.iter().rposition(|i| i.command == cmd::NAV_WAYPOINT);
     let (mut on, mut photos, mut run_m, mut spacing) = (false, 0, 0.0, 0.0);
-    let mut last: Option<(f64, f64)> = None;
-    let count = |run: f64, spacing: f64| (run / spacing + 1e-9).floor() as usize;
-    for it in items {
+    let (mut last, mut at_last): (Option<(f64, f64)>, bool) = (None, false);
+    let count = |run: f64, spacing: f64| (run.max(0.0) / spacing + 1e-9).floor() as usize;
+    for (k, it) in items.iter().enumerate() {
         match it.command {
             cmd::NAV_WAYPOINT => {
                 let p = frame.to_local(LatLon { lat: it.lat, lon: it.lon });
@@ -84,10 +86,11 @@ fn photos_flown(items: &[eecpp::mission::MissionItem], frame: &LocalFrame) -> us
                     run_m += (p.0 - q.0).hypot(p.1 - q.1);
                 }
                 last = Some(p);
+                at_last = Some(k) == last_wp;
             }
             cmd::DO_SET_CAM_TRIGG_DIST => {
                 if on {
-                    photos += count(run_m, spacing);
+                    photos += count(run_m - if at_last { 0.0 } else { 2.0 }, spacing);
                 }
                 on = it.params[0] > 0.0;
                 spacing = it.params[0];
@@ -175,7 +178,8 @@ fn a_camera_plan_sets_the_cells_triggers_and_estimates() {
     assert!(svg.contains("stroke-dasharray"), "the area's outline");
     let w = &s["drones"][0]["waypoints"][1];
     let tags: Vec<&str> = svg.lines().collect();
-    let numbered = tags.iter().any(|l| l.split(',').any(|n| n == w["seq"].to_string()));
+    let seq = w["seq"].to_string();
+    let numbered = tags.iter().any(|l| l.split(',').any(|n| n == seq));
     assert!(numbered, "waypoint number {}", w["seq"]);
     assert!(svg.contains("% of a 89 Wh battery") && svg.contains("photos"));
     let _ = std::fs::remove_dir_all(&out);

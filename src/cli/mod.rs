@@ -37,7 +37,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Plan a coverage tour over an area and print (or --json) the result.
-    Plan(plan_cmd::PlanArgs),
+    Plan(Box<plan_cmd::PlanArgs>),
     /// Generate a campus-like benchmark map (deterministic for a seed).
     GenMap(gen_map::GenMapArgs),
     /// List, export and plot flights in the energy log.

@@ -6,6 +6,14 @@
 //! by DO_DIGICAM_CONTROL (shoot). ArduPilot starts the DO items after a
 //! waypoint as soon as that waypoint is reached, so an item placed after a
 //! run's first waypoint acts along that run.
+//!
+//! Photo count (distance): ArduPilot takes one image when triggering starts
+//! and another each time the vehicle is a trigger distance (as the crow
+//! flies) from the last. It reaches a waypoint it flies on from once within
+//! WPNAV_RADIUS (2 m by default) and starts the next run's items there, so
+//! a run ending at such a waypoint is flown [`WAYPOINT_RADIUS_M`] short;
+//! the last waypoint it stops at. Measured on ArduCopter 4.5.7 SITL with a
+//! servo camera: the count is ArduPilot's image count (tests/sitl).
 
 use crate::area::{CellId, Grid, LatLon, LocalFrame};
 use crate::mission::{Mission, MissionItem, MissionSettings, cell_position, turn_indices};
@@ -33,6 +41,10 @@ pub struct CameraTrigger {
     /// Distance between images on a run, m (distance mode).
     pub distance_m: f64,
 }
+
+/// ArduCopter's WPNAV_RADIUS default, m: how early a pass-through waypoint
+/// counts as reached.
+pub const WAYPOINT_RADIUS_M: f64 = 2.0;
 
 /// One step of a survey mission, before it is placed on the globe.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -164,7 +176,9 @@ fn distance_steps(grid: &Grid, path: &[CellId], trigger_m: f64, steps: &mut Vec<
             steps.push(Step::CameraOn(trigger_m));
             camera_on = true;
             let (a, b) = (grid.centre_m(path[i]), grid.centre_m(path[j]));
-            let run_m = (b.0 - a.0).hypot(b.1 - a.1);
+            let last = k + 2 == turns.len();
+            let early = if last { 0.0 } else { WAYPOINT_RADIUS_M };
+            let run_m = ((b.0 - a.0).hypot(b.1 - a.1) - early).max(0.0);
             photos += 1 + whole_spacings(run_m, trigger_m);
         } else if camera_on {
             steps.push(Step::CameraOff);
@@ -246,8 +260,10 @@ mod tests {
                 End
             ]
         );
-        // 40 m runs: 1 + 2 images each; the 10 m run: 1.
+        // 40 m runs, reached 2 m early: 1 + 2 images each; the 10 m run: 1.
         assert_eq!(s.photos, 3 + 1 + 3);
+        // An image every 10 m: 1 + 3 (38 m) + 1 + 3.
+        assert_eq!(SurveySteps::new(&g, &path, TriggerMode::Distance, 10.0).photos, 4 + 1 + 4);
         let n = s.numbered_waypoints();
         assert_eq!(n[0], (0, 3));
         assert_eq!(n[1], (4, 5));

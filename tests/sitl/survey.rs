@@ -142,3 +142,107 @@ async fn camera_missions_from_a_kml_area_upload_to_sitl_and_the_simulator_alike(
     sim_link.shutdown();
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Sets a parameter on the vehicle behind `link` and waits for its echo.
+async fn set_param(link: &Link, name: &str, value: f32) {
+    use eecpp::mav::dialect::{self as apm, MavMessage};
+    let mut id = [0u8; 16];
+    for (d, c) in id.iter_mut().zip(name.bytes()) {
+        *d = c;
+    }
+    let mut rx = link.subscribe();
+    let set = MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+        target_system: 1,
+        target_component: 1,
+        param_id: id.into(),
+        param_value: value,
+        param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+    });
+    for _ in 0..5 {
+        link.send(&set).await.expect("PARAM_SET sent");
+        let echo = tokio::time::timeout(Duration::from_secs(2), async {
+            loop {
+                if let Ok(inc) = rx.recv().await
+                    && let MavMessage::PARAM_VALUE(p) = inc.msg
+                    && p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name
+                {
+                    return p.param_value;
+                }
+            }
+        })
+        .await;
+        if echo == Ok(value) {
+            return;
+        }
+    }
+    panic!("{name} was not set to {value}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_survey_with_distance_triggers_takes_the_photos_planned_on_sitl() {
+    use eecpp::mav::dialect::MavMessage;
+    let mut sitl = Sitl::start(10);
+    // A servo-triggered camera (CAM1_TYPE 1); ArduPilot creates it at boot.
+    let link = Link::start(LinkConfig::new(sitl.address(0))).unwrap();
+    assert!(link.wait_up(Duration::from_secs(30)).await.is_some(), "{}", sitl.log_tail());
+    set_param(&link, "CAM1_TYPE", 1.0).await;
+    link.shutdown();
+    sitl.restart();
+    let dir = std::env::temp_dir().join(format!("eecpp-sitl-photos-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let kml = field_kml(&dir);
+    let out = dir.join("plan");
+    let r = eecpp()
+        .args(["plan", "--area"])
+        .arg(&kml)
+        .args(["--camera", "rededge-mx", "--alt", "25", "--side-overlap", "40", "--json", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "eecpp plan: {}", String::from_utf8_lossy(&r.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let planned = summary["fleet"]["photos"].as_u64().unwrap();
+    let fly = mav_fly(&sitl.address(0), &out.join("drone-1.plan"));
+    // CAMERA_FEEDBACK, one per image taken, on a port of its own.
+    let watcher = Link::start(LinkConfig::new(sitl.address(2))).unwrap();
+    let mut rx = watcher.subscribe();
+    let images = std::sync::Arc::new(std::sync::Mutex::new(std::collections::BTreeSet::new()));
+    let seen = images.clone();
+    let counting = tokio::spawn(async move {
+        loop {
+            match rx.recv().await {
+                Ok(inc) => {
+                    if let MavMessage::CAMERA_FEEDBACK(f) = inc.msg {
+                        seen.lock().unwrap().insert(f.img_idx);
+                    }
+                }
+                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                Err(_) => break,
+            }
+        }
+    });
+    let (ok, text, err) = join(fly, Duration::from_secs(300)).await;
+    assert!(ok, "the flight failed:\n{text}\n{err}\n{}", sitl.log_tail());
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    counting.abort();
+    watcher.shutdown();
+    // CAMERA_FEEDBACK is a deferred message (two images close together can
+    // share one); its image index counts every image since boot.
+    let (reports, taken) = {
+        let seen = images.lock().unwrap();
+        (seen.len(), seen.last().map_or(0, |&i| u64::from(i)))
+    };
+    println!("{reports} CAMERA_FEEDBACK messages, last image index {taken}");
+    println!("photos: planned {planned}, ArduCopter took {taken}\n{text}");
+    // The count follows ArduPilot's rule (one at each run's start, one per
+    // trigger distance as the crow flies, runs reached 2 m early): exact on
+    // this field's long runs (44 of 44 when measured); 5 % allowed for
+    // where a run's end falls.
+    assert!(taken > 0, "no image was taken");
+    let allowed = (planned as f64 * 0.05).ceil() as u64;
+    assert!(
+        taken.abs_diff(planned) <= allowed,
+        "planned {planned} photos, ArduCopter took {taken}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
