@@ -202,7 +202,7 @@ fn print_estimate(e: &Estimate, survey: &Survey) {
                 survey.profile.reserve * 100.0
             )
         } else {
-            format!(" (one battery, {:.0} % reserve kept)", survey.profile.reserve * 100.0)
+            format!("; one battery, {:.0} % reserve kept", survey.profile.reserve * 100.0)
         };
         println!(
             "  battery   {:.0} % of {wh} Wh ({:.1} kJ with climb and descent){more}",

@@ -315,6 +315,34 @@ mod tests {
     }
 
     #[test]
+    fn a_continuation_keeps_the_ground_plans_camera_triggers() {
+        let mut a = assignment();
+        a.file.camera =
+            Some(crate::survey::CameraTrigger { mode: TriggerMode::Distance, distance_m: 4.0 });
+        let items = along_top_row(&a);
+        let an = anchor(&a, &items, 5, (13.0, 35.0)).unwrap();
+        let targets: Vec<CellId> = a.region.iter().copied().filter(|&c| c > 6).collect();
+        let sol = plan_remaining(
+            &a,
+            &targets,
+            an.cell,
+            an.heading,
+            EnergyModel::PAPER,
+            &SolveOptions { algo: Algo::Lkhd, ..Default::default() },
+            None,
+        )
+        .unwrap();
+        let new = mission_for(&a, &items, an.seq, &sol.path, MissionEnd::Rtl);
+        let after = &new[usize::from(an.seq) + 1..];
+        // Triggering starts right after the anchor and is stopped at the end.
+        assert_eq!(after[0].command, cmd::DO_SET_CAM_TRIGG_DIST);
+        assert_eq!(after[0].params[0], 4.0);
+        let last_cam = after.iter().rev().find(|i| i.command == cmd::DO_SET_CAM_TRIGG_DIST);
+        assert_eq!(last_cam.map(|i| i.params[0]), Some(0.0));
+        check(&a, &items, &new, &an, &targets).unwrap();
+    }
+
+    #[test]
     fn a_mission_through_an_obstacle_or_missing_a_cell_is_refused() {
         let a = assignment();
         let items = along_top_row(&a);
