@@ -66,7 +66,7 @@ impl Layout {
         let legend_x = left + map_w + 30.0;
         // DejaVu Sans at 12 px averages under 7 px a character.
         let width = legend_x + (widest_chars as f64 * 6.3 + 30.0).max(430.0);
-        let height = (top + map_h + 60.0).max(top + 30.0 + 22.0 * (legend_lines as f64 + 2.0));
+        let height = (top + map_h + 72.0).max(top + 30.0 + 22.0 * (legend_lines as f64 + 2.0));
         Layout { s, left, top, map_w, map_h, legend_x, width, height }
     }
 
@@ -101,7 +101,11 @@ pub fn plan_svg(
         .map(|l| l.chars().count() + 10)
         .max()
         .unwrap_or(0);
-    let at = Layout::new(grid, lines, widest);
+    let mut footer = footer.to_vec();
+    footer
+        .push(format!("cells {} m · obstacles dark grey · outside the area white", grid.cell_m()));
+    let footer = footer.as_slice();
+    let at = Layout::new(grid, lines + 1, widest);
     let mut doc = Document::new()
         .set("viewBox", (0, 0, at.width.ceil(), at.height.ceil()))
         .set("width", at.width.ceil())
@@ -325,10 +329,11 @@ fn launch_point((x, y): (f64, f64), s: f64, k: usize) -> Group {
         )
 }
 
-/// The north arrow in the map's top right corner, pointing to true north
+/// The north arrow under the map's right corner, pointing to true north
 /// on a grid turned `rotation_deg` anticlockwise from east/north.
 fn north_arrow(at: &Layout, rotation_deg: f64) -> Group {
-    let (nx, ny) = (at.left + at.map_w - 18.0, at.top + 14.0);
+    // Below the map's right corner, clear of any launch point.
+    let (nx, ny) = (at.left + at.map_w - 18.0, at.top + at.map_h + 22.0);
     let g = Group::new();
     let g = if rotation_deg == 0.0 {
         g
@@ -387,16 +392,6 @@ fn scale_bar(grid: &Grid, at: &Layout) -> Group {
                 .set("x", at.left + bar_px + 8.0)
                 .set("y", by + 4.0)
                 .set("font-size", 12),
-        )
-        .add(
-            Text::new(format!(
-                "cells {} m · obstacles dark grey · outside the area white",
-                grid.cell_m()
-            ))
-            .set("x", at.left + bar_px + 70.0)
-            .set("y", by + 4.0)
-            .set("font-size", 12)
-            .set("fill", "#555"),
         )
 }
 

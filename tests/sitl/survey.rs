@@ -138,6 +138,26 @@ async fn camera_missions_from_a_kml_area_upload_to_sitl_and_the_simulator_alike(
         assert_same(&format!("SITL {what}"), items, &real);
         assert_same(&format!("simulator {what}"), items, &ours);
     }
+    // The bundled example as the README plans it: three drones' missions.
+    let out = dir.join("example");
+    let r = eecpp()
+        .args(["plan", "--area", "config/examples/field.kml", "--camera", "phantom4pro"])
+        .args(["--alt", "60", "--front-overlap", "75", "--side-overlap", "65", "--drones", "3"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "eecpp plan: {}", String::from_utf8_lossy(&r.stderr));
+    for k in 1..=3 {
+        let m =
+            read_wpl(&std::fs::read_to_string(out.join(format!("drone-{k}.waypoints"))).unwrap())
+                .unwrap();
+        let items = items_for(&m, Autopilot::ArduPilot);
+        assert!(count(&items, cmd::DO_SET_CAM_TRIGG_DIST) >= 2, "drone {k} triggers");
+        let (real, ours) = tokio::join!(round_trip(&link, &items), round_trip(&sim_link, &items));
+        assert_same(&format!("SITL example drone {k}"), &items, &real);
+        assert_same(&format!("simulator example drone {k}"), &items, &ours);
+    }
     link.shutdown();
     sim_link.shutdown();
     let _ = std::fs::remove_dir_all(&dir);
