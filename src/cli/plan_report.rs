@@ -210,6 +210,12 @@ fn print_estimate(e: &Estimate, survey: &Survey) {
             e.energy_kj
         );
     }
+    if e.battery_share.is_none() {
+        println!(
+            "  battery   {:.1} kJ with climb and descent (give --battery-wh for the share of a battery)",
+            e.energy_kj
+        );
+    }
     if survey.footprint.is_some() {
         println!("  photos    {}", e.photos);
     }
