@@ -644,9 +644,15 @@ fn idle_and_slow_connections_cannot_hold_the_api() {
     assert!(r.starts_with("HTTP/1.1 200"), "{r}");
     drop(idle);
     drop(slow);
-    std::thread::sleep(Duration::from_millis(300));
-    let after = fds();
-    assert!(after <= before + 2, "descriptors: {before} before, {after} after");
+    // The server lets go of their sockets within a moment (up to 5 s on a
+    // loaded machine: CI measured 29 for 19 after a fixed 300 ms).
+    let t1 = Instant::now();
+    let mut after = fds();
+    while after > before + 2 && t1.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(100));
+        after = fds();
+    }
+    assert!(after <= before + 2, "descriptors: {before} before, {after} after 5 s");
     println!("61 idle or slow connections closed within {closed_by:?}; fds {before} → {after}");
     rt.block_on(d.shutdown());
 }

@@ -425,6 +425,18 @@ pub struct Twin {
     pub obs: Observer,
 }
 
+/// A fresh SITL and our simulator side by side, each with a link that is up.
+pub async fn sitl_and_twin(speedup: u32) -> (Sitl, Twin, eecpp::mav::Link, eecpp::mav::Link) {
+    use eecpp::mav::{Link, LinkConfig};
+    let sitl = Sitl::start(speedup);
+    let twin = Twin::start(speedup).await;
+    let link = Link::start(LinkConfig::new(sitl.address(0))).unwrap();
+    let sim_link = Link::start(LinkConfig::new(twin.sim.address())).unwrap();
+    assert!(link.wait_up(Duration::from_secs(30)).await.is_some(), "{}", sitl.log_tail());
+    assert!(sim_link.wait_up(Duration::from_secs(10)).await.is_some());
+    (sitl, twin, link, sim_link)
+}
+
 impl Twin {
     pub async fn start(speedup: u32) -> Twin {
         let sim = eecpp::sim::SimAutopilot::start(eecpp::sim::SimConfig {

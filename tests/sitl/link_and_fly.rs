@@ -4,7 +4,7 @@ use crate::harness::*;
 use eecpp::area::LatLon;
 use eecpp::mav::dialect::MavMessage;
 use eecpp::mav::mission::{TransferConfig, download, items_for, upload};
-use eecpp::mav::{Autopilot, FlightMode, Link, LinkConfig};
+use eecpp::mav::{Autopilot, FlightMode, Link};
 use eecpp::mission::{cmd, read_wpl};
 use std::time::Duration;
 
@@ -69,12 +69,7 @@ async fn upload_and_total(link: &Link, items: &[eecpp::mission::MissionItem]) ->
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn telemetry_after_the_fix_and_a_mission_round_trip() {
-    let sitl = Sitl::start(10);
-    let twin = Twin::start(10).await;
-    let link = Link::start(LinkConfig::new(sitl.address(0))).unwrap();
-    let sim_link = Link::start(LinkConfig::new(twin.sim.address())).unwrap();
-    assert!(link.wait_up(Duration::from_secs(30)).await.is_some(), "{}", sitl.log_tail());
-    assert!(sim_link.wait_up(Duration::from_secs(10)).await.is_some());
+    let (_sitl, _twin, link, sim_link) = sitl_and_twin(10).await;
     assert_eq!(link.target().unwrap().autopilot, Autopilot::ArduPilot);
     assert_eq!(sim_link.target().unwrap().autopilot, Autopilot::ArduPilot);
     // Before the GPS fix GLOBAL_POSITION_INT says 0,0: not taken as a

@@ -102,12 +102,7 @@ fn assert_same(what: &str, sent: &[MissionItem], back: &[MissionItem]) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn camera_missions_from_a_kml_area_upload_to_sitl_and_the_simulator_alike() {
-    let sitl = Sitl::start(10);
-    let twin = Twin::start(10).await;
-    let link = Link::start(LinkConfig::new(sitl.address(0))).unwrap();
-    let sim_link = Link::start(LinkConfig::new(twin.sim.address())).unwrap();
-    assert!(link.wait_up(Duration::from_secs(30)).await.is_some(), "{}", sitl.log_tail());
-    assert!(sim_link.wait_up(Duration::from_secs(10)).await.is_some());
+    let (_sitl, _twin, link, sim_link) = sitl_and_twin(10).await;
     let dir = std::env::temp_dir().join(format!("eecpp-sitl-survey-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let kml = field_kml(&dir);
