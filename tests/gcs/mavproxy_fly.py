@@ -81,7 +81,7 @@ class Console:
             self.fail(f"no {[rx.pattern for rx in left]} within {timeout:.0f} s")
 
     def poll(self, command, pattern, timeout):
-        """Types `command` every two seconds until a line matches `pattern`."""
+        """Types `command` (lines) every two seconds until a line matches `pattern`."""
         end = time.monotonic() + timeout
         rx = re.compile(pattern)
         while time.monotonic() < end:
@@ -90,7 +90,7 @@ class Console:
             tick = min(end, time.monotonic() + 2)
             while (line := self._line(tick, f"/{pattern}/")) is not None:
                 if rx.search(line):
-                    step(f"> {command}")
+                    step(f"> {command.replace(chr(10), '; ')}")
                     step(f"  {line.strip()[:150]}")
                     return
         self.fail(f"`{command}` never showed /{pattern}/ within {timeout:.0f} s")
@@ -133,11 +133,11 @@ def main():
     c.poll("status GLOBAL_POSITION_INT", r"GLOBAL_POSITION_INT.*lat : [1-9]", 30)
     c.type("status BATTERY_STATUS")
     c.expect(r"BATTERY_STATUS.*voltages\D+[1-9]")
-    # (MAVProxy does not print the ACK of REQUEST_MESSAGE; the message is the answer.)
-    c.type("long REQUEST_MESSAGE 242")
-    time.sleep(1)
-    c.type("status HOME_POSITION")
-    c.expect(r"HOME_POSITION.*latitude\D+[1-9]")
+    # (MAVProxy does not print the ACK of REQUEST_MESSAGE; the message is the
+    # answer.) ArduPilot has no home until its EKF has an origin, which can
+    # come well after the fix on a loaded machine (seen: 20 s): ask again
+    # until it answers, each `status` showing the previous request's answer.
+    c.poll("long REQUEST_MESSAGE 242\nstatus HOME_POSITION", r"HOME_POSITION.*latitude\D+[1-9]", 120)
 
     c.type(f"wp load {mission}")
     c.expect(rf"Loaded {items} waypoints")
