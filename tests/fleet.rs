@@ -7,7 +7,8 @@ mod common;
 use eecpp::area::{self, CellId, Dir, Grid, LoadOptions, Neighbourhood, parse_ascii};
 use eecpp::energy::EnergyModel;
 use eecpp::plan::{
-    FleetOptions, FleetPlan, LkhdOptions, PlanError, SolveOptions, Split, plan_fleet, spread_homes,
+    FleetOptions, FleetPlan, LkhdOptions, PlanError, SolveOptions, Split, edge_homes, plan_fleet,
+    random_homes, spread_homes,
 };
 use proptest::prelude::*;
 use std::collections::VecDeque;
@@ -152,6 +153,27 @@ fn a_team_from_one_launch_point_shares_the_work() {
     assert!(plan.imbalance() <= 1.10, "max/mean {}", plan.imbalance());
     let smallest = plan.drones.iter().map(|d| d.region.len()).min().unwrap_or(0);
     assert!(smallest >= g.free_count() / 12 / 4, "a drone covers only {smallest} cells");
+}
+
+#[test]
+fn awkward_launch_points_still_share_the_work_fairly() {
+    // Twenty drones along two opposite edges, and at random cells (seed 7,
+    // six of them crowding the north): growing regions around the launch
+    // points alone gave max/mean 1.185 and 1.341 (a drone boxed in with 69
+    // cells); measured 1.060 and 1.042 with regions away from home.
+    let area =
+        area::load(std::path::Path::new("config/examples/campus.txt"), &LoadOptions::default())
+            .unwrap();
+    let g = &area.grid;
+    let fair = g.free_count() / 20;
+    for homes in [edge_homes(g, 20), random_homes(g, 20, 7)] {
+        let plan = plan_fleet(g, &homes, EnergyModel::PAPER, &FleetOptions::default(), &mut |_| {})
+            .unwrap();
+        check_fleet(g, &homes, &plan, true);
+        assert!(plan.imbalance() <= 1.09, "max/mean {}", plan.imbalance());
+        let smallest = plan.drones.iter().map(|d| d.region.len()).min().unwrap_or(0);
+        assert!(smallest >= fair * 2 / 3, "a drone covers only {smallest} cells");
+    }
 }
 
 #[test]

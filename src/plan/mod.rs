@@ -20,7 +20,10 @@ mod tour;
 mod validate;
 
 pub use assignment::{Assignment, AssignmentError, AssignmentFile};
-pub use balance::{DronePlan, FleetOptions, FleetPlan, Progress, Split, plan_fleet, spread_homes};
+pub use balance::{
+    DronePlan, FleetOptions, FleetPlan, Progress, Split, edge_homes, plan_fleet, random_homes,
+    spread_homes,
+};
 pub use bound::{LowerBound, lower_bound};
 pub use candidates::Candidates;
 pub use exact::MAX_EXACT_CELLS;

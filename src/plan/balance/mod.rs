@@ -12,7 +12,7 @@
 //! reference's split: eq. 11 solved greedily on distance only, regions not
 //! necessarily contiguous — kept for comparison.
 
-use super::{PlanError, Problem, Solution, SolveOptions, solve};
+use super::{PlanError, Problem, Solution, SolveOptions, solve, solve_from};
 use crate::area::{CellId, Dir, Grid};
 use crate::energy::EnergyModel;
 use serde::Serialize;
@@ -20,12 +20,18 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
+mod growth;
+mod launch_points;
 mod regions;
+mod seeds;
 mod strips;
+mod transfers;
 
-pub use regions::spread_homes;
-use regions::{check_homes, grow, min_max_distance};
-use strips::{bordering, moved, peel};
+use growth::{Grown, grow, grow_from};
+pub use launch_points::{edge_homes, random_homes, spread_homes};
+use regions::{check_homes, min_max_distance};
+use seeds::spread_seeds;
+use transfers::Balancer;
 
 /// How cells are divided among drones.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -46,6 +52,13 @@ pub struct FleetOptions {
     pub max_rounds: usize,
     /// Further transfers tried on the final tours.
     pub polish_rounds: usize,
+    /// Times the first split is grown again with each drone's measured
+    /// cost per cell, the best kept.
+    pub regrowths: usize,
+    /// Longest chain of neighbouring regions one transfer may pass cells
+    /// along (1: between neighbours only), for a dearest region whose
+    /// neighbours are all about as dear.
+    pub max_chain: usize,
     /// Worker threads for solving tours (results do not depend on it).
     pub threads: usize,
 }
@@ -56,7 +69,9 @@ impl Default for FleetOptions {
             tours: SolveOptions::default(),
             split: Split::Grow,
             max_rounds: 400,
-            polish_rounds: 8,
+            polish_rounds: 15,
+            max_chain: 6,
+            regrowths: 2,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()).min(8),
         }
     }
@@ -118,43 +133,91 @@ pub fn plan_fleet(
 ) -> Result<FleetPlan, PlanError> {
     let started = Instant::now();
     check_homes(grid, homes)?;
-    let owner = match opts.split {
-        Split::Grow => grow(grid, homes, &model),
-        Split::MinMaxDistance => min_max_distance(grid, homes),
-    };
     let k = homes.len();
-    let mut regions: Vec<Vec<CellId>> = vec![Vec::new(); k];
-    for (c, &o) in owner.iter().enumerate() {
-        if o != NONE {
-            regions[o as usize].push(c as CellId);
-        }
-    }
     let jobs = |regions: &[Vec<CellId>]| -> Vec<(CellId, Vec<CellId>)> {
         homes.iter().copied().zip(regions.iter().cloned()).collect()
     };
-    let mut b = Balancer {
-        grid,
-        homes,
-        model,
-        threads: opts.threads,
-        owner,
-        regions,
-        rounds: 0,
-        transfers: 0,
-    };
     if opts.split == Split::Grow && k > 1 {
-        // Balance on cheap greedy tours first (their energies track the
-        // optimised ones closely), then finish on the real tours.
-        let greedy = SolveOptions { algo: super::Algo::Dls, dls_depth: 2, ..opts.tours.clone() };
-        let mut sols = solve_all(grid, &jobs(&b.regions), model, &greedy, opts.threads)?;
+        return balanced(grid, homes, model, opts, progress, started);
+    }
+    let owner = match opts.split {
+        Split::MinMaxDistance => min_max_distance(grid, homes),
+        Split::Grow => grow(grid, homes, &model).owner,
+    };
+    let regions = regions_of(&owner, k);
+    let solutions = solve_all(grid, &jobs(&regions), model, &opts.tours, opts.threads, None)?;
+    let drones = jobs(&regions)
+        .into_iter()
+        .zip(solutions)
+        .map(|((home, region), solution)| DronePlan { home, region, solution })
+        .collect();
+    Ok(FleetPlan { drones, split: opts.split, runtime: started.elapsed(), rounds: 0, transfers: 0 })
+}
+
+/// Our split for several drones. Two first splits — regions grown around
+/// the launch points, and regions spread evenly over the area with each
+/// drone flying to the nearest it can — are each settled by regrowing on
+/// measured costs and balanced by transfers on greedy tours; the one with
+/// the cheaper dearest tour goes on to transfers judged on short LKH-D runs
+/// (which end within a percent or two of full ones), and each tour's search
+/// then runs its full budget from where its short run ended.
+fn balanced(
+    grid: &Grid,
+    homes: &[CellId],
+    model: EnergyModel,
+    opts: &FleetOptions,
+    progress: &mut dyn FnMut(&Progress),
+    started: Instant,
+) -> Result<FleetPlan, PlanError> {
+    let k = homes.len();
+    let jobs = |regions: &[Vec<CellId>]| -> Vec<(CellId, Vec<CellId>)> {
+        homes.iter().copied().zip(regions.iter().cloned()).collect()
+    };
+    let greedy = SolveOptions { algo: super::Algo::Dls, dls_depth: 2, ..opts.tours.clone() };
+    let rate = vec![growth::cell_energy(grid, &model); k];
+    let mut firsts = vec![grow(grid, homes, &model)];
+    if let Some(seeds) = spread_seeds(grid, homes, &model) {
+        firsts.push(grow_from(grid, homes, &model, &seeds, rate));
+    }
+    let mut best: Option<(Balancer, Vec<Solution>)> = None;
+    for first in firsts {
+        if grid.free_cells().iter().any(|&c| first.owner[c as usize] == NONE) {
+            continue; // a seed could not reach part of the area
+        }
+        let settled = settle(grid, homes, model, first, &greedy, opts)?;
+        let mut b = Balancer {
+            grid,
+            homes,
+            model,
+            threads: opts.threads,
+            max_chain: opts.max_chain.max(1),
+            owner: settled.owner,
+            regions: settled.regions,
+            rounds: 0,
+            transfers: 0,
+        };
+        let mut sols = settled.sols;
         b.rounds_with(&mut sols, &greedy, opts.max_rounds, progress)?;
+        if best.as_ref().is_none_or(|(_, s)| max_energy(&sols) < max_energy(s)) {
+            best = Some((b, sols));
+        }
     }
-    let mut solutions = solve_all(grid, &jobs(&b.regions), model, &opts.tours, opts.threads)?;
-    if opts.split == Split::Grow && k > 1 && opts.polish_rounds > 0 {
-        // A few more transfers judged on the real tours.
+    let Some((mut b, _)) = best else { return Err(PlanError::NoTour) };
+    let solutions = if opts.tours.algo == super::Algo::Lkhd {
+        let mut short = opts.tours.clone();
+        short.lkhd.kicks = Some(SHORT_KICKS);
+        let mut sols = solve_all(grid, &jobs(&b.regions), model, &short, opts.threads, None)?;
         let budget = b.rounds + opts.polish_rounds;
-        b.rounds_with(&mut solutions, &opts.tours, budget, progress)?;
-    }
+        b.rounds_with(&mut sols, &short, budget, progress)?;
+        let orders: Vec<Vec<CellId>> = sols.into_iter().map(|s| s.order).collect();
+        solve_all(grid, &jobs(&b.regions), model, &opts.tours, opts.threads, Some(&orders))?
+    } else {
+        // Other tour algorithms: transfers judged on their own tours.
+        let mut sols = solve_all(grid, &jobs(&b.regions), model, &opts.tours, opts.threads, None)?;
+        let budget = b.rounds + opts.polish_rounds;
+        b.rounds_with(&mut sols, &opts.tours, budget, progress)?;
+        sols
+    };
     let drones = jobs(&b.regions)
         .into_iter()
         .zip(solutions)
@@ -164,113 +227,92 @@ pub fn plan_fleet(
     Ok(FleetPlan { drones, split: opts.split, runtime: started.elapsed(), rounds, transfers })
 }
 
-/// The regions being balanced and the work done so far.
-struct Balancer<'a> {
-    grid: &'a Grid,
-    homes: &'a [CellId],
-    model: EnergyModel,
-    threads: usize,
+/// A first split and its greedy tours.
+struct Settled {
     owner: Vec<u32>,
     regions: Vec<Vec<CellId>>,
-    rounds: usize,
-    transfers: usize,
+    sols: Vec<Solution>,
 }
 
-impl Balancer<'_> {
-    /// Border transfers from the dearest region until none helps or
-    /// `max_rounds` tries are spent; `sols` holds each region's current tour
-    /// (planned with `opts`) and is kept up to date.
-    fn rounds_with(
-        &mut self,
-        sols: &mut [Solution],
-        opts: &SolveOptions,
-        max_rounds: usize,
-        progress: &mut dyn FnMut(&Progress),
-    ) -> Result<(), PlanError> {
-        let k = self.regions.len();
-        while self.rounds < max_rounds {
-            let energy: Vec<f64> = sols.iter().map(|s| s.stats.energy_kj).collect();
-            progress(&Progress {
-                round: self.rounds,
-                max_rounds,
-                max_kj: energy.iter().copied().fold(0.0, f64::max),
-                mean_kj: energy.iter().sum::<f64>() / k as f64,
-            });
-            let m = argmax(&energy);
-            let mut neighbours = bordering(self.grid, &self.owner, &self.regions[m], m as u32);
-            neighbours.sort_by(|&a, &b| energy[a].total_cmp(&energy[b]).then(a.cmp(&b)));
-            let mut kept = false;
-            'neighbours: for n in neighbours {
-                if energy[n] >= energy[m] {
-                    continue;
-                }
-                // Move about the share that would even the pair out if energy
-                // were proportional to cells; halve it while that overshoots.
-                let per_cell = energy[m] / self.regions[m].len().max(1) as f64;
-                let mut want =
-                    (((energy[m] - energy[n]) / (2.0 * per_cell)).round() as usize).max(1);
-                while want >= 1 {
-                    self.rounds += 1;
-                    let strip = peel(
-                        self.grid,
-                        &self.owner,
-                        &self.regions[m],
-                        self.homes[m],
-                        m as u32,
-                        n as u32,
-                        want,
-                    );
-                    if strip.is_empty() {
-                        break;
-                    }
-                    let (new_m, new_n) = moved(&self.regions[m], &self.regions[n], &strip);
-                    let jobs = vec![(self.homes[m], new_m.clone()), (self.homes[n], new_n.clone())];
-                    let mut pair = solve_all(self.grid, &jobs, self.model, opts, self.threads)?;
-                    let (em, en) = (pair[0].stats.energy_kj, pair[1].stats.energy_kj);
-                    if em.max(en) < energy[m] - 1e-6 {
-                        for &c in &strip {
-                            self.owner[c as usize] = n as u32;
-                        }
-                        self.regions[m] = new_m;
-                        self.regions[n] = new_n;
-                        sols[n] = pair.pop().ok_or(PlanError::NoTour)?;
-                        sols[m] = pair.pop().ok_or(PlanError::NoTour)?;
-                        self.transfers += 1;
-                        kept = true;
-                        break 'neighbours;
-                    }
-                    if self.rounds >= max_rounds {
-                        break 'neighbours;
-                    }
-                    want /= 2;
-                }
-            }
-            if !kept {
-                break;
-            }
+/// Greedy tours for a first split, then up to `opts.regrowths` regrowths
+/// from the same seeds with each drone's cost per cell corrected halfway
+/// towards what its last tour measured; the best split seen is kept.
+fn settle(
+    grid: &Grid,
+    homes: &[CellId],
+    model: EnergyModel,
+    first: Grown,
+    greedy: &SolveOptions,
+    opts: &FleetOptions,
+) -> Result<Settled, PlanError> {
+    let k = homes.len();
+    let jobs = |regions: &[Vec<CellId>]| -> Vec<(CellId, Vec<CellId>)> {
+        homes.iter().copied().zip(regions.iter().cloned()).collect()
+    };
+    let regions = regions_of(&first.owner, k);
+    let sols = solve_all(grid, &jobs(&regions), model, greedy, opts.threads, None)?;
+    let mut best = Settled { owner: first.owner, regions, sols };
+    let mut rate = vec![growth::cell_energy(grid, &model); k];
+    let (mut last_regions, mut last_sols) = (best.regions.clone(), best.sols.clone());
+    for _ in 0..opts.regrowths {
+        rate = corrected_rates(&rate, &last_regions, &last_sols, &first.transit);
+        let owner = grow_from(grid, homes, &model, &first.seeds, rate.clone()).owner;
+        let regions = regions_of(&owner, k);
+        let sols = solve_all(grid, &jobs(&regions), model, greedy, opts.threads, None)?;
+        if max_energy(&sols) < max_energy(&best.sols) {
+            best = Settled { owner, regions: regions.clone(), sols: sols.clone() };
         }
-        Ok(())
+        (last_regions, last_sols) = (regions, sols);
     }
+    Ok(best)
 }
 
-fn argmax(v: &[f64]) -> usize {
-    let mut best = 0;
-    for (i, &x) in v.iter().enumerate() {
-        if x > v[best] {
-            best = i;
+/// Each drone's cells by owner.
+fn regions_of(owner: &[u32], k: usize) -> Vec<Vec<CellId>> {
+    let mut regions: Vec<Vec<CellId>> = vec![Vec::new(); k];
+    for (c, &o) in owner.iter().enumerate() {
+        if o != NONE {
+            regions[o as usize].push(c as CellId);
         }
     }
-    best
+    regions
 }
 
-/// Solves every (home, region) job, on up to `threads` threads. The results
-/// are the same whatever the thread count: each job is seeded on its own.
+fn max_energy(sols: &[Solution]) -> f64 {
+    sols.iter().map(|s| s.stats.energy_kj).fold(0.0, f64::max)
+}
+
+/// Each drone's cost per cell moved halfway (geometrically) towards what
+/// its tour measured: its tour energy, launch trip taken off, per cell.
+fn corrected_rates(
+    rate: &[f64],
+    regions: &[Vec<CellId>],
+    sols: &[Solution],
+    transit: &[f64],
+) -> Vec<f64> {
+    rate.iter()
+        .zip(regions)
+        .zip(sols.iter().zip(transit))
+        .map(|((&r, cells), (s, t))| {
+            let measured = ((s.stats.energy_kj - t) / cells.len().max(1) as f64).max(1e-6);
+            (r * measured).sqrt()
+        })
+        .collect()
+}
+
+/// Kicks of the short LKH-D runs the last transfers are judged on.
+const SHORT_KICKS: usize = 30;
+
+/// Solves every (home, region) job, on up to `threads` threads, LKH-D
+/// starting from `orders[i]` where given. The results are the same whatever
+/// the thread count: each job is seeded on its own.
 fn solve_all(
     grid: &Grid,
     jobs: &[(CellId, Vec<CellId>)],
     model: EnergyModel,
     opts: &SolveOptions,
     threads: usize,
+    orders: Option<&[Vec<CellId>]>,
 ) -> Result<Vec<Solution>, PlanError> {
     let results: Mutex<Vec<Option<Result<Solution, PlanError>>>> =
         Mutex::new((0..jobs.len()).map(|_| None).collect());
@@ -278,7 +320,10 @@ fn solve_all(
     let work = || loop {
         let i = next.fetch_add(1, Ordering::Relaxed);
         let Some((home, region)) = jobs.get(i) else { break };
-        let r = Problem::region_tour(grid, region, *home, model).and_then(|p| solve(&p, opts));
+        let r = Problem::region_tour(grid, region, *home, model).and_then(|p| match orders {
+            Some(o) => solve_from(&p, opts, o[i].clone()),
+            None => solve(&p, opts),
+        });
         if let Ok(mut slots) = results.lock() {
             slots[i] = Some(r);
         }

@@ -1,13 +1,10 @@
-//! The first split: regions grown from the drones' homes at once (ours), or
-//! the reference's greedy min-max-distance assignment; home checks and
-//! home spreading for benchmarks.
+//! Home checks, flown-step distances, and the reference's first split:
+//! greedy min-max distance (eq. 11).
 
 use super::{NONE, free_neighbours};
 use crate::area::{CellId, Grid};
-use crate::energy::EnergyModel;
 use crate::plan::PlanError;
-use std::cmp::Reverse;
-use std::collections::{BinaryHeap, VecDeque};
+use std::collections::VecDeque;
 
 pub(super) fn check_homes(grid: &Grid, homes: &[CellId]) -> Result<(), PlanError> {
     if homes.is_empty() {
@@ -49,88 +46,8 @@ pub(super) fn check_homes(grid: &Grid, homes: &[CellId]) -> Result<(), PlanError
     Ok(())
 }
 
-/// Balanced simultaneous region growing: the least-loaded drone claims the
-/// unclaimed neighbour of its region nearest its seed, until all is claimed.
-///
-/// A drone grows from its launch cell. Drones sharing a launch cell (a team
-/// launching from one spot) would box each other in there, so each one
-/// after the first starts instead from the free cell farthest, in flown
-/// steps, from every seed so far, and its load counts the round trip from
-/// its launch cell to that seed in cell equivalents: a far region starts
-/// "fuller" and ends smaller. The border transfers then balance the real
-/// tours.
-pub(super) fn grow(grid: &Grid, homes: &[CellId], model: &EnergyModel) -> Vec<u32> {
-    let k = homes.len();
-    let mut owner = vec![NONE; grid.len()];
-    let mut fronts: Vec<BinaryHeap<Reverse<(u32, CellId)>>> = vec![BinaryHeap::new(); k];
-    let mut load = vec![0.0f64; k];
-    let mut dist: Vec<Vec<u32>> = Vec::with_capacity(k);
-    // Nearest seed so far, in flown steps, for spreading shared launches.
-    let mut nearest = vec![u32::MAX; grid.len()];
-    let transit_cells = transit_cell_equivalent(grid, model);
-    for (i, &h) in homes.iter().enumerate() {
-        let seed = if owner[h as usize] == NONE {
-            Some(h)
-        } else {
-            grid.free_cells()
-                .into_iter()
-                .filter(|&c| owner[c as usize] == NONE && nearest[c as usize] != u32::MAX)
-                .max_by_key(|&c| (nearest[c as usize], Reverse(c)))
-        };
-        let Some(seed) = seed else {
-            dist.push(Vec::new());
-            continue;
-        };
-        let d = bfs(grid, seed);
-        for (n, &x) in nearest.iter_mut().zip(&d) {
-            *n = (*n).min(x);
-        }
-        let from_home = d[h as usize];
-        owner[seed as usize] = i as u32;
-        load[i] =
-            1.0 + if from_home == u32::MAX { 0.0 } else { transit_cells * f64::from(from_home) };
-        fronts[i].extend(free_neighbours(grid, seed).map(|n| Reverse((d[n as usize], n))));
-        dist.push(d);
-    }
-    loop {
-        let mut pick: Option<usize> = None;
-        for i in 0..k {
-            while let Some(&Reverse((_, c))) = fronts[i].peek() {
-                if owner[c as usize] == NONE {
-                    break;
-                }
-                fronts[i].pop();
-            }
-            if !fronts[i].is_empty() && pick.is_none_or(|p| load[i] < load[p]) {
-                pick = Some(i);
-            }
-        }
-        let Some(i) = pick else { break };
-        let Some(Reverse((_, c))) = fronts[i].pop() else { break };
-        owner[c as usize] = i as u32;
-        load[i] += 1.0;
-        let di = &dist[i];
-        for n in free_neighbours(grid, c) {
-            if owner[n as usize] == NONE {
-                fronts[i].push(Reverse((di[n as usize], n)));
-            }
-        }
-    }
-    owner
-}
-
-/// How many covered cells one step of the trip out to a region and back is
-/// worth: two steps of straight flight against a covered cell's share of
-/// flight and turning (about 1.1 cells of path and 15° of turn per cell on
-/// grid coverage). An estimate for the first split only.
-fn transit_cell_equivalent(grid: &Grid, model: &EnergyModel) -> f64 {
-    let step = model.lambda_kj_per_m * grid.cell_m();
-    let per_cell = 1.1 * step + 15.0 * model.gamma_kj_per_deg;
-    if per_cell > 0.0 { 2.0 * step / per_cell } else { 2.0 }
-}
-
 /// Steps from `from` to every free cell (4-neighbour moves).
-fn bfs(grid: &Grid, from: CellId) -> Vec<u32> {
+pub(super) fn bfs(grid: &Grid, from: CellId) -> Vec<u32> {
     let mut d = vec![u32::MAX; grid.len()];
     d[from as usize] = 0;
     let mut q = VecDeque::from([from]);
@@ -178,28 +95,4 @@ pub(super) fn min_max_distance(grid: &Grid, homes: &[CellId]) -> Vec<u32> {
         load[a] += dist(a, c);
     }
     owner
-}
-
-/// `k` launch cells spread over the area: `first`, then repeatedly the free
-/// cell farthest (in flown steps) from all chosen so far. For benchmarks and
-/// for teams that can launch anywhere.
-pub fn spread_homes(grid: &Grid, first: CellId, k: usize) -> Vec<CellId> {
-    let mut homes = vec![first];
-    let mut nearest = bfs(grid, first);
-    while homes.len() < k {
-        let far = grid
-            .free_cells()
-            .into_iter()
-            .filter(|&c| nearest[c as usize] != u32::MAX)
-            .max_by_key(|&c| (nearest[c as usize], Reverse(c)));
-        let Some(c) = far else { break };
-        if nearest[c as usize] == 0 {
-            break;
-        }
-        homes.push(c);
-        for (i, d) in bfs(grid, c).into_iter().enumerate() {
-            nearest[i] = nearest[i].min(d);
-        }
-    }
-    homes
 }
