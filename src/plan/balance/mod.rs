@@ -2,15 +2,17 @@
 //! so that the most expensive drone's tour (eq. 9a, min-max) is as cheap as
 //! possible, with every drone's region contiguous.
 //!
-//! [`Split::Grow`] (ours): all drones grow regions from their homes at once,
-//! the least-loaded one claiming its nearest free neighbour each step, which
-//! gives compact, 4-connected regions of equal size. Then tour-aware
-//! transfers: the region with the dearest tour hands a strip of cells along
-//! a shared border to its cheapest neighbour (keeping both connected and the
-//! home where it is), both tours are re-solved, and the transfer is kept
-//! when the pair's maximum drops. [`Split::MinMaxDistance`] is the
-//! reference's split: eq. 11 solved greedily on distance only, regions not
-//! necessarily contiguous — kept for comparison.
+//! [`Split::Grow`] (ours): two first splits by balanced region growing —
+//! around the launch points (`growth`), and from seeds spread over the area
+//! that the drones fly out to (`seeds`, transit counted) — each regrown on
+//! the cost per cell its tours measured, then tour-aware transfers
+//! (`transfers`): the dearest region hands a strip along a shared border to
+//! a cheaper neighbour, or passes cells along a chain of regions, and a move
+//! is kept when the dearest tour it touched gets cheaper. Judged first on
+//! greedy tours, then on short LKH-D runs that the final tours continue
+//! from. [`Split::MinMaxDistance`] is the reference's split: eq. 11 solved
+//! greedily on distance only, regions not necessarily contiguous — kept for
+//! comparison.
 
 use super::{PlanError, Problem, Solution, SolveOptions, solve, solve_from};
 use crate::area::{CellId, Dir, Grid};
@@ -180,6 +182,8 @@ fn balanced(
         firsts.push(grow_from(grid, homes, &model, &seeds, rate));
     }
     let mut best: Option<(Balancer, Vec<Solution>)> = None;
+    // Rounds tried by all candidates so far: the progress shown only moves on.
+    let mut spent = 0;
     for first in firsts {
         if grid.free_cells().iter().any(|&c| first.owner[c as usize] == NONE) {
             continue; // a seed could not reach part of the area
@@ -197,12 +201,18 @@ fn balanced(
             transfers: 0,
         };
         let mut sols = settled.sols;
-        b.rounds_with(&mut sols, &greedy, opts.max_rounds, progress)?;
+        let before = spent;
+        b.rounds_with(&mut sols, &greedy, opts.max_rounds, &mut |p| {
+            progress(&shifted(p, before));
+        })?;
+        spent += b.rounds;
         if best.as_ref().is_none_or(|(_, s)| max_energy(&sols) < max_energy(s)) {
             best = Some((b, sols));
         }
     }
     let Some((mut b, _)) = best else { return Err(PlanError::NoTour) };
+    let others = spent - b.rounds;
+    let progress = &mut |p: &Progress| progress(&shifted(p, others));
     let solutions = if opts.tours.algo == super::Algo::Lkhd {
         let mut short = opts.tours.clone();
         short.lkhd.kicks = Some(SHORT_KICKS);
@@ -225,6 +235,11 @@ fn balanced(
         .collect();
     let (rounds, transfers) = (b.rounds, b.transfers);
     Ok(FleetPlan { drones, split: opts.split, runtime: started.elapsed(), rounds, transfers })
+}
+
+/// Progress `by` rounds further on.
+fn shifted(p: &Progress, by: usize) -> Progress {
+    Progress { round: p.round + by, max_rounds: p.max_rounds + by, ..*p }
 }
 
 /// A first split and its greedy tours.
