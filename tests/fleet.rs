@@ -26,6 +26,10 @@ fn fast_opts(threads: usize) -> FleetOptions {
     }
 }
 
+fn campus() -> area::Area {
+    area::load(std::path::Path::new("config/examples/campus.txt"), &LoadOptions::default()).unwrap()
+}
+
 fn four_connected(g: &Grid, region: &[CellId]) -> bool {
     if region.is_empty() {
         return true;
@@ -118,9 +122,7 @@ fn reference_split_covers_everything_but_scatters() {
 
 #[test]
 fn campus_twenty_drones_is_fair_and_beats_the_reference_split() {
-    let area =
-        area::load(std::path::Path::new("config/examples/campus.txt"), &LoadOptions::default())
-            .unwrap();
+    let area = campus();
     let g = &area.grid;
     let homes = spread_homes(g, area.starts[0], 20);
     let ours =
@@ -142,9 +144,7 @@ fn a_team_from_one_launch_point_shares_the_work() {
     // Twelve drones from the campus's corner launch cell: growing every
     // region from that one cell boxed most drones in with a cell or two
     // (max/mean 1.80, max 935 kJ before the seeds were spread).
-    let area =
-        area::load(std::path::Path::new("config/examples/campus.txt"), &LoadOptions::default())
-            .unwrap();
+    let area = campus();
     let g = &area.grid;
     let homes = vec![area.starts[0]; 12];
     let plan =
@@ -161,9 +161,7 @@ fn awkward_launch_points_still_share_the_work_fairly() {
     // six of them crowding the north): growing regions around the launch
     // points alone gave max/mean 1.185 and 1.341 (a drone boxed in with 69
     // cells); measured 1.060 and 1.042 with regions away from home.
-    let area =
-        area::load(std::path::Path::new("config/examples/campus.txt"), &LoadOptions::default())
-            .unwrap();
+    let area = campus();
     let g = &area.grid;
     let fair = g.free_count() / 20;
     for homes in [edge_homes(g, 20), random_homes(g, 20, 7)] {

@@ -52,7 +52,8 @@ pub struct FleetOptions {
     pub split: Split,
     /// Most border transfers tried on greedy tour estimates.
     pub max_rounds: usize,
-    /// Further transfers tried on the final tours.
+    /// Further transfers tried on short LKH-D runs (with another `--algo`,
+    /// on its own tours).
     pub polish_rounds: usize,
     /// Times the first split is grown again with each drone's measured
     /// cost per cell, the best kept.
@@ -136,9 +137,6 @@ pub fn plan_fleet(
     let started = Instant::now();
     check_homes(grid, homes)?;
     let k = homes.len();
-    let jobs = |regions: &[Vec<CellId>]| -> Vec<(CellId, Vec<CellId>)> {
-        homes.iter().copied().zip(regions.iter().cloned()).collect()
-    };
     if opts.split == Split::Grow && k > 1 {
         return balanced(grid, homes, model, opts, progress, started);
     }
@@ -147,13 +145,9 @@ pub fn plan_fleet(
         Split::Grow => grow(grid, homes, &model).owner,
     };
     let regions = regions_of(&owner, k);
-    let solutions = solve_all(grid, &jobs(&regions), model, &opts.tours, opts.threads, None)?;
-    let drones = jobs(&regions)
-        .into_iter()
-        .zip(solutions)
-        .map(|((home, region), solution)| DronePlan { home, region, solution })
-        .collect();
-    Ok(FleetPlan { drones, split: opts.split, runtime: started.elapsed(), rounds: 0, transfers: 0 })
+    let solutions =
+        solve_all(grid, &jobs(homes, &regions), model, &opts.tours, opts.threads, None)?;
+    Ok(fleet_plan(homes, regions, solutions, opts.split, started, (0, 0)))
 }
 
 /// Our split for several drones. Two first splits — regions grown around
@@ -172,9 +166,6 @@ fn balanced(
     started: Instant,
 ) -> Result<FleetPlan, PlanError> {
     let k = homes.len();
-    let jobs = |regions: &[Vec<CellId>]| -> Vec<(CellId, Vec<CellId>)> {
-        homes.iter().copied().zip(regions.iter().cloned()).collect()
-    };
     let greedy = SolveOptions { algo: super::Algo::Dls, dls_depth: 2, ..opts.tours.clone() };
     let rate = vec![growth::cell_energy(grid, &model); k];
     let mut firsts = vec![grow(grid, homes, &model)];
@@ -216,25 +207,46 @@ fn balanced(
     let solutions = if opts.tours.algo == super::Algo::Lkhd {
         let mut short = opts.tours.clone();
         short.lkhd.kicks = Some(SHORT_KICKS);
-        let mut sols = solve_all(grid, &jobs(&b.regions), model, &short, opts.threads, None)?;
+        let mut sols =
+            solve_all(grid, &jobs(homes, &b.regions), model, &short, opts.threads, None)?;
         let budget = b.rounds + opts.polish_rounds;
         b.rounds_with(&mut sols, &short, budget, progress)?;
         let orders: Vec<Vec<CellId>> = sols.into_iter().map(|s| s.order).collect();
-        solve_all(grid, &jobs(&b.regions), model, &opts.tours, opts.threads, Some(&orders))?
+        solve_all(grid, &jobs(homes, &b.regions), model, &opts.tours, opts.threads, Some(&orders))?
     } else {
         // Other tour algorithms: transfers judged on their own tours.
-        let mut sols = solve_all(grid, &jobs(&b.regions), model, &opts.tours, opts.threads, None)?;
+        let mut sols =
+            solve_all(grid, &jobs(homes, &b.regions), model, &opts.tours, opts.threads, None)?;
         let budget = b.rounds + opts.polish_rounds;
         b.rounds_with(&mut sols, &opts.tours, budget, progress)?;
         sols
     };
-    let drones = jobs(&b.regions)
-        .into_iter()
+    let work = (b.rounds, b.transfers);
+    Ok(fleet_plan(homes, b.regions, solutions, opts.split, started, work))
+}
+
+/// Each drone's (home, region) job.
+fn jobs(homes: &[CellId], regions: &[Vec<CellId>]) -> Vec<(CellId, Vec<CellId>)> {
+    homes.iter().copied().zip(regions.iter().cloned()).collect()
+}
+
+/// The plan from each drone's region and tour; `work` is (rounds, transfers).
+fn fleet_plan(
+    homes: &[CellId],
+    regions: Vec<Vec<CellId>>,
+    solutions: Vec<Solution>,
+    split: Split,
+    started: Instant,
+    work: (usize, usize),
+) -> FleetPlan {
+    let drones = homes
+        .iter()
+        .zip(regions)
         .zip(solutions)
-        .map(|((home, region), solution)| DronePlan { home, region, solution })
+        .map(|((&home, region), solution)| DronePlan { home, region, solution })
         .collect();
-    let (rounds, transfers) = (b.rounds, b.transfers);
-    Ok(FleetPlan { drones, split: opts.split, runtime: started.elapsed(), rounds, transfers })
+    let (rounds, transfers) = work;
+    FleetPlan { drones, split, runtime: started.elapsed(), rounds, transfers }
 }
 
 /// Progress `by` rounds further on.
@@ -261,11 +273,8 @@ fn settle(
     opts: &FleetOptions,
 ) -> Result<Settled, PlanError> {
     let k = homes.len();
-    let jobs = |regions: &[Vec<CellId>]| -> Vec<(CellId, Vec<CellId>)> {
-        homes.iter().copied().zip(regions.iter().cloned()).collect()
-    };
     let regions = regions_of(&first.owner, k);
-    let sols = solve_all(grid, &jobs(&regions), model, greedy, opts.threads, None)?;
+    let sols = solve_all(grid, &jobs(homes, &regions), model, greedy, opts.threads, None)?;
     let mut best = Settled { owner: first.owner, regions, sols };
     let mut rate = vec![growth::cell_energy(grid, &model); k];
     let (mut last_regions, mut last_sols) = (best.regions.clone(), best.sols.clone());
@@ -273,7 +282,7 @@ fn settle(
         rate = corrected_rates(&rate, &last_regions, &last_sols, &first.transit);
         let owner = grow_from(grid, homes, &model, &first.seeds, rate.clone()).owner;
         let regions = regions_of(&owner, k);
-        let sols = solve_all(grid, &jobs(&regions), model, greedy, opts.threads, None)?;
+        let sols = solve_all(grid, &jobs(homes, &regions), model, greedy, opts.threads, None)?;
         if max_energy(&sols) < max_energy(&best.sols) {
             best = Settled { owner, regions: regions.clone(), sols: sols.clone() };
         }
