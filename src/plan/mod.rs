@@ -9,6 +9,7 @@ mod bound;
 mod candidates;
 mod dls;
 mod exact;
+mod lanes;
 mod links;
 mod lkhd;
 mod problem;

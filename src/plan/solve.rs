@@ -3,6 +3,7 @@
 
 use super::dls::dls;
 use super::exact::exact;
+use super::lanes::lanes;
 use super::links::{LinkOracle, OracleStats};
 use super::lkhd::{LkhdOptions, SearchStats, improve};
 use super::raster::raster;
@@ -135,12 +136,31 @@ pub fn solve_from(
     finish(problem, &mut oracle, tour, Algo::Lkhd, runtime, time_to_best, Some(search))
 }
 
-/// LKH-D's starting tour: the greedy two-step look-ahead (DLS at depth 2).
-/// It moves to neighbours almost always, so it starts with few long links,
-/// and it already sweeps in lanes; starting from the raster instead costs
-/// more time and ends higher (measured on the 8×15 examples).
+/// A 90° turn worth at least this many cell lengths of flight makes a
+/// problem turn-dominated: the lane start is tried there.
+const TURN_DOMINATED_MOVES: f64 = 2.0;
+
+/// LKH-D's starting tour. The greedy two-step look-ahead (DLS at depth 2)
+/// moves to neighbours almost always, so it starts with few long links;
+/// starting from the raster instead costs more time and ends higher
+/// (measured on the 8×15 examples). The lane cover ([`lanes`]: the fewest
+/// straight lanes) is built too and the cheaper start kept where lanes are
+/// the natural shape: when turns dominate, and in the 4-neighbourhood, where
+/// every change of line costs two 90° turns. In the 8-neighbourhood at the
+/// paper's ratio the look-ahead ends better even where the lanes start
+/// cheaper (area4: 175.5 vs 185.0 kJ; campus 4,911 vs 4,938 kJ), so it alone
+/// is used there.
 fn construct(problem: &Problem, oracle: &mut LinkOracle) -> Result<Tour, PlanError> {
-    dls(problem, oracle, 2, None).ok_or(PlanError::NoTour)
+    let greedy = dls(problem, oracle, 2, None);
+    let step = problem.model.distance_kj(problem.grid.cell_m());
+    let turn = problem.model.turn_kj(90.0);
+    let four = problem.grid.neighbourhood() == crate::area::Neighbourhood::Four;
+    let lanes =
+        (four || turn >= TURN_DOMINATED_MOVES * step).then(|| lanes(problem, oracle)).flatten();
+    match (greedy, lanes) {
+        (Some(g), Some(l)) => Ok(if l.total() < g.total() { l } else { g }),
+        (g, l) => g.or(l).ok_or(PlanError::NoTour),
+    }
 }
 
 fn finish(

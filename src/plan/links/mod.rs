@@ -345,3 +345,6 @@ impl<'a> LinkOracle<'a> {
         Some(cells)
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -13,19 +13,13 @@ impl LinkOracle<'_> {
     pub(super) fn cheapest_search(&mut self, a: CellId, b: CellId, budget: f64) -> Option<f64> {
         self.stats.searches += 1;
         self.scratch.reset();
-        let (tr, tc) = self.rc[b as usize];
-        let (lb_cell, diag_extra) = (self.lb_per_cell, self.diag_extra);
-        let h = |rc: (u32, u32)| {
-            let dr = f64::from(rc.0.abs_diff(tr));
-            let dc = f64::from(rc.1.abs_diff(tc));
-            lb_cell * (dr.max(dc) + diag_extra * dr.min(dc))
-        };
+        let h = self.state_heuristic(b);
         let moves = self.moves[a as usize];
         for k in 0..8usize {
             if moves & (1 << k) != 0 {
                 let nc = (i64::from(a) + self.offsets[k]) as CellId;
                 let g = self.step_cost[k];
-                let f = g + h(self.rc[nc as usize]);
+                let f = g + h(self.rc[nc as usize], k);
                 let st = nc * 8 + k as u32;
                 if f <= budget && self.scratch.relax(st, g, NO_PARENT) {
                     self.scratch.heap.push(Reverse((fbits(f), st)));
@@ -50,7 +44,7 @@ impl LinkOracle<'_> {
                 }
                 let nc = (i64::from(cell) + self.offsets[k]) as CellId;
                 let ng = g + self.step_cost[k] + self.turns.between(d, Dir::from_index(k));
-                let nf = ng + h(self.rc[nc as usize]);
+                let nf = ng + h(self.rc[nc as usize], k);
                 if nf > budget {
                     continue;
                 }
@@ -63,8 +57,45 @@ impl LinkOracle<'_> {
         None
     }
 
-    fn heuristic(&self, c: CellId, target: CellId) -> f64 {
-        self.lb_per_cell * self.octile(c, target)
+    /// A consistent A* estimate for reaching `target` from a cell entered in
+    /// heading `d`: the octile length at the cheapest step, plus the turning
+    /// no path can avoid. Every heading a path uses lies within its total
+    /// turning T of `d`, so the way to the target does too: T is at least
+    /// the angle between `d` and the target's bearing, rounded up to the
+    /// neighbourhood's turn step (45° or 90°). Straight steps never shrink
+    /// that angle and a turn shrinks it by at most itself, hence consistent.
+    fn state_heuristic(&self, target: CellId) -> impl Fn((u32, u32), usize) -> f64 + use<> {
+        let (tr, tc) = self.rc[target as usize];
+        let (lb_cell, diag_extra) = (self.lb_per_cell, self.diag_extra);
+        let four = diag_extra >= 1.0;
+        let turns = self.turns;
+        move |rc: (u32, u32), d: usize| {
+            let (vr, vc) = (i64::from(tr) - i64::from(rc.0), i64::from(tc) - i64::from(rc.1));
+            let (dr, dc) = (vr.unsigned_abs() as f64, vc.unsigned_abs() as f64);
+            let length = lb_cell * (dr.max(dc) + diag_extra * dr.min(dc));
+            if vr == 0 && vc == 0 {
+                return length;
+            }
+            let (ur, uc) = Dir::from_index(d).delta();
+            let dot = (i64::from(ur) * vr + i64::from(uc) * vc) as f64;
+            let cos = dot / ((f64::from(ur * ur + uc * uc) * (dr * dr + dc * dc)).sqrt());
+            const SLACK: f64 = 1e-9;
+            let mut steps: usize = if cos >= 1.0 - SLACK {
+                0
+            } else if cos >= std::f64::consts::FRAC_1_SQRT_2 - SLACK {
+                1
+            } else if cos >= -SLACK {
+                2
+            } else if cos >= -std::f64::consts::FRAC_1_SQRT_2 - SLACK {
+                3
+            } else {
+                4
+            };
+            if four {
+                steps = steps.div_ceil(2) * 2;
+            }
+            length + turns.0[steps]
+        }
     }
 
     fn first_dirs_toward(&self, a: CellId, b: CellId) -> [Dir; 8] {
@@ -99,18 +130,11 @@ impl LinkOracle<'_> {
         let s0 = n0 * 8 + f.index() as u32;
         let g0 = self.step_cost[f.index()];
         self.scratch.relax(s0, g0, NO_PARENT);
-        let h0 = self.heuristic(n0, b);
+        let h0 = self.state_heuristic(b)(self.rc[n0 as usize], f.index());
         self.scratch.heap.push(Reverse((fbits(g0 + h0), s0)));
         let mut bound = initial_bound;
         let mut found = [false; 8];
-        let (tr, tc) = self.rc[b as usize];
-        let lb_cell = self.lb_per_cell;
-        let diag_extra = self.diag_extra;
-        let h = |rc: (u32, u32)| {
-            let dr = f64::from(rc.0.abs_diff(tr));
-            let dc = f64::from(rc.1.abs_diff(tc));
-            lb_cell * (dr.max(dc) + diag_extra * dr.min(dc))
-        };
+        let h = self.state_heuristic(b);
         while let Some(Reverse((fb, s))) = self.scratch.heap.pop() {
             if self.scratch.is_closed(s) {
                 continue;
@@ -137,7 +161,7 @@ impl LinkOracle<'_> {
                 let nd = Dir::from_index(k);
                 let nc = (i64::from(cell) + self.offsets[k]) as CellId;
                 let ng = g + self.step_cost[k] + self.turns.between(d, nd);
-                let nf = ng + h(self.rc[nc as usize]);
+                let nf = ng + h(self.rc[nc as usize], k);
                 if nf > bound {
                     continue;
                 }

@@ -119,13 +119,93 @@ fn kept_variants_do_not_dominate_each_other() {
             let v = o.variants(a, b);
             for (i, x) in v.iter().enumerate() {
                 for (j, y) in v.iter().enumerate() {
-                    assert!(
-                        i == j || !dominates(x, y, &turns),
-                        "{a}->{b}: {x:?} dominates {y:?}"
-                    );
+                    assert!(i == j || !dominates(x, y, &turns), "{a}->{b}: {x:?} dominates {y:?}");
                 }
                 let p = o.path(a, b, *x).unwrap();
                 assert_eq!(*p.last().unwrap(), b);
+            }
+        }
+    }
+}
+
+/// Cheapest cost from `a` to `b` for every (first, last) heading pair, by
+/// plain Dijkstra over (cell, heading) states: no estimate, no pruning.
+fn reference_costs(
+    g: &Grid,
+    mask: &[bool],
+    model: &EnergyModel,
+    a: CellId,
+    b: CellId,
+) -> Vec<Variant> {
+    let turns = TurnCosts::new(model);
+    let step = |d: Dir| model.distance_kj(d.length_cells() * g.cell_m());
+    let mut out = Vec::new();
+    for f in Dir::ALL {
+        let Some(n0) = g.step(mask, a, f) else { continue };
+        let mut best = vec![f64::INFINITY; g.len() * 8];
+        let mut heap = std::collections::BinaryHeap::new();
+        best[n0 as usize * 8 + f.index()] = step(f);
+        heap.push(std::cmp::Reverse((step(f).to_bits(), n0, f.index())));
+        while let Some(std::cmp::Reverse((bits, c, d))) = heap.pop() {
+            let cost = f64::from_bits(bits);
+            if cost > best[c as usize * 8 + d] {
+                continue;
+            }
+            for nd in Dir::ALL {
+                let Some(n) = g.step(mask, c, nd) else { continue };
+                let nc = cost + step(nd) + turns.between(Dir::from_index(d), nd);
+                if nc < best[n as usize * 8 + nd.index()] {
+                    best[n as usize * 8 + nd.index()] = nc;
+                    heap.push(std::cmp::Reverse((nc.to_bits(), n, nd.index())));
+                }
+            }
+        }
+        for l in Dir::ALL {
+            let c = best[b as usize * 8 + l.index()];
+            if c.is_finite() {
+                out.push(Variant { first: f, last: l, cost: c });
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn turn_aware_search_finds_what_plain_dijkstra_finds() {
+    // Walls that force detours, at the paper's turn cost and at 5 and 50
+    // moves per 90°: every kept variant costs exactly the cheapest path of
+    // its headings, and every cheapest path is matched by a kept variant.
+    let text = "........\n.####.#.\n.#....#.\n.#.##.#.\n...#....\n";
+    for nb in [Neighbourhood::Four, Neighbourhood::Eight] {
+        let g = parse_ascii("t", text, 10.0, nb).unwrap().grid;
+        let mask = g.free_mask().to_vec();
+        for moves in [1.34, 5.0, 50.0] {
+            let model = EnergyModel::new(0.1164, moves * 1.164 / 90.0).unwrap();
+            let turns = TurnCosts::new(&model);
+            let mut o = LinkOracle::new(&g, &mask, &model);
+            for a in g.free_cells() {
+                for b in g.free_cells() {
+                    if a >= b || o.direct(a, b).is_some() {
+                        continue;
+                    }
+                    let kept = o.search_variants(a, b);
+                    let all = reference_costs(&g, &mask, &model, a, b);
+                    for v in kept.iter() {
+                        let r = all.iter().find(|r| r.first == v.first && r.last == v.last);
+                        let r = r.expect("a kept variant exists in the reference");
+                        assert!(
+                            (r.cost - v.cost).abs() < 1e-9,
+                            "{nb:?} {moves} {a}->{b}: {v:?} vs {r:?}"
+                        );
+                    }
+                    for r in &all {
+                        assert!(
+                            kept.iter().any(|v| dominates(v, r, &turns)
+                                || (v.first == r.first && v.last == r.last)),
+                            "{nb:?} {moves} {a}->{b}: {r:?} is not covered by {kept:?}"
+                        );
+                    }
+                }
             }
         }
     }
