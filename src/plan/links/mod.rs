@@ -323,7 +323,7 @@ impl<'a> LinkOracle<'a> {
         let mut end: Option<u32> = None;
         let target_state = b * 8 + v.last.index() as u32;
         // Re-run the search for this first heading, stopping at the wanted last heading.
-        self.search(a, b, v.first, f64::INFINITY, |last, _g| {
+        self.search(a, b, v.first, f64::INFINITY, None, |last, _g| {
             if last == v.last {
                 end = Some(target_state);
                 f64::NEG_INFINITY

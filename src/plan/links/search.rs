@@ -65,6 +65,15 @@ impl LinkOracle<'_> {
     /// neighbourhood's turn step (45° or 90°). Straight steps never shrink
     /// that angle and a turn shrinks it by at most itself, hence consistent.
     fn state_heuristic(&self, target: CellId) -> impl Fn((u32, u32), usize) -> f64 + use<> {
+        let parts = self.heuristic_parts(target);
+        move |rc, d| {
+            let (length, turning) = parts(rc, d);
+            length + turning
+        }
+    }
+
+    /// [`Self::state_heuristic`]'s two terms: (length, unavoidable turning).
+    fn heuristic_parts(&self, target: CellId) -> impl Fn((u32, u32), usize) -> (f64, f64) + use<> {
         let (tr, tc) = self.rc[target as usize];
         let (lb_cell, diag_extra) = (self.lb_per_cell, self.diag_extra);
         let four = diag_extra >= 1.0;
@@ -74,7 +83,7 @@ impl LinkOracle<'_> {
             let (dr, dc) = (vr.unsigned_abs() as f64, vc.unsigned_abs() as f64);
             let length = lb_cell * (dr.max(dc) + diag_extra * dr.min(dc));
             if vr == 0 && vc == 0 {
-                return length;
+                return (length, 0.0);
             }
             let (ur, uc) = Dir::from_index(d).delta();
             let dot = (i64::from(ur) * vr + i64::from(uc) * vc) as f64;
@@ -94,7 +103,7 @@ impl LinkOracle<'_> {
             if four {
                 steps = steps.div_ceil(2) * 2;
             }
-            length + turns.0[steps]
+            (length, turns.0[steps])
         }
     }
 
@@ -113,12 +122,20 @@ impl LinkOracle<'_> {
     /// Runs A* from the state after the first step `f` out of `a`; calls
     /// `on_target(last, g)` for each heading in which `b` is first reached,
     /// and stops once every open state costs more than `bound(found)`.
+    ///
+    /// With `arrivals` (per last heading: the cost at which an arrival in
+    /// that heading would be dominated by a variant already known), each
+    /// arrival found lowers them (`g` plus the turn to each heading), and a
+    /// state is dropped when, for every last heading, its estimate — with
+    /// at least the turn from its heading to that one — reaches that
+    /// heading's limit: it could only lead to dominated variants.
     pub(super) fn search<F>(
         &mut self,
         a: CellId,
         b: CellId,
         f: Dir,
         initial_bound: f64,
+        arrivals: Option<[f64; 8]>,
         mut on_target: F,
     ) -> Option<()>
     where
@@ -134,7 +151,14 @@ impl LinkOracle<'_> {
         self.scratch.heap.push(Reverse((fbits(g0 + h0), s0)));
         let mut bound = initial_bound;
         let mut found = [false; 8];
-        let h = self.state_heuristic(b);
+        let parts = self.heuristic_parts(b);
+        let turns = self.turns;
+        let mut limit = arrivals.unwrap_or([f64::INFINITY; 8]);
+        let useless = |limit: &[f64; 8], g: f64, rc: (u32, u32), d: Dir| {
+            let (length, turning) = parts(rc, d.index());
+            (0..8)
+                .all(|l| g + length + turning.max(turns.between(d, Dir::from_index(l))) >= limit[l])
+        };
         while let Some(Reverse((fb, s))) = self.scratch.heap.pop() {
             if self.scratch.is_closed(s) {
                 continue;
@@ -152,6 +176,12 @@ impl LinkOracle<'_> {
                 if found.iter().all(|&x| x) {
                     break;
                 }
+                if arrivals.is_some() {
+                    for (l, x) in limit.iter_mut().enumerate() {
+                        *x = x.min(g + turns.between(d, Dir::from_index(l)));
+                    }
+                    bound = bound.min(limit.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+                }
             }
             let moves = self.moves[cell as usize];
             for k in 0..8usize {
@@ -161,8 +191,10 @@ impl LinkOracle<'_> {
                 let nd = Dir::from_index(k);
                 let nc = (i64::from(cell) + self.offsets[k]) as CellId;
                 let ng = g + self.step_cost[k] + self.turns.between(d, nd);
-                let nf = ng + h(self.rc[nc as usize], k);
-                if nf > bound {
+                let rc = self.rc[nc as usize];
+                let (length, turning) = parts(rc, k);
+                let nf = ng + length + turning;
+                if nf > bound || (arrivals.is_some() && useless(&limit, ng, rc, nd)) {
                     continue;
                 }
                 let ns = nc * 8 + k as u32;
@@ -242,8 +274,18 @@ impl LinkOracle<'_> {
                 .iter()
                 .map(|w| w.cost + turns.between(f, w.first) + turns.max())
                 .fold(f64::INFINITY, f64::min);
+            let arrivals: [f64; 8] = std::array::from_fn(|l| {
+                found
+                    .iter()
+                    .map(|w| {
+                        w.cost
+                            + turns.between(f, w.first)
+                            + turns.between(w.last, Dir::from_index(l))
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            });
             let mut local: Vec<Variant> = Vec::new();
-            self.search(a, b, f, start_bound, |last, g| {
+            self.search(a, b, f, start_bound, Some(arrivals), |last, g| {
                 local.push(Variant { first: f, last, cost: g });
                 // A variant of this same first heading dominates everything
                 // dearer than it by more than the largest end turn.
