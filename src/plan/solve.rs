@@ -87,14 +87,14 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanErr
         }
         Algo::Exact => (exact(problem, &mut oracle)?, None),
         Algo::Lkhd => {
-            let init = construct(problem, &mut oracle)?;
+            let init = construct(problem, &mut oracle, opts.lkhd.lane_start)?;
             let (t, s) = improve(problem, &mut oracle, init, &opts.lkhd, started);
             (t, Some(s))
         }
         Algo::Lkh => {
             let blind = problem.with_model(problem.model.distance_only());
             let mut blind_oracle = LinkOracle::new(blind.grid, &blind.passable, &blind.model);
-            let init = construct(&blind, &mut blind_oracle)?;
+            let init = construct(&blind, &mut blind_oracle, opts.lkhd.lane_start)?;
             let (t, s) = improve(&blind, &mut blind_oracle, init, &opts.lkhd, started);
             let charged = Tour::from_order(problem, &mut oracle, t.cells().to_vec())
                 .ok_or(PlanError::NoTour)?;
@@ -128,7 +128,7 @@ pub fn solve_from(
         };
     let init = match fits.then(|| Tour::from_order(problem, &mut oracle, order)).flatten() {
         Some(t) => t,
-        None => construct(problem, &mut oracle)?,
+        None => construct(problem, &mut oracle, opts.lkhd.lane_start)?,
     };
     let (tour, search) = improve(problem, &mut oracle, init, &opts.lkhd, started);
     let runtime = started.elapsed();
@@ -150,13 +150,18 @@ const TURN_DOMINATED_MOVES: f64 = 2.0;
 /// paper's ratio the look-ahead ends better even where the lanes start
 /// cheaper (area4: 175.5 vs 185.0 kJ; campus 4,911 vs 4,938 kJ), so it alone
 /// is used there.
-fn construct(problem: &Problem, oracle: &mut LinkOracle) -> Result<Tour, PlanError> {
+fn construct(
+    problem: &Problem,
+    oracle: &mut LinkOracle,
+    lane_start: bool,
+) -> Result<Tour, PlanError> {
     let greedy = dls(problem, oracle, 2, None);
     let step = problem.model.distance_kj(problem.grid.cell_m());
     let turn = problem.model.turn_kj(90.0);
     let four = problem.grid.neighbourhood() == crate::area::Neighbourhood::Four;
-    let lanes =
-        (four || turn >= TURN_DOMINATED_MOVES * step).then(|| lanes(problem, oracle)).flatten();
+    let lanes = (lane_start && (four || turn >= TURN_DOMINATED_MOVES * step))
+        .then(|| lanes(problem, oracle))
+        .flatten();
     match (greedy, lanes) {
         (Some(g), Some(l)) => Ok(if l.total() < g.total() { l } else { g }),
         (g, l) => g.or(l).ok_or(PlanError::NoTour),

@@ -54,6 +54,9 @@ pub struct LkhdOptions {
     /// Keep a kicked tour that is exactly as good as the best: lets the
     /// search drift across the many equal-energy tours of grid coverage.
     pub accept_equal: bool,
+    /// Also build the lane start where it fits (see `solve`'s `construct`)
+    /// and begin from the cheaper of it and the look-ahead start.
+    pub lane_start: bool,
 }
 
 impl Default for LkhdOptions {
@@ -66,6 +69,7 @@ impl Default for LkhdOptions {
             radius: DEFAULT_RADIUS,
             or_opt_max: 8,
             accept_equal: true,
+            lane_start: true,
         }
     }
 }
