@@ -158,6 +158,40 @@ async fn camera_missions_from_a_kml_area_upload_to_sitl_and_the_simulator_alike(
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A parameter's value as the vehicle behind `link` reports it (PARAM_REQUEST_READ).
+async fn param_value(link: &Link, name: &str) -> Option<f32> {
+    use eecpp::mav::dialect::{self as apm, MavMessage};
+    let mut id = [0u8; 16];
+    for (d, c) in id.iter_mut().zip(name.bytes()) {
+        *d = c;
+    }
+    let mut rx = link.subscribe();
+    let read = MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
+        target_system: 1,
+        target_component: 1,
+        param_id: id.into(),
+        param_index: -1,
+    });
+    for _ in 0..5 {
+        link.send(&read).await.expect("PARAM_REQUEST_READ sent");
+        let answer = tokio::time::timeout(Duration::from_secs(2), async {
+            loop {
+                if let Ok(inc) = rx.recv().await
+                    && let MavMessage::PARAM_VALUE(p) = inc.msg
+                    && p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name
+                {
+                    return p.param_value;
+                }
+            }
+        })
+        .await;
+        if let Ok(v) = answer {
+            return Some(v);
+        }
+    }
+    None
+}
+
 /// Sets a parameter on the vehicle behind `link` and waits for its echo.
 async fn set_param(link: &Link, name: &str, value: f32) {
     use eecpp::mav::dialect::{self as apm, MavMessage};
@@ -198,11 +232,24 @@ async fn a_survey_with_distance_triggers_takes_the_photos_planned_on_sitl() {
     use eecpp::mav::dialect::MavMessage;
     let mut sitl = Sitl::start(10);
     // A servo-triggered camera (CAM1_TYPE 1); ArduPilot creates it at boot.
-    let link = Link::start(LinkConfig::new(sitl.address(0))).unwrap();
-    assert!(link.wait_up(Duration::from_secs(30)).await.is_some(), "{}", sitl.log_tail());
-    set_param(&link, "CAM1_TYPE", 1.0).await;
-    link.shutdown();
-    sitl.restart();
+    // The restart is a hard kill: a value not yet written to SITL's storage
+    // is lost (seen once on a loaded machine: no camera, 0 images), so the
+    // value is read back after the reboot and set again if it is missing.
+    let mut camera = None;
+    for _ in 0..3 {
+        let link = Link::start(LinkConfig::new(sitl.address(0))).unwrap();
+        assert!(link.wait_up(Duration::from_secs(30)).await.is_some(), "{}", sitl.log_tail());
+        camera = param_value(&link, "CAM1_TYPE").await;
+        if camera == Some(1.0) {
+            link.shutdown();
+            break;
+        }
+        set_param(&link, "CAM1_TYPE", 1.0).await;
+        tokio::time::sleep(Duration::from_secs(2)).await;
+        link.shutdown();
+        sitl.restart();
+    }
+    assert_eq!(camera, Some(1.0), "CAM1_TYPE did not survive a reboot in 3 tries");
     let dir = std::env::temp_dir().join(format!("eecpp-sitl-photos-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let kml = field_kml(&dir);

@@ -3,7 +3,8 @@
 //! scored moves by distance and only checked energy on acceptance).
 //!
 //! Moves: 2-opt, Or-opt (segments of 1 to `or_opt_max` cells, 8 by
-//! default, both orientations) and a
+//! default, and the whole straight run through a cell when it is longer;
+//! both orientations) and a
 //! sequential 3-opt (segment exchange with and without reversals), all tried
 //! against candidate lists with don't-look bits, all evaluated in O(1) by
 //! [`Tour::evaluate`]. Between descents a seeded, local double-bridge kick

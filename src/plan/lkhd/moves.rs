@@ -122,7 +122,54 @@ impl Search<'_, '_, '_, '_> {
                 self.or_opt_segment(s, e, &mut best);
             }
         }
+        // A whole straight run through `a` longer than that: where turns
+        // dominate, a lane has to move as one piece.
+        for (s, e) in self.straight_runs_at(i) {
+            if e + 1 - s > self.or_opt_max && s >= 1 && e < n {
+                self.or_opt_segment(s, e, &mut best);
+            }
+        }
         best
+    }
+
+    /// Whether link `k` is a single step in heading `h`.
+    fn steps_along(&self, k: usize, h: crate::area::Dir) -> bool {
+        k < self.tour.link_count()
+            && self
+                .oracle
+                .direct(self.tour.cell(k), self.tour.link_target(k))
+                .is_some_and(|v| v.first == h)
+    }
+
+    /// The maximal runs of single steps in one heading through position
+    /// `i`: along the link out of `i` and along the link into it (positions
+    /// `s..=e`, the last run cell before the terminal at most).
+    fn straight_runs_at(&self, i: usize) -> SmallVec<[(usize, usize); 2]> {
+        let n = self.tour.len();
+        let mut runs = SmallVec::new();
+        for k in [Some(i), i.checked_sub(1)].into_iter().flatten() {
+            if k >= self.tour.link_count() {
+                continue;
+            }
+            let Some(h) =
+                self.oracle.direct(self.tour.cell(k), self.tour.link_target(k)).map(|v| v.first)
+            else {
+                continue;
+            };
+            let mut s = k;
+            while s >= 1 && self.steps_along(s - 1, h) {
+                s -= 1;
+            }
+            let mut e = k + 1;
+            while e < n && self.steps_along(e, h) {
+                e += 1;
+            }
+            let run = (s, e.min(n - 1));
+            if !runs.contains(&run) {
+                runs.push(run);
+            }
+        }
+        runs
     }
 
     /// Tries moving the segment at positions `s..=e` next to the candidates
