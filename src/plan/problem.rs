@@ -6,6 +6,10 @@ use crate::area::{CellId, Dir, Grid};
 use crate::energy::EnergyModel;
 use std::collections::VecDeque;
 
+/// A 90° turn worth at least this many cell lengths of flight makes a
+/// problem turn-dominated (the paper's ratio is 1.34).
+pub const TURN_DOMINATED_MOVES: f64 = 2.0;
+
 /// One drone's coverage problem (the paper's MEPP, generalised to open paths
 /// for onboard replanning).
 ///
@@ -26,6 +30,13 @@ pub struct Problem<'g> {
 }
 
 impl<'g> Problem<'g> {
+    /// Whether a 90° turn costs at least [`TURN_DOMINATED_MOVES`] cell
+    /// lengths of flight: the regime where lanes and larger budgets pay.
+    pub fn turn_dominated(&self) -> bool {
+        self.model.turn_kj(90.0)
+            >= TURN_DOMINATED_MOVES * self.model.distance_kj(self.grid.cell_m())
+    }
+
     /// The paper's single-drone problem: visit every free cell from `start` and return.
     pub fn closed_tour(
         grid: &'g Grid,

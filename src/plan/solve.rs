@@ -136,10 +136,6 @@ pub fn solve_from(
     finish(problem, &mut oracle, tour, Algo::Lkhd, runtime, time_to_best, Some(search))
 }
 
-/// A 90° turn worth at least this many cell lengths of flight makes a
-/// problem turn-dominated: the lane start is tried there.
-const TURN_DOMINATED_MOVES: f64 = 2.0;
-
 /// LKH-D's starting tour. The greedy two-step look-ahead (DLS at depth 2)
 /// moves to neighbours almost always, so it starts with few long links;
 /// starting from the raster instead costs more time and ends higher
@@ -156,10 +152,8 @@ fn construct(
     lane_start: bool,
 ) -> Result<Tour, PlanError> {
     let greedy = dls(problem, oracle, 2, None);
-    let step = problem.model.distance_kj(problem.grid.cell_m());
-    let turn = problem.model.turn_kj(90.0);
     let four = problem.grid.neighbourhood() == crate::area::Neighbourhood::Four;
-    let lanes = (lane_start && (four || turn >= TURN_DOMINATED_MOVES * step))
+    let lanes = (lane_start && (four || problem.turn_dominated()))
         .then(|| lanes(problem, oracle))
         .flatten();
     match (greedy, lanes) {

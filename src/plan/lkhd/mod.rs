@@ -84,6 +84,19 @@ pub fn default_kicks(n: usize) -> usize {
     (6 * n).clamp(300, 8_000)
 }
 
+/// At least this many kicks by default where turns dominate
+/// ([`Problem::turn_dominated`]): small maps there keep improving long after
+/// 6 kicks per cell and cost little (12×12 maps at 50 cells of flight per
+/// 90°: 0.1 → 0.35 s; seed 3 1,359.6 → 1,306.0 kJ; a 20×20 one 2,453.7 →
+/// 2,227.9 kJ in 0.46 s).
+pub const TURN_DOMINATED_MIN_KICKS: usize = 3_000;
+
+/// The default kick budget for this problem's tour of `n` cells.
+fn default_kicks_for(problem: &Problem, n: usize) -> usize {
+    let k = default_kicks(n);
+    if problem.turn_dominated() { k.max(TURN_DOMINATED_MIN_KICKS) } else { k }
+}
+
 /// What the search did.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct SearchStats {
@@ -283,7 +296,7 @@ pub fn improve(
     let mut best = s.tour.clone();
     s.dirty = None;
     s.stats.time_to_best = started.elapsed();
-    let kicks = opts.kicks.unwrap_or_else(|| default_kicks(s.tour.len()));
+    let kicks = opts.kicks.unwrap_or_else(|| default_kicks_for(s.problem, s.tour.len()));
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     for _ in 0..kicks {
         if opts.time_limit.is_some_and(|t| started.elapsed() >= t) {
