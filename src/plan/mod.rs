@@ -30,7 +30,7 @@ pub use candidates::Candidates;
 pub use exact::MAX_EXACT_CELLS;
 pub use links::{LinkOracle, LinkRef, OracleStats, TurnCosts, Variant, Variants, dominates};
 pub use lkhd::{LkhdOptions, SearchStats, default_kicks, improve};
-pub use problem::Problem;
+pub use problem::{Problem, TURN_DOMINATED_MOVES};
 pub use reconnect::{Evaluation, Seg, Segs};
 pub use solve::{Algo, Solution, SolveOptions, solve, solve_from};
 pub use tour::Tour;
