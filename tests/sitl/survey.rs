@@ -158,22 +158,27 @@ async fn camera_missions_from_a_kml_area_upload_to_sitl_and_the_simulator_alike(
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A parameter's value as the vehicle behind `link` reports it (PARAM_REQUEST_READ).
-async fn param_value(link: &Link, name: &str) -> Option<f32> {
-    use eecpp::mav::dialect::{self as apm, MavMessage};
+/// A parameter name as MAVLink's 16-byte id.
+fn param_id(name: &str) -> [u8; 16] {
     let mut id = [0u8; 16];
     for (d, c) in id.iter_mut().zip(name.bytes()) {
         *d = c;
     }
+    id
+}
+
+/// Sends `request` up to 5 times, 2 s apart, until the vehicle answers with
+/// a PARAM_VALUE for `name` that `accept` takes; that value, or `None`.
+async fn param_exchange(
+    link: &Link,
+    request: &eecpp::mav::dialect::MavMessage,
+    name: &str,
+    accept: impl Fn(f32) -> bool,
+) -> Option<f32> {
+    use eecpp::mav::dialect::MavMessage;
     let mut rx = link.subscribe();
-    let read = MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
-        target_system: 1,
-        target_component: 1,
-        param_id: id.into(),
-        param_index: -1,
-    });
     for _ in 0..5 {
-        link.send(&read).await.expect("PARAM_REQUEST_READ sent");
+        link.send(request).await.expect("parameter request sent");
         let answer = tokio::time::timeout(Duration::from_secs(2), async {
             loop {
                 if let Ok(inc) = rx.recv().await
@@ -185,46 +190,40 @@ async fn param_value(link: &Link, name: &str) -> Option<f32> {
             }
         })
         .await;
-        if let Ok(v) = answer {
+        if let Ok(v) = answer
+            && accept(v)
+        {
             return Some(v);
         }
     }
     None
 }
 
+/// A parameter's value as the vehicle behind `link` reports it (PARAM_REQUEST_READ).
+async fn param_value(link: &Link, name: &str) -> Option<f32> {
+    use eecpp::mav::dialect::{self as apm, MavMessage};
+    let read = MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
+        target_system: 1,
+        target_component: 1,
+        param_id: param_id(name).into(),
+        param_index: -1,
+    });
+    param_exchange(link, &read, name, |_| true).await
+}
+
 /// Sets a parameter on the vehicle behind `link` and waits for its echo.
 async fn set_param(link: &Link, name: &str, value: f32) {
     use eecpp::mav::dialect::{self as apm, MavMessage};
-    let mut id = [0u8; 16];
-    for (d, c) in id.iter_mut().zip(name.bytes()) {
-        *d = c;
-    }
-    let mut rx = link.subscribe();
     let set = MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
         target_system: 1,
         target_component: 1,
-        param_id: id.into(),
+        param_id: param_id(name).into(),
         param_value: value,
         param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
     });
-    for _ in 0..5 {
-        link.send(&set).await.expect("PARAM_SET sent");
-        let echo = tokio::time::timeout(Duration::from_secs(2), async {
-            loop {
-                if let Ok(inc) = rx.recv().await
-                    && let MavMessage::PARAM_VALUE(p) = inc.msg
-                    && p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name
-                {
-                    return p.param_value;
-                }
-            }
-        })
-        .await;
-        if echo == Ok(value) {
-            return;
-        }
+    if param_exchange(link, &set, name, |v| v == value).await.is_none() {
+        panic!("{name} was not set to {value}");
     }
-    panic!("{name} was not set to {value}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
