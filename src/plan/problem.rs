@@ -2,9 +2,11 @@
 //! and which cells it may fly over on the way.
 
 use super::PlanError;
+use super::links::SourceLinks;
 use crate::area::{CellId, Dir, Grid};
 use crate::energy::EnergyModel;
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 /// A 90° turn worth at least this many cell lengths of flight makes a
 /// problem turn-dominated (the paper's ratio is 1.34).
@@ -27,6 +29,9 @@ pub struct Problem<'g> {
     /// Cells to visit other than `start` and `terminal`, in a fixed order.
     pub targets: Vec<CellId>,
     pub model: EnergyModel,
+    /// Links out of `start` computed beforehand on these passable cells and
+    /// this model (a fleet shares one per launch cell); ignored otherwise.
+    pub start_links: Option<Arc<SourceLinks>>,
 }
 
 impl<'g> Problem<'g> {
@@ -77,6 +82,7 @@ impl<'g> Problem<'g> {
             initial_heading: None,
             targets,
             model,
+            start_links: None,
         };
         p.check()?;
         Ok(p)
@@ -93,7 +99,16 @@ impl<'g> Problem<'g> {
         model: EnergyModel,
     ) -> Result<Self, PlanError> {
         let targets = targets.into_iter().filter(|&c| c != start && c != terminal).collect();
-        let p = Problem { grid, passable, start, terminal, initial_heading, targets, model };
+        let p = Problem {
+            grid,
+            passable,
+            start,
+            terminal,
+            initial_heading,
+            targets,
+            model,
+            start_links: None,
+        };
         p.check()?;
         Ok(p)
     }

@@ -78,7 +78,7 @@ pub struct Solution {
 /// Plans one drone's coverage and validates the result.
 pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanError> {
     let started = Instant::now();
-    let mut oracle = LinkOracle::new(problem.grid, &problem.passable, &problem.model);
+    let mut oracle = problem_oracle(problem);
     let (tour, search) = match opts.algo {
         Algo::Raster => (raster(problem, &mut oracle).ok_or(PlanError::NoTour)?, None),
         Algo::Dls => {
@@ -117,7 +117,7 @@ pub fn solve_from(
     order: Vec<CellId>,
 ) -> Result<Solution, PlanError> {
     let started = Instant::now();
-    let mut oracle = LinkOracle::new(problem.grid, &problem.passable, &problem.model);
+    let mut oracle = problem_oracle(problem);
     let fits =
         order.first() == Some(&problem.start) && order.len() == problem.targets.len() + 1 && {
             let mut want: Vec<CellId> = problem.targets.clone();
@@ -134,6 +134,18 @@ pub fn solve_from(
     let runtime = started.elapsed();
     let time_to_best = search.time_to_best;
     finish(problem, &mut oracle, tour, Algo::Lkhd, runtime, time_to_best, Some(search))
+}
+
+/// A link oracle for the problem, reading links out of the start off the
+/// problem's table when it has one.
+fn problem_oracle<'p>(problem: &'p Problem) -> LinkOracle<'p> {
+    let mut oracle = LinkOracle::new(problem.grid, &problem.passable, &problem.model);
+    if let Some(t) = &problem.start_links
+        && t.source() == problem.start
+    {
+        oracle.use_source_links(t.clone());
+    }
+    oracle
 }
 
 /// LKH-D's starting tour. The greedy two-step look-ahead (DLS at depth 2)

@@ -14,12 +14,10 @@
 //! greedily on distance only, regions not necessarily contiguous — kept for
 //! comparison.
 
-use super::{PlanError, Problem, Solution, SolveOptions, solve, solve_from};
+use super::{PlanError, Solution, SolveOptions};
 use crate::area::{CellId, Dir, Grid};
 use crate::energy::EnergyModel;
 use serde::Serialize;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 mod growth;
@@ -27,12 +25,14 @@ mod launch_points;
 mod regions;
 mod seeds;
 mod strips;
+mod tours;
 mod transfers;
 
 use growth::{Grown, grow, grow_from};
 pub use launch_points::{edge_homes, random_homes, spread_homes};
 use regions::{check_homes, min_max_distance};
 use seeds::spread_seeds;
+use tours::TourSolver;
 use transfers::Balancer;
 
 /// How cells are divided among drones.
@@ -145,8 +145,8 @@ pub fn plan_fleet(
         Split::Grow => grow(grid, homes, &model).owner,
     };
     let regions = regions_of(&owner, k);
-    let solutions =
-        solve_all(grid, &jobs(homes, &regions), model, &opts.tours, opts.threads, None)?;
+    let tours = TourSolver::new(grid, homes, model, opts.threads);
+    let solutions = tours.solve_all(&jobs(homes, &regions), &opts.tours, None)?;
     Ok(fleet_plan(homes, regions, solutions, opts.split, started, (0, 0)))
 }
 
@@ -172,6 +172,7 @@ fn balanced(
     if let Some(seeds) = spread_seeds(grid, homes, &model) {
         firsts.push(grow_from(grid, homes, &model, &seeds, rate));
     }
+    let tours = TourSolver::new(grid, homes, model, opts.threads);
     let mut best: Option<(Balancer, Vec<Solution>)> = None;
     // Rounds tried by all candidates so far: the progress shown only moves on.
     let mut spent = 0;
@@ -179,12 +180,11 @@ fn balanced(
         if grid.free_cells().iter().any(|&c| first.owner[c as usize] == NONE) {
             continue; // a seed could not reach part of the area
         }
-        let settled = settle(grid, homes, model, first, &greedy, opts)?;
+        let settled = settle(grid, homes, model, &tours, first, &greedy, opts)?;
         let mut b = Balancer {
             grid,
             homes,
-            model,
-            threads: opts.threads,
+            tours: &tours,
             max_chain: opts.max_chain.max(1),
             owner: settled.owner,
             regions: settled.regions,
@@ -207,16 +207,14 @@ fn balanced(
     let solutions = if opts.tours.algo == super::Algo::Lkhd {
         let mut short = opts.tours.clone();
         short.lkhd.kicks = Some(SHORT_KICKS);
-        let mut sols =
-            solve_all(grid, &jobs(homes, &b.regions), model, &short, opts.threads, None)?;
+        let mut sols = tours.solve_all(&jobs(homes, &b.regions), &short, None)?;
         let budget = b.rounds + opts.polish_rounds;
         b.rounds_with(&mut sols, &short, budget, progress)?;
         let orders: Vec<Vec<CellId>> = sols.into_iter().map(|s| s.order).collect();
-        solve_all(grid, &jobs(homes, &b.regions), model, &opts.tours, opts.threads, Some(&orders))?
+        tours.solve_all(&jobs(homes, &b.regions), &opts.tours, Some(&orders))?
     } else {
         // Other tour algorithms: transfers judged on their own tours.
-        let mut sols =
-            solve_all(grid, &jobs(homes, &b.regions), model, &opts.tours, opts.threads, None)?;
+        let mut sols = tours.solve_all(&jobs(homes, &b.regions), &opts.tours, None)?;
         let budget = b.rounds + opts.polish_rounds;
         b.rounds_with(&mut sols, &opts.tours, budget, progress)?;
         sols
@@ -268,13 +266,14 @@ fn settle(
     grid: &Grid,
     homes: &[CellId],
     model: EnergyModel,
+    tours: &TourSolver,
     first: Grown,
     greedy: &SolveOptions,
     opts: &FleetOptions,
 ) -> Result<Settled, PlanError> {
     let k = homes.len();
     let regions = regions_of(&first.owner, k);
-    let sols = solve_all(grid, &jobs(homes, &regions), model, greedy, opts.threads, None)?;
+    let sols = tours.solve_all(&jobs(homes, &regions), greedy, None)?;
     let mut best = Settled { owner: first.owner, regions, sols };
     let mut rate = vec![growth::cell_energy(grid, &model); k];
     let (mut last_regions, mut last_sols) = (best.regions.clone(), best.sols.clone());
@@ -282,7 +281,7 @@ fn settle(
         rate = corrected_rates(&rate, &last_regions, &last_sols, &first.transit);
         let owner = grow_from(grid, homes, &model, &first.seeds, rate.clone()).owner;
         let regions = regions_of(&owner, k);
-        let sols = solve_all(grid, &jobs(homes, &regions), model, greedy, opts.threads, None)?;
+        let sols = tours.solve_all(&jobs(homes, &regions), greedy, None)?;
         if max_energy(&sols) < max_energy(&best.sols) {
             best = Settled { owner, regions: regions.clone(), sols: sols.clone() };
         }
@@ -326,49 +325,6 @@ fn corrected_rates(
 
 /// Kicks of the short LKH-D runs the last transfers are judged on.
 const SHORT_KICKS: usize = 30;
-
-/// Solves every (home, region) job, on up to `threads` threads, LKH-D
-/// starting from `orders[i]` where given. The results are the same whatever
-/// the thread count: each job is seeded on its own.
-fn solve_all(
-    grid: &Grid,
-    jobs: &[(CellId, Vec<CellId>)],
-    model: EnergyModel,
-    opts: &SolveOptions,
-    threads: usize,
-    orders: Option<&[Vec<CellId>]>,
-) -> Result<Vec<Solution>, PlanError> {
-    let results: Mutex<Vec<Option<Result<Solution, PlanError>>>> =
-        Mutex::new((0..jobs.len()).map(|_| None).collect());
-    let next = AtomicUsize::new(0);
-    let work = || loop {
-        let i = next.fetch_add(1, Ordering::Relaxed);
-        let Some((home, region)) = jobs.get(i) else { break };
-        let r = Problem::region_tour(grid, region, *home, model).and_then(|p| match orders {
-            Some(o) => solve_from(&p, opts, o[i].clone()),
-            None => solve(&p, opts),
-        });
-        if let Ok(mut slots) = results.lock() {
-            slots[i] = Some(r);
-        }
-    };
-    let workers = threads.clamp(1, jobs.len().max(1));
-    if workers == 1 {
-        work();
-    } else {
-        std::thread::scope(|s| {
-            for _ in 0..workers {
-                s.spawn(work);
-            }
-        });
-    }
-    let slots =
-        results.into_inner().map_err(|_| PlanError::Fleet("a planning thread failed".into()))?;
-    slots
-        .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(PlanError::Fleet("a tour was not planned".into()))))
-        .collect()
-}
 
 /// The four orthogonal neighbours of a cell that are free.
 fn free_neighbours(grid: &Grid, c: CellId) -> impl Iterator<Item = CellId> + '_ {

@@ -4,10 +4,10 @@
 //! one further away (each link hands a strip to the next), and a move is kept
 //! when the dearest tour among the regions it touched is cheaper than before.
 
+use super::Progress;
 use super::strips::{bordering, moved, peel};
-use super::{Progress, solve_all};
+use super::tours::TourSolver;
 use crate::area::{CellId, Grid};
-use crate::energy::EnergyModel;
 use crate::plan::{PlanError, Solution, SolveOptions};
 use std::collections::VecDeque;
 
@@ -15,8 +15,7 @@ use std::collections::VecDeque;
 pub(super) struct Balancer<'a> {
     pub grid: &'a Grid,
     pub homes: &'a [CellId],
-    pub model: EnergyModel,
-    pub threads: usize,
+    pub tours: &'a TourSolver<'a>,
     pub max_chain: usize,
     pub owner: Vec<u32>,
     pub regions: Vec<Vec<CellId>>,
@@ -136,7 +135,7 @@ impl Balancer<'_> {
                 .zip(&regions)
                 .map(|(&r, cells)| (self.homes[r], cells.clone()))
                 .collect();
-            let new = solve_all(self.grid, &jobs, self.model, opts, self.threads, None)?;
+            let new = self.tours.solve_all(&jobs, opts, None)?;
             let worst = new.iter().map(|s| s.stats.energy_kj).fold(0.0, f64::max);
             if worst < energy[m] - 1e-6 {
                 self.owner = owner;

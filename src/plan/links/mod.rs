@@ -12,7 +12,10 @@
 
 mod scratch;
 mod search;
+mod source;
 mod variant;
+
+pub use source::SourceLinks;
 
 pub use variant::{LinkRef, MAX_VARIANTS, TurnCosts, Variant, Variants, dominates};
 
@@ -54,6 +57,8 @@ pub struct LinkOracle<'a> {
     cache: FxHashMap<u64, Entry>,
     arena: Vec<Variant>,
     scratch: Scratch,
+    /// Links out of one cell, computed beforehand (see [`SourceLinks`]).
+    source: Option<std::sync::Arc<SourceLinks>>,
     pub stats: OracleStats,
 }
 
@@ -126,6 +131,7 @@ impl<'a> LinkOracle<'a> {
             cache: FxHashMap::default(),
             arena: Vec::new(),
             scratch: Scratch::new(grid.len() * 8),
+            source: None,
             stats: OracleStats::default(),
         }
     }
@@ -254,6 +260,13 @@ impl<'a> LinkOracle<'a> {
             }
             Some(&Entry::Cheapest(c)) => c,
             Some(&Entry::AtLeast(x)) if x >= budget => return None,
+            _ if self.in_source_table(lo, hi) => {
+                let (at, len) = self.store(k, lo, hi);
+                if len == 0 {
+                    return None;
+                }
+                self.arena[at as usize].cost
+            }
             _ => match self.cheapest_search(lo, hi, budget) {
                 Some(c) => {
                     self.cache.insert(k, Entry::Cheapest(c));
@@ -306,6 +319,9 @@ impl<'a> LinkOracle<'a> {
     fn compute(&mut self, a: CellId, b: CellId) -> Variants {
         self.stats.links += 1;
         if let Some(v) = self.open_ground(a, b) {
+            return v;
+        }
+        if let Some(v) = self.read_source_table(a, b) {
             return v;
         }
         self.search_variants(a, b)

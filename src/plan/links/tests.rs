@@ -210,3 +210,72 @@ fn turn_aware_search_finds_what_plain_dijkstra_finds() {
         }
     }
 }
+
+#[test]
+fn source_table_gives_the_searched_variants() {
+    // Every link into and out of two sources, on walls that force detours,
+    // at three turn costs: read off the table, the same headings and costs
+    // as the per-link search.
+    let text = "........\n.####.#.\n.#....#.\n.#.##.#.\n...#....\n";
+    for nb in [Neighbourhood::Four, Neighbourhood::Eight] {
+        let g = parse_ascii("t", text, 10.0, nb).unwrap().grid;
+        let mask = g.free_mask().to_vec();
+        for moves in [1.34, 5.0, 50.0] {
+            let model = EnergyModel::new(0.1164, moves * 1.164 / 90.0).unwrap();
+            for source in [0, 21] {
+                let table =
+                    std::sync::Arc::new(LinkOracle::new(&g, &mask, &model).source_links(source));
+                let mut read = LinkOracle::new(&g, &mask, &model);
+                assert!(read.use_source_links(table.clone()));
+                let mut first_ask = LinkOracle::new(&g, &mask, &model);
+                assert!(first_ask.use_source_links(table.clone()));
+                let mut searched = LinkOracle::new(&g, &mask, &model);
+                let mut compared = 0;
+                for other in g.free_cells() {
+                    let (a, b) = (source.min(other), source.max(other));
+                    if a == b || read.direct(a, b).is_some() || read.open_ground(a, b).is_some() {
+                        continue;
+                    }
+                    compared += 1;
+                    let key = |v: &Variant| (v.first, v.last);
+                    let mut got: Vec<_> = read.variants(a, b).iter().copied().collect();
+                    let mut want: Vec<_> = searched.search_variants(a, b).iter().copied().collect();
+                    got.sort_by_key(key);
+                    want.sort_by_key(key);
+                    assert_eq!(
+                        got.len(),
+                        want.len(),
+                        "{nb:?} {moves} {a}->{b}: {got:?} vs {want:?}"
+                    );
+                    for (x, y) in got.iter().zip(&want) {
+                        assert_eq!(key(x), key(y), "{nb:?} {moves} {a}->{b}");
+                        assert!((x.cost - y.cost).abs() < 1e-9, "{nb:?} {moves} {a}->{b}");
+                    }
+                    // A bounded ask, on an oracle that has not stored the link yet.
+                    let cheapest = want.iter().map(|v| v.cost).fold(f64::INFINITY, f64::min);
+                    assert_eq!(first_ask.cheapest_within(b, a, cheapest - 1e-6), None);
+                    let got = first_ask.cheapest_within(a, b, cheapest + 1e-6);
+                    assert!(got.is_some_and(|c| (c - cheapest).abs() < 1e-9), "{a}->{b}: {got:?}");
+                }
+                for o in [&read, &first_ask] {
+                    assert!(o.stats.pops == 0, "the table was not used: {:?}", o.stats);
+                }
+                assert!(compared > 10, "only {compared} links compared");
+            }
+        }
+    }
+}
+
+#[test]
+fn source_table_is_refused_on_other_cells_or_another_model() {
+    let g = grid("......\n.##...\n......\n");
+    let mask = g.free_mask().to_vec();
+    let table =
+        std::sync::Arc::new(LinkOracle::new(&g, &mask, &EnergyModel::PAPER).source_links(0));
+    let mut fewer = mask.clone();
+    fewer[5] = false;
+    assert!(!LinkOracle::new(&g, &fewer, &EnergyModel::PAPER).use_source_links(table.clone()));
+    let blind = EnergyModel::PAPER.distance_only();
+    assert!(!LinkOracle::new(&g, &mask, &blind).use_source_links(table.clone()));
+    assert!(LinkOracle::new(&g, &mask, &EnergyModel::PAPER).use_source_links(table));
+}

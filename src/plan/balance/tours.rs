@@ -1,0 +1,90 @@
+//! Solving a fleet plan's tours: every (launch cell, region) job on a few
+//! threads, with the links out of each launch cell computed once and
+//! shared. A drone whose region lies away from its launch cell flies over
+//! the whole area, and the long links out of the launch cell would
+//! otherwise be searched again in every tour the balancing tries.
+
+use crate::area::{CellId, Grid};
+use crate::energy::EnergyModel;
+use crate::plan::links::{LinkOracle, SourceLinks};
+use crate::plan::{PlanError, Problem, Solution, SolveOptions, solve, solve_from};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// Solves the tours of one fleet plan.
+pub(super) struct TourSolver<'a> {
+    grid: &'a Grid,
+    model: EnergyModel,
+    /// Worker threads (results do not depend on it).
+    threads: usize,
+    /// Per distinct launch cell: its links over the whole area, once asked for.
+    launch_links: Vec<(CellId, OnceLock<Arc<SourceLinks>>)>,
+}
+
+impl<'a> TourSolver<'a> {
+    pub fn new(grid: &'a Grid, homes: &[CellId], model: EnergyModel, threads: usize) -> Self {
+        let mut cells = homes.to_vec();
+        cells.sort_unstable();
+        cells.dedup();
+        let launch_links = cells.into_iter().map(|c| (c, OnceLock::new())).collect();
+        TourSolver { grid, model, threads, launch_links }
+    }
+
+    /// Solves every (home, region) job, on up to `threads` threads, LKH-D
+    /// starting from `orders[i]` where given. The results are the same
+    /// whatever the thread count: each job is seeded on its own.
+    pub fn solve_all(
+        &self,
+        jobs: &[(CellId, Vec<CellId>)],
+        opts: &SolveOptions,
+        orders: Option<&[Vec<CellId>]>,
+    ) -> Result<Vec<Solution>, PlanError> {
+        let results: Mutex<Vec<Option<Result<Solution, PlanError>>>> =
+            Mutex::new((0..jobs.len()).map(|_| None).collect());
+        let next = AtomicUsize::new(0);
+        let work = || loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some((home, region)) = jobs.get(i) else { break };
+            let r = self.problem(region, *home).and_then(|p| match orders {
+                Some(o) => solve_from(&p, opts, o[i].clone()),
+                None => solve(&p, opts),
+            });
+            if let Ok(mut slots) = results.lock() {
+                slots[i] = Some(r);
+            }
+        };
+        let workers = self.threads.clamp(1, jobs.len().max(1));
+        if workers == 1 {
+            work();
+        } else {
+            std::thread::scope(|s| {
+                for _ in 0..workers {
+                    s.spawn(work);
+                }
+            });
+        }
+        let slots = results
+            .into_inner()
+            .map_err(|_| PlanError::Fleet("a planning thread failed".into()))?;
+        slots
+            .into_iter()
+            .map(|r| r.unwrap_or_else(|| Err(PlanError::Fleet("a tour was not planned".into()))))
+            .collect()
+    }
+
+    /// One drone's tour problem; when it flies over the whole area (its
+    /// launch cell is outside its region), with its launch cell's links.
+    fn problem(&self, region: &[CellId], home: CellId) -> Result<Problem<'a>, PlanError> {
+        let mut p = Problem::region_tour(self.grid, region, home, self.model)?;
+        if p.passable.as_slice() == self.grid.free_mask()
+            && let Ok(i) = self.launch_links.binary_search_by_key(&home, |(c, _)| *c)
+        {
+            let table = self.launch_links[i].1.get_or_init(|| {
+                let mask = self.grid.free_mask();
+                Arc::new(LinkOracle::new(self.grid, mask, &self.model).source_links(home))
+            });
+            p.start_links = Some(table.clone());
+        }
+        Ok(p)
+    }
+}
