@@ -10,7 +10,7 @@
 //! a cheaper neighbour, or passes cells along a chain of regions, and a move
 //! is kept when the dearest tour it touched gets cheaper. Judged first on
 //! greedy tours, then on short LKH-D runs that the final tours continue
-//! from. [`Split::MinMaxDistance`] is the reference's split: eq. 11 solved
+//! from, last on full tours. [`Split::MinMaxDistance`] is the reference's split: eq. 11 solved
 //! greedily on distance only, regions not necessarily contiguous — kept for
 //! comparison.
 
@@ -55,6 +55,9 @@ pub struct FleetOptions {
     /// Further transfers tried on short LKH-D runs (with another `--algo`,
     /// on its own tours).
     pub polish_rounds: usize,
+    /// Last transfers, tried on full tours (with LKH-D): the final judge,
+    /// since full runs improve some tours more than others.
+    pub final_rounds: usize,
     /// Times the first split is grown again with each drone's measured
     /// cost per cell, the best kept.
     pub regrowths: usize,
@@ -73,6 +76,7 @@ impl Default for FleetOptions {
             split: Split::Grow,
             max_rounds: 400,
             polish_rounds: 15,
+            final_rounds: 4,
             max_chain: 6,
             regrowths: 2,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()).min(8),
@@ -155,8 +159,11 @@ pub fn plan_fleet(
 /// drone flying to the nearest it can — are each settled by regrowing on
 /// measured costs and balanced by transfers on greedy tours; the one with
 /// the cheaper dearest tour goes on to transfers judged on short LKH-D runs
-/// (which end within a percent or two of full ones), and each tour's search
-/// then runs its full budget from where its short run ended.
+/// (which end within a percent or two of full ones), each tour's search
+/// then runs its full budget from where its short run ended, and a last few
+/// transfers are judged on full tours: full runs gain more on some tours
+/// than on others, so the dearest after them is often not the dearest
+/// before.
 fn balanced(
     grid: &Grid,
     homes: &[CellId],
@@ -211,7 +218,10 @@ fn balanced(
         let budget = b.rounds + opts.polish_rounds;
         b.rounds_with(&mut sols, &short, budget, progress)?;
         let orders: Vec<Vec<CellId>> = sols.into_iter().map(|s| s.order).collect();
-        tours.solve_all(&jobs(homes, &b.regions), &opts.tours, Some(&orders))?
+        let mut sols = tours.solve_all(&jobs(homes, &b.regions), &opts.tours, Some(&orders))?;
+        let budget = b.rounds + opts.final_rounds;
+        b.rounds_with(&mut sols, &opts.tours, budget, progress)?;
+        sols
     } else {
         // Other tour algorithms: transfers judged on their own tours.
         let mut sols = tours.solve_all(&jobs(homes, &b.regions), &opts.tours, None)?;
