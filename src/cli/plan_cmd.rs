@@ -292,9 +292,10 @@ fn plan_area(
     } else {
         let fleet_opts =
             FleetOptions { tours, split: args.split.into(), ..FleetOptions::default() };
-        let fleet = with_progress(fleet_opts.max_rounds + fleet_opts.polish_rounds + fleet_opts.final_rounds, |report| {
-            plan_fleet(&area.grid, homes, model, &fleet_opts, report)
-        })
+        let fleet = with_progress(
+            fleet_opts.max_rounds + fleet_opts.polish_rounds + fleet_opts.final_rounds,
+            |report| plan_fleet(&area.grid, homes, model, &fleet_opts, report),
+        )
         .with_context(|| format!("planning {} for {} drones", area.source, homes.len()))?;
         Outcome {
             runtime: fleet.runtime,

@@ -55,8 +55,9 @@ pub struct FleetOptions {
     /// Further transfers tried on short LKH-D runs (with another `--algo`,
     /// on its own tours).
     pub polish_rounds: usize,
-    /// Last transfers, tried on full tours (with LKH-D): the final judge,
-    /// since full runs improve some tours more than others.
+    /// Last transfers, tried on the full tours (with LKH-D), each touched
+    /// tour re-planned from its full one: the final judge, since full runs
+    /// improve some tours more than others.
     pub final_rounds: usize,
     /// Times the first split is grown again with each drone's measured
     /// cost per cell, the best kept.
@@ -76,7 +77,7 @@ impl Default for FleetOptions {
             split: Split::Grow,
             max_rounds: 400,
             polish_rounds: 15,
-            final_rounds: 4,
+            final_rounds: 12,
             max_chain: 6,
             regrowths: 2,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()).min(8),
@@ -161,9 +162,9 @@ pub fn plan_fleet(
 /// the cheaper dearest tour goes on to transfers judged on short LKH-D runs
 /// (which end within a percent or two of full ones), each tour's search
 /// then runs its full budget from where its short run ended, and a last few
-/// transfers are judged on full tours: full runs gain more on some tours
-/// than on others, so the dearest after them is often not the dearest
-/// before.
+/// transfers are judged on the full tours, re-planning each touched tour
+/// from its full one: full runs gain more on some tours than on others, so
+/// the dearest after them is often not the dearest before.
 fn balanced(
     grid: &Grid,
     homes: &[CellId],
@@ -193,6 +194,7 @@ fn balanced(
             homes,
             tours: &tours,
             max_chain: opts.max_chain.max(1),
+            from_tours: false,
             owner: settled.owner,
             regions: settled.regions,
             rounds: 0,
@@ -220,7 +222,10 @@ fn balanced(
         let orders: Vec<Vec<CellId>> = sols.into_iter().map(|s| s.order).collect();
         let mut sols = tours.solve_all(&jobs(homes, &b.regions), &opts.tours, Some(&orders))?;
         let budget = b.rounds + opts.final_rounds;
-        b.rounds_with(&mut sols, &opts.tours, budget, progress)?;
+        let mut warm = opts.tours.clone();
+        warm.lkhd.kicks = Some(WARM_KICKS);
+        b.from_tours = true;
+        b.rounds_with(&mut sols, &warm, budget, progress)?;
         sols
     } else {
         // Other tour algorithms: transfers judged on their own tours.
@@ -333,8 +338,14 @@ fn corrected_rates(
         .collect()
 }
 
-/// Kicks of the short LKH-D runs the last transfers are judged on.
+/// Kicks of the short LKH-D runs the middle transfers are judged on.
 const SHORT_KICKS: usize = 30;
+
+/// Kicks of the final transfers' runs, each started from the full tour it
+/// changes: on the campus with 20 drones, 12 such transfers end better
+/// balanced and sooner than 4 re-solved from scratch at the full budget
+/// (max/mean 1.025–1.037 against 1.036–1.050).
+const WARM_KICKS: usize = 100;
 
 /// The four orthogonal neighbours of a cell that are free.
 fn free_neighbours(grid: &Grid, c: CellId) -> impl Iterator<Item = CellId> + '_ {

@@ -88,3 +88,74 @@ impl<'a> TourSolver<'a> {
         Ok(p)
     }
 }
+
+/// A visiting order for `region` flown from `home` that follows `old` (a
+/// tour of a region that differs by a few cells): the cells still in the
+/// region keep their order, and each new one goes in right after the
+/// order's cell nearest to it.
+pub(super) fn warm_order(
+    grid: &Grid,
+    old: &[CellId],
+    region: &[CellId],
+    home: CellId,
+) -> Vec<CellId> {
+    let mut wanted = vec![false; grid.len()];
+    for &c in region {
+        wanted[c as usize] = true;
+    }
+    wanted[home as usize] = false;
+    let mut order = vec![home];
+    for &c in old.iter().skip(1) {
+        if std::mem::take(&mut wanted[c as usize]) {
+            order.push(c);
+        }
+    }
+    let at = |c: CellId| {
+        let x = grid.cell(c);
+        (i64::from(x.row), i64::from(x.col))
+    };
+    for &c in region {
+        if !std::mem::take(&mut wanted[c as usize]) {
+            continue;
+        }
+        let (r, q) = at(c);
+        let nearest = (0..order.len())
+            .min_by_key(|&i| {
+                let (r2, q2) = at(order[i]);
+                ((r - r2).abs().max((q - q2).abs()), i)
+            })
+            .unwrap_or(0);
+        order.insert(nearest + 1, c);
+    }
+    order
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::area::{Neighbourhood, parse_ascii};
+
+    #[test]
+    fn warm_order_keeps_the_old_order_and_places_new_cells_by_their_nearest() {
+        let g = parse_ascii("t", "......\n......\n......\n", 10.0, Neighbourhood::Eight)
+            .expect("map parses")
+            .grid;
+        // Row 0 east then row 1 west, from cell 0; the region then loses
+        // cells 2 and 7 and gains row 2's cells 12 and 17.
+        let old: Vec<CellId> = vec![0, 1, 2, 3, 4, 5, 11, 10, 9, 8, 7, 6];
+        let region: Vec<CellId> = vec![0, 1, 3, 4, 5, 6, 8, 9, 10, 11, 12, 17];
+        let order = warm_order(&g, &old, &region, 0);
+        assert_eq!(order[0], 0);
+        let kept: Vec<CellId> = order.iter().copied().filter(|c| old.contains(c)).collect();
+        assert_eq!(kept, vec![0, 1, 3, 4, 5, 11, 10, 9, 8, 6]);
+        let after = |c: CellId| order[order.iter().position(|&x| x == c).expect("placed") - 1];
+        assert_eq!(after(17), 11, "{order:?}");
+        assert_eq!(after(12), 6, "{order:?}");
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, region);
+        // A launch cell outside the region leads the order and is not repeated.
+        let away = warm_order(&g, &[15, 0, 1], &[0, 1, 2], 15);
+        assert_eq!(away, vec![15, 0, 1, 2]);
+    }
+}

@@ -6,7 +6,7 @@
 
 use super::Progress;
 use super::strips::{bordering, moved, peel};
-use super::tours::TourSolver;
+use super::tours::{TourSolver, warm_order};
 use crate::area::{CellId, Grid};
 use crate::plan::{PlanError, Solution, SolveOptions};
 use std::collections::VecDeque;
@@ -17,6 +17,9 @@ pub(super) struct Balancer<'a> {
     pub homes: &'a [CellId],
     pub tours: &'a TourSolver<'a>,
     pub max_chain: usize,
+    /// Re-solve touched regions from their current tours (kept cells in
+    /// order, new ones next to their nearest) instead of from scratch.
+    pub from_tours: bool,
     pub owner: Vec<u32>,
     pub regions: Vec<Vec<CellId>>,
     pub rounds: usize,
@@ -135,7 +138,13 @@ impl Balancer<'_> {
                 .zip(&regions)
                 .map(|(&r, cells)| (self.homes[r], cells.clone()))
                 .collect();
-            let new = self.tours.solve_all(&jobs, opts, None)?;
+            let orders: Option<Vec<Vec<CellId>>> = self.from_tours.then(|| {
+                path.iter()
+                    .zip(&regions)
+                    .map(|(&r, cells)| warm_order(self.grid, &sols[r].order, cells, self.homes[r]))
+                    .collect()
+            });
+            let new = self.tours.solve_all(&jobs, opts, orders.as_deref())?;
             let worst = new.iter().map(|s| s.stats.energy_kj).fold(0.0, f64::max);
             if worst < energy[m] - 1e-6 {
                 self.owner = owner;
