@@ -128,7 +128,8 @@ fn campus_twenty_drones_is_fair_and_beats_the_reference_split() {
     let ours =
         plan_fleet(g, &homes, EnergyModel::PAPER, &FleetOptions::default(), &mut |_| {}).unwrap();
     check_fleet(g, &homes, &ours, true);
-    assert!(ours.imbalance() <= 1.10, "max/mean {}", ours.imbalance());
+    // Measured 1.037.
+    assert!(ours.imbalance() <= 1.05, "max/mean {}", ours.imbalance());
     let reference = FleetOptions { split: Split::MinMaxDistance, ..FleetOptions::default() };
     let theirs = plan_fleet(g, &homes, EnergyModel::PAPER, &reference, &mut |_| {}).unwrap();
     assert!(
@@ -150,7 +151,8 @@ fn a_team_from_one_launch_point_shares_the_work() {
     let plan =
         plan_fleet(g, &homes, EnergyModel::PAPER, &FleetOptions::default(), &mut |_| {}).unwrap();
     check_fleet(g, &homes, &plan, true);
-    assert!(plan.imbalance() <= 1.10, "max/mean {}", plan.imbalance());
+    // Measured 1.035.
+    assert!(plan.imbalance() <= 1.05, "max/mean {}", plan.imbalance());
     let smallest = plan.drones.iter().map(|d| d.region.len()).min().unwrap_or(0);
     assert!(smallest >= g.free_count() / 12 / 4, "a drone covers only {smallest} cells");
 }
@@ -160,7 +162,8 @@ fn awkward_launch_points_still_share_the_work_fairly() {
     // Twenty drones along two opposite edges, and at random cells (seed 7,
     // six of them crowding the north): growing regions around the launch
     // points alone gave max/mean 1.185 and 1.341 (a drone boxed in with 69
-    // cells); measured 1.060 and 1.042 with regions away from home.
+    // cells); measured 1.060 and 1.042 with regions away from home, 1.025
+    // and 1.022 with final transfers judged on full tours (the goal: 1.05).
     let area = campus();
     let g = &area.grid;
     let fair = g.free_count() / 20;
@@ -168,7 +171,7 @@ fn awkward_launch_points_still_share_the_work_fairly() {
         let plan = plan_fleet(g, &homes, EnergyModel::PAPER, &FleetOptions::default(), &mut |_| {})
             .unwrap();
         check_fleet(g, &homes, &plan, true);
-        assert!(plan.imbalance() <= 1.09, "max/mean {}", plan.imbalance());
+        assert!(plan.imbalance() <= 1.05, "max/mean {}", plan.imbalance());
         let smallest = plan.drones.iter().map(|d| d.region.len()).min().unwrap_or(0);
         assert!(smallest >= fair * 2 / 3, "a drone covers only {smallest} cells");
     }
