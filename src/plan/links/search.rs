@@ -3,7 +3,8 @@
 //! need none.
 
 use super::scratch::{NO_PARENT, fbits};
-use super::{LinkOracle, MAX_VARIANTS, Variant, Variants, dominates};
+use super::variant::keep_useful;
+use super::{LinkOracle, Variant, Variants};
 use crate::area::{CellId, Dir};
 use std::cmp::Reverse;
 
@@ -293,19 +294,6 @@ impl LinkOracle<'_> {
             });
             found.extend(local);
         }
-        let mut kept: Vec<Variant> = Vec::new();
-        found.sort_by(|x, y| {
-            x.cost.total_cmp(&y.cost).then(x.first.cmp(&y.first)).then(x.last.cmp(&y.last))
-        });
-        for v in found {
-            if !kept.iter().any(|w| dominates(w, &v, &turns)) {
-                kept.push(v);
-            }
-        }
-        let mut out = Variants::new();
-        for v in kept.into_iter().take(MAX_VARIANTS) {
-            out.push(v);
-        }
-        out
+        keep_useful(found, &turns)
     }
 }

@@ -7,7 +7,8 @@
 //! table that the fleet computes once per launch cell and shares.
 
 use super::scratch::{NO_PARENT, fbits};
-use super::{LinkOracle, MAX_VARIANTS, Variant, Variants, dominates};
+use super::variant::keep_useful;
+use super::{LinkOracle, Variant, Variants};
 use crate::area::{CellId, Dir};
 use std::cmp::Reverse;
 
@@ -37,10 +38,10 @@ impl SourceLinks {
 
     /// The useful variants between the source and `other` — out of the
     /// source, or into it when `inward` — exactly as the per-link search
-    /// keeps them: non-dominated, cheapest first, at most [`MAX_VARIANTS`].
+    /// keeps them: non-dominated, cheapest first, at most [`MAX_VARIANTS`](super::MAX_VARIANTS).
     fn variants(&self, other: CellId, inward: bool, oracle: &LinkOracle) -> Variants {
         let at = other as usize * 64;
-        let mut all: Vec<Variant> = (0..64)
+        let all: Vec<Variant> = (0..64)
             .filter_map(|k| {
                 let cost = self.costs[at + k];
                 let out =
@@ -48,20 +49,7 @@ impl SourceLinks {
                 cost.is_finite().then(|| if inward { out.reversed() } else { out })
             })
             .collect();
-        all.sort_by(|x, y| {
-            x.cost.total_cmp(&y.cost).then(x.first.cmp(&y.first)).then(x.last.cmp(&y.last))
-        });
-        let mut kept: Vec<Variant> = Vec::new();
-        for v in all {
-            if !kept.iter().any(|w| dominates(w, &v, &oracle.turns)) {
-                kept.push(v);
-            }
-        }
-        let mut out = Variants::new();
-        for v in kept.into_iter().take(MAX_VARIANTS) {
-            out.push(v);
-        }
-        out
+        keep_useful(all, &oracle.turns)
     }
 }
 

@@ -170,45 +170,55 @@ fn reference_costs(
     out
 }
 
-#[test]
-fn turn_aware_search_finds_what_plain_dijkstra_finds() {
-    // Walls that force detours, at the paper's turn cost and at 5 and 50
-    // moves per 90°: every kept variant costs exactly the cheapest path of
-    // its headings, and every cheapest path is matched by a kept variant.
+/// Walls that force detours, in both neighbourhoods, at the paper's turn
+/// cost and at 5 and 50 moves per 90°: `check(grid, mask, neighbourhood,
+/// moves per 90°, model)` for each.
+fn detour_cases(mut check: impl FnMut(&Grid, &[bool], Neighbourhood, f64, EnergyModel)) {
     let text = "........\n.####.#.\n.#....#.\n.#.##.#.\n...#....\n";
     for nb in [Neighbourhood::Four, Neighbourhood::Eight] {
         let g = parse_ascii("t", text, 10.0, nb).unwrap().grid;
         let mask = g.free_mask().to_vec();
         for moves in [1.34, 5.0, 50.0] {
             let model = EnergyModel::new(0.1164, moves * 1.164 / 90.0).unwrap();
-            let turns = TurnCosts::new(&model);
-            let mut o = LinkOracle::new(&g, &mask, &model);
-            for a in g.free_cells() {
-                for b in g.free_cells() {
-                    if a >= b || o.direct(a, b).is_some() {
-                        continue;
-                    }
-                    let kept = o.search_variants(a, b);
-                    let all = reference_costs(&g, &mask, &model, a, b);
-                    for v in kept.iter() {
-                        let r = all.iter().find(|r| r.first == v.first && r.last == v.last);
-                        let r = r.expect("a kept variant exists in the reference");
-                        assert!(
-                            (r.cost - v.cost).abs() < 1e-9,
-                            "{nb:?} {moves} {a}->{b}: {v:?} vs {r:?}"
-                        );
-                    }
-                    for r in &all {
-                        assert!(
-                            kept.iter().any(|v| dominates(v, r, &turns)
+            check(&g, &mask, nb, moves, model);
+        }
+    }
+}
+
+#[test]
+fn turn_aware_search_finds_what_plain_dijkstra_finds() {
+    // Walls that force detours, at the paper's turn cost and at 5 and 50
+    // moves per 90°: every kept variant costs exactly the cheapest path of
+    // its headings, and every cheapest path is matched by a kept variant.
+    detour_cases(|g, mask, nb, moves, model| {
+        let turns = TurnCosts::new(&model);
+        let mut o = LinkOracle::new(g, mask, &model);
+        for a in g.free_cells() {
+            for b in g.free_cells() {
+                if a >= b || o.direct(a, b).is_some() {
+                    continue;
+                }
+                let kept = o.search_variants(a, b);
+                let all = reference_costs(g, mask, &model, a, b);
+                for v in kept.iter() {
+                    let r = all.iter().find(|r| r.first == v.first && r.last == v.last);
+                    let r = r.expect("a kept variant exists in the reference");
+                    assert!(
+                        (r.cost - v.cost).abs() < 1e-9,
+                        "{nb:?} {moves} {a}->{b}: {v:?} vs {r:?}"
+                    );
+                }
+                for r in &all {
+                    assert!(
+                        kept.iter()
+                            .any(|v| dominates(v, r, &turns)
                                 || (v.first == r.first && v.last == r.last)),
-                            "{nb:?} {moves} {a}->{b}: {r:?} is not covered by {kept:?}"
-                        );
-                    }
+                        "{nb:?} {moves} {a}->{b}: {r:?} is not covered by {kept:?}"
+                    );
                 }
             }
         }
-    }
+    });
 }
 
 #[test]
@@ -216,54 +226,43 @@ fn source_table_gives_the_searched_variants() {
     // Every link into and out of two sources, on walls that force detours,
     // at three turn costs: read off the table, the same headings and costs
     // as the per-link search.
-    let text = "........\n.####.#.\n.#....#.\n.#.##.#.\n...#....\n";
-    for nb in [Neighbourhood::Four, Neighbourhood::Eight] {
-        let g = parse_ascii("t", text, 10.0, nb).unwrap().grid;
-        let mask = g.free_mask().to_vec();
-        for moves in [1.34, 5.0, 50.0] {
-            let model = EnergyModel::new(0.1164, moves * 1.164 / 90.0).unwrap();
-            for source in [0, 21] {
-                let table =
-                    std::sync::Arc::new(LinkOracle::new(&g, &mask, &model).source_links(source));
-                let mut read = LinkOracle::new(&g, &mask, &model);
-                assert!(read.use_source_links(table.clone()));
-                let mut first_ask = LinkOracle::new(&g, &mask, &model);
-                assert!(first_ask.use_source_links(table.clone()));
-                let mut searched = LinkOracle::new(&g, &mask, &model);
-                let mut compared = 0;
-                for other in g.free_cells() {
-                    let (a, b) = (source.min(other), source.max(other));
-                    if a == b || read.direct(a, b).is_some() || read.open_ground(a, b).is_some() {
-                        continue;
-                    }
-                    compared += 1;
-                    let key = |v: &Variant| (v.first, v.last);
-                    let mut got: Vec<_> = read.variants(a, b).iter().copied().collect();
-                    let mut want: Vec<_> = searched.search_variants(a, b).iter().copied().collect();
-                    got.sort_by_key(key);
-                    want.sort_by_key(key);
-                    assert_eq!(
-                        got.len(),
-                        want.len(),
-                        "{nb:?} {moves} {a}->{b}: {got:?} vs {want:?}"
-                    );
-                    for (x, y) in got.iter().zip(&want) {
-                        assert_eq!(key(x), key(y), "{nb:?} {moves} {a}->{b}");
-                        assert!((x.cost - y.cost).abs() < 1e-9, "{nb:?} {moves} {a}->{b}");
-                    }
-                    // A bounded ask, on an oracle that has not stored the link yet.
-                    let cheapest = want.iter().map(|v| v.cost).fold(f64::INFINITY, f64::min);
-                    assert_eq!(first_ask.cheapest_within(b, a, cheapest - 1e-6), None);
-                    let got = first_ask.cheapest_within(a, b, cheapest + 1e-6);
-                    assert!(got.is_some_and(|c| (c - cheapest).abs() < 1e-9), "{a}->{b}: {got:?}");
+    detour_cases(|g, mask, nb, moves, model| {
+        for source in [0, 21] {
+            let table = std::sync::Arc::new(LinkOracle::new(g, mask, &model).source_links(source));
+            let mut read = LinkOracle::new(g, mask, &model);
+            assert!(read.use_source_links(table.clone()));
+            let mut first_ask = LinkOracle::new(g, mask, &model);
+            assert!(first_ask.use_source_links(table.clone()));
+            let mut searched = LinkOracle::new(g, mask, &model);
+            let mut compared = 0;
+            for other in g.free_cells() {
+                let (a, b) = (source.min(other), source.max(other));
+                if a == b || read.direct(a, b).is_some() || read.open_ground(a, b).is_some() {
+                    continue;
                 }
-                for o in [&read, &first_ask] {
-                    assert!(o.stats.pops == 0, "the table was not used: {:?}", o.stats);
+                compared += 1;
+                let key = |v: &Variant| (v.first, v.last);
+                let mut got: Vec<_> = read.variants(a, b).iter().copied().collect();
+                let mut want: Vec<_> = searched.search_variants(a, b).iter().copied().collect();
+                got.sort_by_key(key);
+                want.sort_by_key(key);
+                assert_eq!(got.len(), want.len(), "{nb:?} {moves} {a}->{b}: {got:?} vs {want:?}");
+                for (x, y) in got.iter().zip(&want) {
+                    assert_eq!(key(x), key(y), "{nb:?} {moves} {a}->{b}");
+                    assert!((x.cost - y.cost).abs() < 1e-9, "{nb:?} {moves} {a}->{b}");
                 }
-                assert!(compared > 10, "only {compared} links compared");
+                // A bounded ask, on an oracle that has not stored the link yet.
+                let cheapest = want.iter().map(|v| v.cost).fold(f64::INFINITY, f64::min);
+                assert_eq!(first_ask.cheapest_within(b, a, cheapest - 1e-6), None);
+                let got = first_ask.cheapest_within(a, b, cheapest + 1e-6);
+                assert!(got.is_some_and(|c| (c - cheapest).abs() < 1e-9), "{a}->{b}: {got:?}");
             }
+            for o in [&read, &first_ask] {
+                assert!(o.stats.pops == 0, "the table was not used: {:?}", o.stats);
+            }
+            assert!(compared > 10, "only {compared} links compared");
         }
-    }
+    });
 }
 
 #[test]

@@ -123,3 +123,23 @@ pub fn dominates(w: &Variant, v: &Variant, turns: &TurnCosts) -> bool {
     // better); the tolerance keeps rounding from deciding ties.
     w.cost + turns.between(v.first, w.first) + turns.between(v.last, w.last) <= v.cost + 1e-9
 }
+
+/// The useful ones among a link's candidate variants: cheapest first (ties
+/// by headings, so the choice is deterministic), each kept unless one kept
+/// before dominates it, at most [`MAX_VARIANTS`].
+pub(super) fn keep_useful(mut found: Vec<Variant>, turns: &TurnCosts) -> Variants {
+    found.sort_by(|x, y| {
+        x.cost.total_cmp(&y.cost).then(x.first.cmp(&y.first)).then(x.last.cmp(&y.last))
+    });
+    let mut kept: Vec<Variant> = Vec::new();
+    for v in found {
+        if !kept.iter().any(|w| dominates(w, &v, turns)) {
+            kept.push(v);
+        }
+    }
+    let mut out = Variants::new();
+    for v in kept.into_iter().take(MAX_VARIANTS) {
+        out.push(v);
+    }
+    out
+}
