@@ -600,12 +600,15 @@ fn idle_and_slow_connections_cannot_hold_the_api() {
     cfg.api.request_timeout_s = 1.0;
     let d = rt.block_on(common::idle_daemon(cfg)).unwrap();
     let addr = d.api_addr.unwrap();
-    let fds = || std::fs::read_dir("/proc/self/fd").map_or(0, |d| d.count());
-    let before = fds();
+    let held = || api_connections(addr.port());
+    let before = held();
     // 60 connections that send nothing, and one that trickles its headers.
     let mut idle: Vec<std::net::TcpStream> =
         (0..60).map(|_| std::net::TcpStream::connect(addr).unwrap()).collect();
     let mut slow = std::net::TcpStream::connect(addr).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let open = held();
+    assert!(open <= 16, "the server holds {open} connections, beyond its cap of 16");
     let t0 = Instant::now();
     let mut slow_closed = None;
     for chunk in ["GET /status HTTP/1.1\r\n", "Host: 127", ".0.0.1\r\n", "X-A: 1\r\n", "X-B: 2\r\n"]
@@ -644,17 +647,48 @@ fn idle_and_slow_connections_cannot_hold_the_api() {
     assert!(r.starts_with("HTTP/1.1 200"), "{r}");
     drop(idle);
     drop(slow);
-    // The server lets go of their sockets within a moment (up to 5 s on a
-    // loaded machine: CI measured 29 for 19 after a fixed 300 ms).
+    // The server lets go of their sockets within a moment. Counted on the
+    // API's port only: the other tests of this file run in this process
+    // and open descriptors of their own (a count of all of them once read
+    // 29 for 19).
     let t1 = Instant::now();
-    let mut after = fds();
-    while after > before + 2 && t1.elapsed() < Duration::from_secs(5) {
+    let mut after = held();
+    while after > before && t1.elapsed() < Duration::from_secs(5) {
         std::thread::sleep(Duration::from_millis(100));
-        after = fds();
+        after = held();
     }
-    assert!(after <= before + 2, "descriptors: {before} before, {after} after 5 s");
-    println!("61 idle or slow connections closed within {closed_by:?}; fds {before} → {after}");
+    assert_eq!(before, 0, "connections on the API's port before the test");
+    assert_eq!(after, 0, "connections on the API's port still open 5 s after the clients left");
+    println!("61 idle or slow connections closed within {closed_by:?}; all let go");
     rt.block_on(d.shutdown());
+}
+
+/// TCP connections this process holds on local `port` — the server's ends
+/// of its clients' connections; the listening socket is not counted. Read
+/// from /proc: the socket inodes among this process's descriptors, matched
+/// against /proc/net/tcp.
+fn api_connections(port: u16) -> usize {
+    let ours: std::collections::HashSet<String> = std::fs::read_dir("/proc/self/fd")
+        .map(|d| {
+            d.filter_map(|e| e.ok().and_then(|e| std::fs::read_link(e.path()).ok()))
+                .filter_map(|l| {
+                    let l = l.to_string_lossy().into_owned();
+                    l.strip_prefix("socket:[")?.strip_suffix(']').map(str::to_owned)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let table = std::fs::read_to_string("/proc/net/tcp").unwrap_or_default();
+    let local_port = format!(":{port:04X}");
+    table
+        .lines()
+        .skip(1)
+        .filter(|line| {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            // sl, local, remote, state, queues, timer, retransmits, uid, timeout, inode
+            f.len() > 9 && f[1].ends_with(&local_port) && f[3] != "0A" && ours.contains(f[9])
+        })
+        .count()
 }
 
 /// SIGTERM to a process, as systemd stops the daemon (kill(1): no unsafe code in the tests).
