@@ -10,9 +10,10 @@
 //! a cheaper neighbour, or passes cells along a chain of regions, and a move
 //! is kept when the dearest tour it touched gets cheaper. Judged first on
 //! greedy tours, then on short LKH-D runs that the final tours continue
-//! from, last on full tours. [`Split::MinMaxDistance`] is the reference's split: eq. 11 solved
-//! greedily on distance only, regions not necessarily contiguous — kept for
-//! comparison.
+//! from, last on the full tours. Every tour is solved by `tours`, which
+//! shares each launch cell's links among them. [`Split::MinMaxDistance`]
+//! is the reference's split: eq. 11 solved greedily on distance only,
+//! regions not necessarily contiguous — kept for comparison.
 
 use super::{PlanError, Solution, SolveOptions};
 use crate::area::{CellId, Dir, Grid};
