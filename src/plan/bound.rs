@@ -150,25 +150,10 @@ pub fn lower_bound(problem: &Problem) -> Result<LowerBound, PlanError> {
     }
     let started = Instant::now();
     let model = build(problem);
-    let (nm, nc, np) = (model.moves.len(), model.covered.len(), model.passages.len());
-    let a = model.matrix(problem)?;
-    let mut b = vec![0.0; nm + nc + np];
-    b[nm..nm + nc].iter_mut().for_each(|x| *x = -1.0);
+    let (nm, np) = (model.moves.len(), model.passages.len());
     let q: Vec<f64> = model.passages.iter().map(|p| p.kj).collect();
-    let p = CscMatrix::<f64>::zeros((np, np));
-    let cones = [ZeroConeT(nm), NonnegativeConeT(nc + np)];
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .build()
-        .map_err(|e| PlanError::Invalid(format!("bound: solver settings: {e}")))?;
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-        .map_err(|e| PlanError::Invalid(format!("bound: the LP was refused: {e:?}")))?;
-    solver.solve();
-    let s = &solver.solution;
-    if !matches!(s.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-        return Err(PlanError::Invalid(format!("bound: the LP solver ended {:?}", s.status)));
-    }
-    let (mut kj, negative, most_negative) = repaired_dual(&model, problem, &q, &s.z[..nm]);
+    let s = solve_lp(problem, &model, &q)?;
+    let (mut kj, negative, most_negative) = repaired_dual(&model, problem, &q, &s.z);
     if negative > 0 {
         // A tour of energy ≤ upper has at most upper / cheapest passages.
         let upper = super::solve(
@@ -188,6 +173,57 @@ pub fn lower_bound(problem: &Problem) -> Result<LowerBound, PlanError> {
         solve_ms: started.elapsed().as_secs_f64() * 1e3,
         negative_reduced_costs: negative,
     })
+}
+
+/// The LP's solution: primal passage amounts `x`, move prices `z` and the
+/// objective.
+struct LpSolution {
+    x: Vec<f64>,
+    z: Vec<f64>,
+    obj_val: f64,
+}
+
+/// Solves the passage LP of `model` (costs `q`) with Clarabel.
+fn solve_lp(problem: &Problem, model: &Model, q: &[f64]) -> Result<LpSolution, PlanError> {
+    let (nm, nc, np) = (model.moves.len(), model.covered.len(), model.passages.len());
+    let a = model.matrix(problem)?;
+    let mut b = vec![0.0; nm + nc + np];
+    b[nm..nm + nc].iter_mut().for_each(|x| *x = -1.0);
+    let p = CscMatrix::<f64>::zeros((np, np));
+    let cones = [ZeroConeT(nm), NonnegativeConeT(nc + np)];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .build()
+        .map_err(|e| PlanError::Invalid(format!("bound: solver settings: {e}")))?;
+    let mut solver = DefaultSolver::new(&p, q, &a, &b, &cones, settings)
+        .map_err(|e| PlanError::Invalid(format!("bound: the LP was refused: {e:?}")))?;
+    solver.solve();
+    let s = &solver.solution;
+    if !matches!(s.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+        return Err(PlanError::Invalid(format!("bound: the LP solver ended {:?}", s.status)));
+    }
+    Ok(LpSolution { x: s.x.clone(), z: s.z[..nm].to_vec(), obj_val: s.obj_val })
+}
+
+/// For each cell, whether the LP relaxation flies it more along rows (east
+/// or west) than along columns: the orientation an LP-guided lane start
+/// gives the cell. `None` when the LP cannot be solved.
+pub(crate) fn row_oriented(problem: &Problem) -> Option<Vec<bool>> {
+    let model = build(problem);
+    let q: Vec<f64> = model.passages.iter().map(|p| p.kj).collect();
+    let s = solve_lp(problem, &model, &q).ok()?;
+    let mut rows = vec![0.0; problem.grid.len()];
+    let mut cols = vec![0.0; problem.grid.len()];
+    for (p, &x) in model.passages.iter().zip(&s.x) {
+        for d in [p.a, p.b] {
+            match d {
+                0 | 4 => rows[p.cell as usize] += x,
+                2 | 6 => cols[p.cell as usize] += x,
+                _ => {}
+            }
+        }
+    }
+    Some(rows.iter().zip(&cols).map(|(r, c)| r >= c).collect())
 }
 
 /// The dual objective once feasible: with the move prices `z` fixed, each

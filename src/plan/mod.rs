@@ -18,6 +18,7 @@ mod reconnect;
 pub mod replan;
 mod solve;
 mod tour;
+mod two_starts;
 mod validate;
 
 pub use assignment::{Assignment, AssignmentError, AssignmentFile};

@@ -8,6 +8,7 @@ use super::links::{LinkOracle, OracleStats};
 use super::lkhd::{LkhdOptions, SearchStats, improve};
 use super::raster::raster;
 use super::tour::Tour;
+use super::two_starts::improve_from_starts;
 use super::validate::validate;
 use super::{PlanError, Problem};
 use crate::area::CellId;
@@ -88,8 +89,18 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanErr
         Algo::Exact => (exact(problem, &mut oracle)?, None),
         Algo::Lkhd => {
             let init = construct(problem, &mut oracle, opts.lkhd.lane_start)?;
-            let (t, s) = improve(problem, &mut oracle, init, &opts.lkhd, started);
-            (t, Some(s))
+            let second = opts.lkhd.lp_start && lanes_fit(problem, opts.lkhd.lane_start);
+            let s = improve_from_starts(
+                problem,
+                oracle,
+                init,
+                &opts.lkhd,
+                started,
+                second,
+                problem_oracle,
+            );
+            oracle = s.oracle;
+            (s.tour, Some(s.stats))
         }
         Algo::Lkh => {
             let blind = problem.with_model(problem.model.distance_only());
@@ -164,14 +175,18 @@ fn construct(
     lane_start: bool,
 ) -> Result<Tour, PlanError> {
     let greedy = dls(problem, oracle, 2, None);
-    let four = problem.grid.neighbourhood() == crate::area::Neighbourhood::Four;
-    let lanes = (lane_start && (four || problem.turn_dominated()))
-        .then(|| lanes(problem, oracle))
-        .flatten();
+    let lanes = lanes_fit(problem, lane_start).then(|| lanes(problem, oracle)).flatten();
     match (greedy, lanes) {
         (Some(g), Some(l)) => Ok(if l.total() < g.total() { l } else { g }),
         (g, l) => g.or(l).ok_or(PlanError::NoTour),
     }
+}
+
+/// Whether lane starts are built for this problem: asked for, and turns
+/// dominate or the moves are the 4-neighbourhood's (see [`construct`]).
+fn lanes_fit(problem: &Problem, lane_start: bool) -> bool {
+    let four = problem.grid.neighbourhood() == crate::area::Neighbourhood::Four;
+    lane_start && (four || problem.turn_dominated())
 }
 
 fn finish(

@@ -30,6 +30,8 @@ impl Policy {
                 seed: r.seed,
                 kicks: Some(((cells as f64 * r.kicks_per_cell).ceil() as usize).max(1)),
                 time_limit: Some(Duration::from_millis(r.time_ms)),
+                // The onboard budget is for one search on one core.
+                lp_start: false,
                 ..LkhdOptions::default()
             },
             dls_depth: 2,

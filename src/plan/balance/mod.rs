@@ -217,6 +217,8 @@ fn balanced(
     let solutions = if opts.tours.algo == super::Algo::Lkhd {
         let mut short = opts.tours.clone();
         short.lkhd.kicks = Some(SHORT_KICKS);
+        // The split's short runs are many and in parallel already.
+        short.lkhd.lp_start = false;
         let mut sols = tours.solve_all(&jobs(homes, &b.regions), &short, None)?;
         let budget = b.rounds + opts.polish_rounds;
         b.rounds_with(&mut sols, &short, budget, progress)?;

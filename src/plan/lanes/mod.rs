@@ -38,8 +38,30 @@ pub fn lanes(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
     if problem.targets.is_empty() {
         return None;
     }
-    let lanes = cover(problem);
-    let chain = order::chain(problem, oracle, &lanes);
+    fly(problem, oracle, &cover(problem))
+}
+
+/// The LP-guided lane start: each wanted cell on a row lane or a column
+/// lane as the passage LP's relaxation flies it more (`row_oriented`), the
+/// lanes the maximal runs of cells of one orientation, chained and expanded
+/// like the lane start.
+pub fn lp_lanes(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
+    if problem.targets.is_empty() {
+        return None;
+    }
+    let rows = super::bound::row_oriented(problem)?;
+    let want = wanted_mask(problem);
+    let along = |by_rows: bool| -> Vec<bool> {
+        want.iter().zip(&rows).map(|(&w, &r)| w && r == by_rows).collect()
+    };
+    let mut lanes = runs(problem, &along(true), true);
+    lanes.extend(runs(problem, &along(false), false));
+    fly(problem, oracle, &lanes)
+}
+
+/// Chains `lanes` and expands the chain to a visiting order.
+fn fly(problem: &Problem, oracle: &mut LinkOracle, lanes: &[Lane]) -> Option<Tour> {
+    let chain = order::chain(problem, oracle, lanes);
     let mut seen = vec![false; problem.grid.len()];
     seen[problem.start as usize] = true;
     let mut visit = Vec::with_capacity(problem.targets.len() + 1);

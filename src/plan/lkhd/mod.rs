@@ -58,6 +58,9 @@ pub struct LkhdOptions {
     /// Also build the lane start where it fits (see `solve`'s `construct`)
     /// and begin from the cheaper of it and the look-ahead start.
     pub lane_start: bool,
+    /// Where lanes fit, also search from the LP-guided lane start
+    /// (`lanes::lp_lanes`) on a second thread and keep the cheaper end.
+    pub lp_start: bool,
 }
 
 impl Default for LkhdOptions {
@@ -71,6 +74,7 @@ impl Default for LkhdOptions {
             or_opt_max: 8,
             accept_equal: true,
             lane_start: true,
+            lp_start: true,
         }
     }
 }
@@ -86,10 +90,11 @@ pub fn default_kicks(n: usize) -> usize {
 
 /// At least this many kicks by default where turns dominate
 /// ([`Problem::turn_dominated`]): small maps there keep improving long after
-/// 6 kicks per cell and cost little (12×12 maps at 50 cells of flight per
-/// 90°: 0.1 → 0.35 s; seed 3 1,359.6 → 1,306.0 kJ; a 20×20 one 2,453.7 →
-/// 2,227.9 kJ in 0.46 s).
-pub const TURN_DOMINATED_MIN_KICKS: usize = 3_000;
+/// 6 kicks per cell and cost little. Each start gets them (see
+/// `two_starts`); 1,500 end where 3,000 did on the 12×12 maps with holes at
+/// 5 and 50 cells of flight per 90°, in about half the time (0.40 against
+/// 0.73 s at 50), 0.1 % higher on the 20×20 ones.
+pub const TURN_DOMINATED_MIN_KICKS: usize = 1_500;
 
 /// The default kick budget for this problem's tour of `n` cells.
 fn default_kicks_for(problem: &Problem, n: usize) -> usize {
@@ -108,6 +113,8 @@ pub struct SearchStats {
     pub evaluations: u64,
     /// Energy saved by re-choosing link variants along the final order, kJ.
     pub polish_kj: f64,
+    /// The tour kept came from the LP-guided lane start (`lp_start`).
+    pub lp_start_kept: bool,
     #[serde(skip)]
     pub time_to_best: Duration,
 }

@@ -1,0 +1,100 @@
+//! LKH-D from two starts at once: the usual start and, where lanes fit, the
+//! LP-guided lane start ([`lp_lanes`]: each cell on a row or a column lane
+//! as the passage LP flies it). Each start is searched on its own thread
+//! with its own link oracle and the full budget; the cheaper end is kept,
+//! the usual start's on a tie, so the result is the same on any number of
+//! cores. Neither start wins everywhere: on 12×12 maps with holes at 5
+//! moves per 90° the LP start ends 1.3 % lower on seed 1 and 8 % higher on
+//! seed 4 (docs/benchmarks.md).
+
+use super::Problem;
+use super::lanes::lp_lanes;
+use super::links::LinkOracle;
+use super::lkhd::{LkhdOptions, SearchStats, improve, threshold};
+use super::tour::Tour;
+use std::time::Instant;
+
+/// One searched start: its tour, what the search did, and the oracle that
+/// holds the tour's links.
+pub(super) struct Searched<'p> {
+    pub tour: Tour,
+    pub stats: SearchStats,
+    pub oracle: LinkOracle<'p>,
+}
+
+/// LKH-D from `init` (searched with `oracle`) and, when `second` is set,
+/// from the LP-guided lane start on a second thread with an oracle made by
+/// `new_oracle`; the cheaper end.
+pub(super) fn improve_from_starts<'p>(
+    problem: &'p Problem,
+    mut oracle: LinkOracle<'p>,
+    init: Tour,
+    opts: &LkhdOptions,
+    started: Instant,
+    second: bool,
+    new_oracle: fn(&'p Problem) -> LinkOracle<'p>,
+) -> Searched<'p> {
+    if !second {
+        let (tour, stats) = improve(problem, &mut oracle, init, opts, started);
+        return Searched { tour, stats, oracle };
+    }
+    std::thread::scope(|s| {
+        let other = s.spawn(|| {
+            let mut o = new_oracle(problem);
+            let start = lp_lanes(problem, &mut o)?;
+            let (tour, mut stats) = improve(problem, &mut o, start, opts, started);
+            stats.lp_start_kept = true;
+            Some(Searched { tour, stats, oracle: o })
+        });
+        let (tour, stats) = improve(problem, &mut oracle, init, opts, started);
+        let first = Searched { tour, stats, oracle };
+        match other.join() {
+            Ok(Some(b)) if b.tour.total() < first.tour.total() - threshold(first.tour.total()) => b,
+            _ => first,
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::area::{Neighbourhood, campus_map, parse_ascii};
+    use crate::energy::EnergyModel;
+    use crate::plan::{Algo, LkhdOptions, Problem, SolveOptions, solve};
+
+    fn energy(side: u32, seed: u64, model: EnergyModel, lp_start: bool) -> (f64, bool) {
+        let area = parse_ascii("m", &campus_map(seed, side, side), 10.0, Neighbourhood::Four)
+            .expect("a generated map parses");
+        let p = Problem::closed_tour(&area.grid, area.starts[0], model).expect("a problem");
+        let lkhd = LkhdOptions { lp_start, ..LkhdOptions::default() };
+        let s = solve(&p, &SolveOptions { algo: Algo::Lkhd, lkhd, dls_depth: 6 }).expect("a tour");
+        (s.stats.energy_kj, s.search.is_some_and(|x| x.lp_start_kept))
+    }
+
+    /// Two starts never end above the usual one (its end is kept on ties)
+    /// and, over the 12×12 maps with holes at the paper's ratio and at 50
+    /// moves per 90°, end lower: the LP start leaves local optima the usual
+    /// start's search stays in (seed 1 at 50 moves: 1,536.5 → 1,480.6 kJ,
+    /// the proved optimum in benches/data/passage_optima.csv).
+    #[test]
+    fn two_starts_end_lower_and_never_higher() {
+        let steep =
+            EnergyModel::new(EnergyModel::PAPER_LAMBDA, 50.0 * 1.164 / 90.0).expect("a model");
+        let (mut ones, mut twos) = (0.0, 0.0);
+        for seed in 1..=4 {
+            for model in [EnergyModel::PAPER, steep] {
+                let (one, _) = energy(12, seed, model, false);
+                let (two, _) = energy(12, seed, model, true);
+                assert!(two <= one, "seed {seed}: {two:.2} kJ from two starts, {one:.2} from one");
+                ones += one;
+                twos += two;
+            }
+        }
+        assert!(twos <= 0.995 * ones, "two starts {twos:.2} kJ in all, one start {ones:.2}");
+    }
+
+    #[test]
+    fn two_starts_are_deterministic() {
+        let a = energy(12, 3, EnergyModel::PAPER, true);
+        assert_eq!(a, energy(12, 3, EnergyModel::PAPER, true), "same seed and budget, same tour");
+    }
+}
