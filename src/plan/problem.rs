@@ -42,6 +42,14 @@ impl<'g> Problem<'g> {
             >= TURN_DOMINATED_MOVES * self.model.distance_kj(self.grid.cell_m())
     }
 
+    /// Whether the best tours are made of long straight lanes: turns
+    /// dominate, or the moves are the 4-neighbourhood's, where every change
+    /// of line costs two 90° turns. The lane starts are built there, and
+    /// the default kick budget has a floor.
+    pub fn lane_shaped(&self) -> bool {
+        self.grid.neighbourhood() == crate::area::Neighbourhood::Four || self.turn_dominated()
+    }
+
     /// The paper's single-drone problem: visit every free cell from `start` and return.
     pub fn closed_tour(
         grid: &'g Grid,

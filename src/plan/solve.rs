@@ -182,11 +182,10 @@ fn construct(
     }
 }
 
-/// Whether lane starts are built for this problem: asked for, and turns
-/// dominate or the moves are the 4-neighbourhood's (see [`construct`]).
+/// Whether lane starts are built for this problem: asked for, and the
+/// problem is [`Problem::lane_shaped`] (see [`construct`]).
 fn lanes_fit(problem: &Problem, lane_start: bool) -> bool {
-    let four = problem.grid.neighbourhood() == crate::area::Neighbourhood::Four;
-    lane_start && (four || problem.turn_dominated())
+    lane_start && problem.lane_shaped()
 }
 
 fn finish(

@@ -88,18 +88,22 @@ pub fn default_kicks(n: usize) -> usize {
     (6 * n).clamp(300, 8_000)
 }
 
-/// At least this many kicks by default where turns dominate
-/// ([`Problem::turn_dominated`]): small maps there keep improving long after
-/// 6 kicks per cell and cost little. Each start gets them (see
-/// `two_starts`); 1,500 end where 3,000 did on the 12×12 maps with holes at
-/// 5 and 50 cells of flight per 90°, in about half the time (0.40 against
-/// 0.73 s at 50), 0.1 % higher on the 20×20 ones.
-pub const TURN_DOMINATED_MIN_KICKS: usize = 1_500;
+/// At least this many kicks by default where tours are made of lanes
+/// ([`Problem::lane_shaped`]: the 4-neighbourhood, or turns that dominate),
+/// for each of the two starts (see `two_starts`). Maps of 100–600 cells
+/// there keep improving long after 6 kicks per cell. On the bound
+/// benchmark's maps with holes (4 seeds each, 2 cores), against 6 per cell
+/// with a floor of 1,500 where turns dominate: 20×20 −1.4 %, −1.2 % and
+/// −1.1 % at the paper's ratio, 5 and 50 moves per 90° (0.11 → 0.26 s,
+/// 0.21 → 0.51 s, 0.67 → 1.39 s), 28×28 −0.6 %, −0.2 %, −1.0 %; 12×12
+/// −0.2 % at the paper's ratio, unchanged at 5 and 50 (at their proved
+/// optima already).
+pub const LANE_SHAPED_MIN_KICKS: usize = 6_000;
 
 /// The default kick budget for this problem's tour of `n` cells.
 fn default_kicks_for(problem: &Problem, n: usize) -> usize {
     let k = default_kicks(n);
-    if problem.turn_dominated() { k.max(TURN_DOMINATED_MIN_KICKS) } else { k }
+    if problem.lane_shaped() { k.max(LANE_SHAPED_MIN_KICKS) } else { k }
 }
 
 /// What the search did.

@@ -1,0 +1,210 @@
+#!/usr/bin/env python3
+"""Proved optima (or proved lower bounds) of closed coverage tours on the
+bound benchmark's generated maps, for `cargo bench --bench bound`.
+
+The model is the passage formulation of `src/plan/bound.rs` in the
+4-neighbourhood, solved as an integer programme by HiGHS (`pip install
+highspy`): every visit of a cell is a passage (in along one move, out along
+another, the same one back for a U-turn) costing half of each move and the
+turn between them, free at the start cell; each cell gets at least one
+passage; the passages at the two ends of every move balance. A solution whose
+used moves fall apart into several pieces gets a cut (at least two crossings
+of each piece's boundary) and is solved again.
+
+The integer optimum is a lower bound on every tour. It is a tour itself when
+its passages chain into one closed walk, which the script checks ("optimal");
+otherwise, or when the time limit stops HiGHS first, it reports HiGHS's
+proved lower bound ("bound").
+
+Run from the repository root after `cargo build --release`:
+
+    python3 tools/passage_optimum.py --sides 12,20 --seeds 1,2,3,4 \
+        --time-limit 300 > benches/data/passage_optima.csv
+
+Not used by the tests or at run time: its output is committed.
+"""
+import argparse
+import collections
+import subprocess
+import sys
+import tempfile
+
+import highspy
+import numpy as np
+
+LAMBDA_KJ_PER_M = 0.1164
+PAPER_GAMMA_KJ_PER_DEG = 0.0173
+CELL_M = 10.0
+# Headings N, E, S, W as (row, column) steps; rows grow southwards.
+STEPS = [(-1, 0), (0, 1), (1, 0), (0, -1)]
+RATIOS = [("paper", 90.0 * PAPER_GAMMA_KJ_PER_DEG / (LAMBDA_KJ_PER_M * CELL_M)), ("5", 5.0), ("50", 50.0)]
+
+
+def read_map(path):
+    rows = [l.rstrip("\n") for l in open(path) if l.strip() and not l.startswith(";")]
+    free = {(r, c) for r, line in enumerate(rows) for c, ch in enumerate(line) if ch != "#"}
+    start = next((r, c) for r, line in enumerate(rows) for c, ch in enumerate(line) if ch == "S")
+    return free, start
+
+
+def neighbour(cell, d):
+    return (cell[0] + STEPS[d][0], cell[1] + STEPS[d][1])
+
+
+def passages(free, start, moves_per_90):
+    gamma = moves_per_90 * LAMBDA_KJ_PER_M * CELL_M / 90.0
+    move = LAMBDA_KJ_PER_M * CELL_M
+    out = []
+    for cell in sorted(free):
+        ways = [d for d in range(4) if neighbour(cell, d) in free]
+        for i, a in enumerate(ways):
+            for b in ways[i:]:
+                heading_in = (a + 2) % 4
+                deg = (0, 90, 180, 90)[(b - heading_in) % 4]
+                turn = 0.0 if cell == start else gamma * deg
+                out.append((cell, a, b, move + turn))
+    return out
+
+
+class Model:
+    def __init__(self, free, start, moves_per_90, integer, time_limit):
+        self.free, self.start = free, start
+        self.vars = passages(free, start, moves_per_90)
+        self.h = highspy.Highs()
+        self.h.setOptionValue("output_flag", False)
+        self.h.setOptionValue("threads", 1)
+        self.h.setOptionValue("time_limit", float(time_limit))
+        n = len(self.vars)
+        idx = np.arange(n, dtype=np.int32)
+        self.h.addVars(n, np.zeros(n), np.full(n, highspy.kHighsInf))
+        self.h.changeColsCost(n, idx, np.array([v[3] for v in self.vars]))
+        if integer:
+            kinds = np.full(n, highspy.HighsVarType.kInteger, dtype=np.uint8)
+            self.h.changeColsIntegrality(n, idx, kinds)
+        self.ends = collections.defaultdict(list)  # (cell, heading) -> passages using it
+        by_cell = collections.defaultdict(list)
+        for k, (cell, a, b, _) in enumerate(self.vars):
+            self.ends[(cell, a)].append(k)
+            self.ends[(cell, b)].append(k)
+            by_cell[cell].append(k)
+        for cell in free:
+            for d in (1, 2):  # each move once: east and south of its cell
+                other = neighbour(cell, d)
+                if other in free:
+                    count = collections.Counter(self.ends[(cell, d)])
+                    count.subtract(self.ends[(other, (d + 2) % 4)])
+                    self.row(0.0, 0.0, {k: v for k, v in count.items() if v})
+        for cell in free:
+            self.row(1.0, highspy.kHighsInf, {k: 1 for k in by_cell[cell]})
+
+    def row(self, lo, hi, coeffs):
+        idx = np.array(list(coeffs), dtype=np.int32)
+        self.h.addRow(lo, hi, len(idx), idx, np.array([float(v) for v in coeffs.values()]))
+
+    def pieces(self, x):
+        joined = collections.defaultdict(set)
+        for k in np.nonzero(x > 1e-6)[0]:
+            cell, a, b, _ = self.vars[k]
+            for d in (a, b):
+                joined[cell].add(neighbour(cell, d))
+                joined[neighbour(cell, d)].add(cell)
+        seen, out = set(), []
+        for s in self.free:
+            if s in seen:
+                continue
+            piece, stack = {s}, [s]
+            seen.add(s)
+            while stack:
+                for w in joined[stack.pop()]:
+                    if w not in seen:
+                        seen.add(w)
+                        piece.add(w)
+                        stack.append(w)
+            out.append(piece)
+        return out
+
+    def cut(self, piece):
+        count = collections.Counter()
+        for cell in piece:
+            for d in range(4):
+                other = neighbour(cell, d)
+                if other in self.free and other not in piece:
+                    count.update(self.ends[(cell, d)])
+        self.row(2.0, highspy.kHighsInf, dict(count))
+
+    def closed_walks(self, x):
+        """Closed walks the passages chain into (greedily)."""
+        items = []
+        for k in np.nonzero(x > 0.5)[0]:
+            cell, a, b, _ = self.vars[k]
+            items += [(cell, a, b)] * int(round(x[k]))
+        used = [False] * len(items)
+        at = collections.defaultdict(list)
+        for i, (cell, _, _) in enumerate(items):
+            at[cell].append(i)
+        walks = 0
+        for i in range(len(items)):
+            if used[i]:
+                continue
+            walks += 1
+            used[i] = True
+            cell, _, d = items[i]
+            while True:
+                cell, back = neighbour(cell, d), (d + 2) % 4
+                nxt = next((j for j in at[cell] if not used[j] and back in items[j][1:]), None)
+                if nxt is None:
+                    break
+                used[nxt] = True
+                _, a, b = items[nxt]
+                d = b if a == back else a
+        return walks
+
+
+def solve(free, start, moves_per_90, time_limit):
+    lp = Model(free, start, moves_per_90, False, time_limit)
+    lp.h.run()
+    lp_kj = lp.h.getInfo().objective_function_value
+    m = Model(free, start, moves_per_90, True, time_limit)
+    cuts = 0
+    while True:
+        m.h.run()
+        info = m.h.getInfo()
+        status = m.h.getModelStatus()
+        x = np.array(m.h.getSolution().col_value)
+        if status != highspy.HighsModelStatus.kOptimal:
+            return lp_kj, info.mip_dual_bound, "bound", cuts
+        pieces = m.pieces(x)
+        if len(pieces) == 1:
+            kind = "optimal" if m.closed_walks(x) == 1 else "bound"
+            return lp_kj, info.mip_dual_bound, kind, cuts
+        for p in pieces:
+            m.cut(p)
+            cuts += 1
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--eecpp", default="target/release/eecpp")
+    ap.add_argument("--sides", default="12,20")
+    ap.add_argument("--seeds", default="1,2,3,4")
+    ap.add_argument("--time-limit", type=float, default=300.0, help="seconds per integer solve")
+    args = ap.parse_args()
+    print("side,seed,moves_per_90,free_cells,lp_kj,best_bound_kj,kind,cuts")
+    with tempfile.TemporaryDirectory() as tmp:
+        for side in [int(s) for s in args.sides.split(",")]:
+            for seed in [int(s) for s in args.seeds.split(",")]:
+                path = f"{tmp}/m{side}s{seed}.txt"
+                subprocess.run(
+                    [args.eecpp, "gen-map", "--seed", str(seed), "--rows", str(side),
+                     "--cols", str(side), "--out", path], check=True, capture_output=True)
+                free, start = read_map(path)
+                for label, ratio in RATIOS:
+                    lp_kj, best, kind, cuts = solve(free, start, ratio, args.time_limit)
+                    print(f"{side},{seed},{label},{len(free)},{lp_kj:.4f},{best:.4f},{kind},{cuts}",
+                          flush=True)
+                    print(f"{side}x{side} seed {seed} {label}: LP {lp_kj:.2f}, {kind} {best:.2f} kJ",
+                          file=sys.stderr, flush=True)
+
+
+if __name__ == "__main__":
+    main()
