@@ -35,8 +35,9 @@ import numpy as np
 LAMBDA_KJ_PER_M = 0.1164
 PAPER_GAMMA_KJ_PER_DEG = 0.0173
 CELL_M = 10.0
-# Headings N, E, S, W as (row, column) steps; rows grow southwards.
-STEPS = [(-1, 0), (0, 1), (1, 0), (0, -1)]
+# Headings in eecpp's order (E, NE, N, NW, W, SW, S, SE) as (row, column)
+# steps; rows grow southwards. The 4-neighbourhood uses the even ones.
+STEPS = [(0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (1, 1)]
 RATIOS = [("paper", 90.0 * PAPER_GAMMA_KJ_PER_DEG / (LAMBDA_KJ_PER_M * CELL_M)), ("5", 5.0), ("50", 50.0)]
 
 
@@ -51,25 +52,39 @@ def neighbour(cell, d):
     return (cell[0] + STEPS[d][0], cell[1] + STEPS[d][1])
 
 
-def passages(free, start, moves_per_90):
-    gamma = moves_per_90 * LAMBDA_KJ_PER_M * CELL_M / 90.0
+def opposite(d):
+    return (d + 4) % 8
+
+
+def legal(free, cell, d):
+    """A step as eecpp's grid allows it: into a free cell, and a diagonal
+    only between two free cells (no corner cutting)."""
+    if neighbour(cell, d) not in free:
+        return False
+    return d % 2 == 0 or (neighbour(cell, (d + 7) % 8) in free and neighbour(cell, (d + 1) % 8) in free)
+
+
+def passages(free, start, gamma, neighbourhood):
     move = LAMBDA_KJ_PER_M * CELL_M
     out = []
+    heads = range(0, 8, 2) if neighbourhood == 4 else range(8)
     for cell in sorted(free):
-        ways = [d for d in range(4) if neighbour(cell, d) in free]
+        ways = [d for d in heads if legal(free, cell, d)]
         for i, a in enumerate(ways):
             for b in ways[i:]:
-                heading_in = (a + 2) % 4
-                deg = (0, 90, 180, 90)[(b - heading_in) % 4]
+                steps = (b - opposite(a)) % 8
+                deg = 45.0 * min(steps, 8 - steps)
                 turn = 0.0 if cell == start else gamma * deg
-                out.append((cell, a, b, move + turn))
+                half = lambda d: 0.5 * move * (2 ** 0.5 if d % 2 else 1.0)
+                out.append((cell, a, b, half(a) + half(b) + turn))
     return out
 
 
 class Model:
-    def __init__(self, free, start, moves_per_90, integer, time_limit):
+    def __init__(self, free, start, gamma, neighbourhood, integer, time_limit):
         self.free, self.start = free, start
-        self.vars = passages(free, start, moves_per_90)
+        self.heads = range(0, 8, 2) if neighbourhood == 4 else range(8)
+        self.vars = passages(free, start, gamma, neighbourhood)
         self.h = highspy.Highs()
         self.h.setOptionValue("output_flag", False)
         self.h.setOptionValue("threads", 1)
@@ -88,11 +103,10 @@ class Model:
             self.ends[(cell, b)].append(k)
             by_cell[cell].append(k)
         for cell in free:
-            for d in (1, 2):  # each move once: east and south of its cell
-                other = neighbour(cell, d)
-                if other in free:
+            for d in (h for h in self.heads if h < 4):  # each move once
+                if legal(free, cell, d):
                     count = collections.Counter(self.ends[(cell, d)])
-                    count.subtract(self.ends[(other, (d + 2) % 4)])
+                    count.subtract(self.ends[(neighbour(cell, d), opposite(d))])
                     self.row(0.0, 0.0, {k: v for k, v in count.items() if v})
         for cell in free:
             self.row(1.0, highspy.kHighsInf, {k: 1 for k in by_cell[cell]})
@@ -126,9 +140,8 @@ class Model:
     def cut(self, piece):
         count = collections.Counter()
         for cell in piece:
-            for d in range(4):
-                other = neighbour(cell, d)
-                if other in self.free and other not in piece:
+            for d in self.heads:
+                if legal(self.free, cell, d) and neighbour(cell, d) not in piece:
                     count.update(self.ends[(cell, d)])
         self.row(2.0, highspy.kHighsInf, dict(count))
 
@@ -150,7 +163,7 @@ class Model:
             used[i] = True
             cell, _, d = items[i]
             while True:
-                cell, back = neighbour(cell, d), (d + 2) % 4
+                cell, back = neighbour(cell, d), opposite(d)
                 nxt = next((j for j in at[cell] if not used[j] and back in items[j][1:]), None)
                 if nxt is None:
                     break
@@ -160,11 +173,11 @@ class Model:
         return walks
 
 
-def solve(free, start, moves_per_90, time_limit):
-    lp = Model(free, start, moves_per_90, False, time_limit)
+def solve(free, start, gamma, neighbourhood, time_limit):
+    lp = Model(free, start, gamma, neighbourhood, False, time_limit)
     lp.h.run()
     lp_kj = lp.h.getInfo().objective_function_value
-    m = Model(free, start, moves_per_90, True, time_limit)
+    m = Model(free, start, gamma, neighbourhood, True, time_limit)
     cuts = 0
     while True:
         m.h.run()
@@ -188,7 +201,16 @@ def main():
     ap.add_argument("--sides", default="12,20")
     ap.add_argument("--seeds", default="1,2,3,4")
     ap.add_argument("--time-limit", type=float, default=300.0, help="seconds per integer solve")
+    ap.add_argument("--map", help="one map file instead of generated ones (10 m cells)")
+    ap.add_argument("--neighbourhood", type=int, choices=(4, 8), default=4)
+    ap.add_argument("--gamma", type=float, default=PAPER_GAMMA_KJ_PER_DEG, help="with --map, kJ/deg")
     args = ap.parse_args()
+    if args.map:
+        free, start = read_map(args.map)
+        lp_kj, best, kind, cuts = solve(free, start, args.gamma, args.neighbourhood, args.time_limit)
+        print("map,neighbourhood,gamma_kj_per_deg,free_cells,lp_kj,best_bound_kj,kind,cuts")
+        print(f"{args.map},{args.neighbourhood},{args.gamma},{len(free)},{lp_kj:.4f},{best:.4f},{kind},{cuts}")
+        return
     print("side,seed,moves_per_90,free_cells,lp_kj,best_bound_kj,kind,cuts")
     with tempfile.TemporaryDirectory() as tmp:
         for side in [int(s) for s in args.sides.split(",")]:
@@ -199,7 +221,8 @@ def main():
                      "--cols", str(side), "--out", path], check=True, capture_output=True)
                 free, start = read_map(path)
                 for label, ratio in RATIOS:
-                    lp_kj, best, kind, cuts = solve(free, start, ratio, args.time_limit)
+                    gamma = ratio * LAMBDA_KJ_PER_M * CELL_M / 90.0
+                    lp_kj, best, kind, cuts = solve(free, start, gamma, 4, args.time_limit)
                     print(f"{side},{seed},{label},{len(free)},{lp_kj:.4f},{best:.4f},{kind},{cuts}",
                           flush=True)
                     print(f"{side}x{side} seed {seed} {label}: LP {lp_kj:.2f}, {kind} {best:.2f} kJ",

@@ -1,7 +1,8 @@
 //! LKH-D from two starts at once: the usual start and, where lanes fit, the
 //! LP-guided lane start ([`lp_lanes`]: each cell on a row or a column lane
 //! as the passage LP flies it). Each start is searched on its own thread
-//! with its own link oracle and the full budget; the cheaper end is kept,
+//! with its own link oracle (searched links shared through a
+//! [`SharedLinks`]) and the full budget; the cheaper end is kept,
 //! the usual start's on a tie, so the result is the same on any number of
 //! cores. Neither start wins everywhere: on 12×12 maps with holes at 5
 //! moves per 90° the LP start ends 1.3 % lower on seed 1 and 8 % higher on
@@ -9,7 +10,7 @@
 
 use super::Problem;
 use super::lanes::lp_lanes;
-use super::links::LinkOracle;
+use super::links::{LinkOracle, SharedLinks};
 use super::lkhd::{LkhdOptions, SearchStats, improve, threshold};
 use super::tour::Tour;
 use std::time::Instant;
@@ -38,9 +39,12 @@ pub(super) fn improve_from_starts<'p>(
         let (tour, stats) = improve(problem, &mut oracle, init, opts, started);
         return Searched { tour, stats, oracle };
     }
+    let shared = SharedLinks::like(&oracle);
+    oracle.share_links(shared.clone());
     std::thread::scope(|s| {
         let other = s.spawn(|| {
             let mut o = new_oracle(problem);
+            o.share_links(shared.clone());
             let start = lp_lanes(problem, &mut o)?;
             let (tour, mut stats) = improve(problem, &mut o, start, opts, started);
             stats.lp_start_kept = true;

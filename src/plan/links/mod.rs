@@ -12,9 +12,11 @@
 
 mod scratch;
 mod search;
+mod shared;
 mod source;
 mod variant;
 
+pub use shared::SharedLinks;
 pub use source::SourceLinks;
 
 pub use variant::{LinkRef, MAX_VARIANTS, TurnCosts, Variant, Variants, dominates};
@@ -59,6 +61,8 @@ pub struct LinkOracle<'a> {
     scratch: Scratch,
     /// Links out of one cell, computed beforehand (see [`SourceLinks`]).
     source: Option<std::sync::Arc<SourceLinks>>,
+    /// Links searched by other oracles of the same problem (see [`SharedLinks`]).
+    shared: Option<std::sync::Arc<SharedLinks>>,
     pub stats: OracleStats,
 }
 
@@ -132,6 +136,7 @@ impl<'a> LinkOracle<'a> {
             arena: Vec::new(),
             scratch: Scratch::new(grid.len() * 8),
             source: None,
+            shared: None,
             stats: OracleStats::default(),
         }
     }
@@ -324,7 +329,13 @@ impl<'a> LinkOracle<'a> {
         if let Some(v) = self.read_source_table(a, b) {
             return v;
         }
-        self.search_variants(a, b)
+        let k = key(a, b);
+        if let Some(v) = self.shared_variants(k) {
+            return v;
+        }
+        let v = self.search_variants(a, b);
+        self.share(k, v);
+        v
     }
 
     /// The cells flown by variant `v` from `a` to `b`, excluding `a`,

@@ -278,3 +278,44 @@ fn source_table_is_refused_on_other_cells_or_another_model() {
     assert!(!LinkOracle::new(&g, &mask, &blind).use_source_links(table.clone()));
     assert!(LinkOracle::new(&g, &mask, &EnergyModel::PAPER).use_source_links(table));
 }
+
+#[test]
+fn shared_links_give_the_same_variants_without_searching_again() {
+    detour_cases(|g, mask, _nb, moves, model| {
+        let store = super::SharedLinks::like(&LinkOracle::new(g, mask, &model));
+        let mut first = LinkOracle::new(g, mask, &model);
+        let mut second = LinkOracle::new(g, mask, &model);
+        let mut alone = LinkOracle::new(g, mask, &model);
+        assert!(first.share_links(store.clone()) && second.share_links(store.clone()));
+        let pairs: Vec<(CellId, CellId)> = g
+            .free_cells()
+            .into_iter()
+            .flat_map(|a| g.free_cells().into_iter().map(move |b| (a, b)))
+            .filter(|&(a, b)| a != b)
+            .collect();
+        for &(a, b) in &pairs {
+            first.variants(a, b);
+        }
+        assert!(!store.is_empty(), "{moves} moves per 90°: the detours were searched");
+        let before = second.stats.searches;
+        for &(a, b) in &pairs {
+            let (shared, own) = (second.variants(a, b), alone.variants(a, b));
+            assert!(shared.iter().eq(own.iter()), "{a} → {b} at {moves} moves per 90°");
+        }
+        assert_eq!(second.stats.searches, before, "the second oracle searched nothing");
+        assert!(alone.stats.searches > 0);
+    });
+}
+
+#[test]
+fn shared_links_are_refused_on_other_cells_or_another_model() {
+    let g = grid("......\n.##...\n......\n");
+    let mask = g.free_mask().to_vec();
+    let store = super::SharedLinks::like(&LinkOracle::new(&g, &mask, &EnergyModel::PAPER));
+    let mut fewer = mask.clone();
+    fewer[5] = false;
+    assert!(!LinkOracle::new(&g, &fewer, &EnergyModel::PAPER).share_links(store.clone()));
+    let blind = EnergyModel::PAPER.distance_only();
+    assert!(!LinkOracle::new(&g, &mask, &blind).share_links(store.clone()));
+    assert!(LinkOracle::new(&g, &mask, &EnergyModel::PAPER).share_links(store));
+}
