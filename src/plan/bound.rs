@@ -101,6 +101,11 @@ fn build(problem: &Problem) -> Model {
 }
 
 impl Model {
+    /// Each passage's energy, in column order: the LP's objective.
+    fn costs(&self) -> Vec<f64> {
+        self.passages.iter().map(|p| p.kj).collect()
+    }
+
     /// The row of the move out of `c` in heading `d`, and its sign (+1 at
     /// the cell that owns the row, −1 at the far end).
     fn move_row(&self, problem: &Problem, c: CellId, d: usize) -> Option<(usize, f64)> {
@@ -151,7 +156,7 @@ pub fn lower_bound(problem: &Problem) -> Result<LowerBound, PlanError> {
     let started = Instant::now();
     let model = build(problem);
     let (nm, np) = (model.moves.len(), model.passages.len());
-    let q: Vec<f64> = model.passages.iter().map(|p| p.kj).collect();
+    let q = model.costs();
     let s = solve_lp(problem, &model, &q)?;
     let (mut kj, negative, most_negative) = repaired_dual(&model, problem, &q, &s.z);
     if negative > 0 {
@@ -210,8 +215,7 @@ fn solve_lp(problem: &Problem, model: &Model, q: &[f64]) -> Result<LpSolution, P
 /// gives the cell. `None` when the LP cannot be solved.
 pub(crate) fn row_oriented(problem: &Problem) -> Option<Vec<bool>> {
     let model = build(problem);
-    let q: Vec<f64> = model.passages.iter().map(|p| p.kj).collect();
-    let s = solve_lp(problem, &model, &q).ok()?;
+    let s = solve_lp(problem, &model, &model.costs()).ok()?;
     let mut rows = vec![0.0; problem.grid.len()];
     let mut cols = vec![0.0; problem.grid.len()];
     for (p, &x) in model.passages.iter().zip(&s.x) {

@@ -4,9 +4,9 @@
 //! with its own link oracle (searched links shared through a
 //! [`SharedLinks`]) and the full budget; the cheaper end is kept,
 //! the usual start's on a tie, so the result is the same on any number of
-//! cores. Neither start wins everywhere: on 12×12 maps with holes at 5
-//! moves per 90° the LP start ends 1.3 % lower on seed 1 and 8 % higher on
-//! seed 4 (docs/benchmarks.md).
+//! cores. Neither start wins everywhere: searched alone, the LP start ended
+//! 1.3 % lower than the usual one on the 12×12 map with holes of seed 1 at
+//! 5 moves per 90°, and 8 % higher on seed 4.
 
 use super::Problem;
 use super::lanes::lp_lanes;

@@ -181,6 +181,12 @@ impl<'a> LinkOracle<'a> {
         dr.max(dc) + self.diag_extra * dr.min(dc)
     }
 
+    /// Whether something computed on `mask` with these step and turn costs
+    /// (a [`SourceLinks`] or [`SharedLinks`]) holds for this oracle.
+    fn made_like(&self, mask: &[bool], step_cost: &[f64; 8], turns: &[f64; 5]) -> bool {
+        mask == self.mask && *step_cost == self.step_cost && *turns == self.turns.0
+    }
+
     /// The cell one legal step from `c` in heading `d`.
     fn step(&self, c: CellId, d: Dir) -> Option<CellId> {
         (self.moves[c as usize] & (1 << d.index()) != 0)

@@ -64,9 +64,7 @@ impl LinkOracle<'_> {
     /// for this oracle's passable cells and energy model; otherwise it is
     /// not used. Returns whether it is.
     pub fn share_links(&mut self, store: Arc<SharedLinks>) -> bool {
-        let fits = store.mask == self.mask
-            && store.step_cost == self.step_cost
-            && store.turns == self.turns.0;
+        let fits = self.made_like(&store.mask, &store.step_cost, &store.turns);
         if fits {
             self.shared = Some(store);
         }

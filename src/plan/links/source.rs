@@ -104,9 +104,7 @@ impl LinkOracle<'_> {
     /// was computed on this oracle's passable cells and energy model;
     /// otherwise the table is not used. Returns whether it is.
     pub fn use_source_links(&mut self, table: std::sync::Arc<SourceLinks>) -> bool {
-        let fits = table.mask == self.mask
-            && table.step_cost == self.step_cost
-            && table.turns == self.turns.0;
+        let fits = self.made_like(&table.mask, &table.step_cost, &table.turns);
         if fits {
             self.source = Some(table);
         }

@@ -267,16 +267,25 @@ fn source_table_gives_the_searched_variants() {
 
 #[test]
 fn source_table_is_refused_on_other_cells_or_another_model() {
+    refused_elsewhere(|o| std::sync::Arc::new(o.source_links(0)), |o, t| o.use_source_links(t));
+}
+
+/// Builds something with `make` on an oracle of a small map, then checks
+/// that `attach` refuses it on fewer cells and on the turn-blind model and
+/// takes it on the same cells and model.
+fn refused_elsewhere<T: Clone>(
+    make: impl Fn(&mut LinkOracle) -> T,
+    attach: impl Fn(&mut LinkOracle, T) -> bool,
+) {
     let g = grid("......\n.##...\n......\n");
     let mask = g.free_mask().to_vec();
-    let table =
-        std::sync::Arc::new(LinkOracle::new(&g, &mask, &EnergyModel::PAPER).source_links(0));
+    let made = make(&mut LinkOracle::new(&g, &mask, &EnergyModel::PAPER));
     let mut fewer = mask.clone();
     fewer[5] = false;
-    assert!(!LinkOracle::new(&g, &fewer, &EnergyModel::PAPER).use_source_links(table.clone()));
+    assert!(!attach(&mut LinkOracle::new(&g, &fewer, &EnergyModel::PAPER), made.clone()));
     let blind = EnergyModel::PAPER.distance_only();
-    assert!(!LinkOracle::new(&g, &mask, &blind).use_source_links(table.clone()));
-    assert!(LinkOracle::new(&g, &mask, &EnergyModel::PAPER).use_source_links(table));
+    assert!(!attach(&mut LinkOracle::new(&g, &mask, &blind), made.clone()));
+    assert!(attach(&mut LinkOracle::new(&g, &mask, &EnergyModel::PAPER), made));
 }
 
 #[test]
@@ -309,13 +318,5 @@ fn shared_links_give_the_same_variants_without_searching_again() {
 
 #[test]
 fn shared_links_are_refused_on_other_cells_or_another_model() {
-    let g = grid("......\n.##...\n......\n");
-    let mask = g.free_mask().to_vec();
-    let store = super::SharedLinks::like(&LinkOracle::new(&g, &mask, &EnergyModel::PAPER));
-    let mut fewer = mask.clone();
-    fewer[5] = false;
-    assert!(!LinkOracle::new(&g, &fewer, &EnergyModel::PAPER).share_links(store.clone()));
-    let blind = EnergyModel::PAPER.distance_only();
-    assert!(!LinkOracle::new(&g, &mask, &blind).share_links(store.clone()));
-    assert!(LinkOracle::new(&g, &mask, &EnergyModel::PAPER).share_links(store));
+    refused_elsewhere(|o| super::SharedLinks::like(o), |o, s| o.share_links(s));
 }
