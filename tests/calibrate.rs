@@ -123,17 +123,23 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
     let flights = store.flights().unwrap();
     assert_eq!(flights.len(), 1);
     let segs = store.read_flight(flights[0].id).unwrap().segments;
-    let tagged =
-        segs.iter().filter(|s| s.tag.as_deref().is_some_and(|t| t.starts_with("cal:"))).count();
-    assert_eq!(
-        tagged,
-        plan.table.legs.iter().filter(|l| l.tag.starts_with("cal:")).count(),
-        "every pattern leg tagged"
+    // Every pattern leg carries its tag — except a leg the daemon could not
+    // trust: when this machine stalls the test, samples or positions stop
+    // for a while (25× time makes a 40 ms stall a second of flight), and the
+    // legs across the hole are tagged `gap` and left out of the fit.
+    let count =
+        |p: &dyn Fn(&str) -> bool| segs.iter().filter(|s| s.tag.as_deref().is_some_and(p)).count();
+    let tagged = count(&|t| t.starts_with("cal:"));
+    let gaps = count(&|t| t == "gap");
+    let want = plan.table.legs.iter().filter(|l| l.tag.starts_with("cal:")).count();
+    assert!(
+        tagged <= want && tagged + gaps >= want,
+        "{tagged} pattern legs, {gaps} gaps, {want} planned"
     );
     let f = calib::fit_calibration(&[(flights[0].id, segs)], &calib::standard(), 3).unwrap();
     let (dl, dg) = (f.lambda.value / LAMBDA - 1.0, f.gamma.value / GAMMA - 1.0);
     eprintln!(
-        "calibration: λ {:.4} ± {:.4} ({:+.1} %), γ {:.5} ± {:.5} ({:+.1} %)",
+        "calibration ({gaps} gap legs): λ {:.4} ± {:.4} ({:+.1} %), γ {:.5} ± {:.5} ({:+.1} %)",
         f.lambda.value,
         f.lambda.ci95,
         dl * 100.0,
@@ -142,7 +148,13 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
         dg * 100.0
     );
     assert!(dl.abs() < 0.03 && dg.abs() < 0.03, "{:?} {:?}", f.lambda, f.gamma);
-    assert!(f.warnings.is_empty(), "{:?}", f.warnings);
+    // The only warnings a run may give: repetitions left out for a gap, and
+    // the patterns that left with fewer than asked for.
+    let of_gaps =
+        |w: &str| w.contains("repetitions with missing legs") || w.contains(", fewer than 3");
+    let unexpected: Vec<&String> =
+        f.warnings.iter().filter(|w| !(gaps > 0 && of_gaps(w))).collect();
+    assert!(unexpected.is_empty(), "{unexpected:?}");
     assert!(f.applicable().is_ok());
     drop(store);
 

@@ -144,6 +144,47 @@ fn sampler_thread_scans_stamps_and_survives_faults() {
     assert!(r.last_fault.unwrap().contains("did not answer"));
 }
 
+/// The real clock plus a jump the test adds: to the sampler, a computer
+/// that froze for that long between two scans.
+struct FrozenFor {
+    base: Arc<dyn Clock>,
+    extra_us: AtomicU64,
+}
+
+impl Clock for FrozenFor {
+    fn now(&self) -> Duration {
+        self.base.now() + Duration::from_micros(self.extra_us.load(Ordering::SeqCst))
+    }
+}
+
+#[test]
+fn a_stalled_sampler_marks_the_hole_as_a_gap() {
+    let clock = Arc::new(FrozenFor { base: MonotonicClock::new(), extra_us: AtomicU64::new(0) });
+    let cfg = SenseConfig { batch_scans: 4, ..SenseConfig::default() };
+    let limit = eecpp::sense::stall_limit(cfg.data_rate_sps);
+    assert_eq!(limit, Duration::from_millis(500), "860 SPS: the half-second floor");
+    let s = Sampler::spawn(
+        sim(constant([2.5; 4]), Arc::new(SimFaults::default()), clock.clone()),
+        cfg,
+        clock.clone(),
+        Duration::from_micros(100),
+    )
+    .unwrap();
+    let before = collect(&s, 100);
+    assert!(!before.is_empty() && !before.iter().any(|x| x.gap_before), "no stall yet");
+    // Just under the limit: one unbroken record.
+    clock.extra_us.fetch_add(limit.as_micros() as u64 / 2, Ordering::SeqCst);
+    let short = collect(&s, 100);
+    assert!(!short.iter().any(|x| x.gap_before), "a quarter-second hitch is no gap");
+    // Past it: the first scan after the hole carries the gap mark, once.
+    clock.extra_us.fetch_add(2 * limit.as_micros() as u64, Ordering::SeqCst);
+    let after = collect(&s, 100);
+    assert_eq!(after.iter().filter(|x| x.gap_before).count(), 1, "one gap for one stall");
+    let r = s.stop();
+    assert_eq!(r.stalls, 1, "{r:?}");
+    assert_eq!(r.faults, 0, "a stall is not a device fault");
+}
+
 #[test]
 fn a_full_queue_drops_batches_without_blocking() {
     let clock: Arc<dyn Clock> = MonotonicClock::new();

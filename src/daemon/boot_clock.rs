@@ -8,6 +8,9 @@
 //! [`DRIFT`] of the elapsed autopilot time (crystals drift apart by tens of
 //! ppm), and starts again when the autopilot reboots (its clock goes back)
 //! or the estimate is more than [`MAX_LATENCY`] behind.
+//!
+//! Messages without a timestamp (MISSION_ITEM_REACHED, MISSION_CURRENT) are
+//! placed by the timed position read before them: see [`untimed_event_at`].
 
 use std::time::Duration;
 
@@ -46,6 +49,25 @@ impl BootClock {
     }
 }
 
+/// An untimed message was sent after the position read before it and
+/// before the next (10 Hz); read later than this after that position, the
+/// daemon was busy, and it is placed this long after the position.
+pub const EVENT_AFTER_POSITION: Duration = Duration::from_millis(250);
+
+/// When an untimed message read at `receipt` happened, given when the
+/// position read just before it was measured: its receipt, unless that came
+/// more than [`EVENT_AFTER_POSITION`] after the position (a backlog read
+/// late) — then that long after the position. Positions that stopped for
+/// over [`MAX_LATENCY`] bound nothing: the receipt it is.
+pub fn untimed_event_at(receipt: Duration, last_position: Option<Duration>) -> Duration {
+    match last_position {
+        Some(p) if receipt > p + EVENT_AFTER_POSITION && receipt - p <= MAX_LATENCY => {
+            p + EVENT_AFTER_POSITION
+        }
+        _ => receipt,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -81,5 +103,18 @@ mod tests {
         let t = c.map(600, Duration::from_secs(32));
         assert!(t <= Duration::from_secs(32));
         assert_eq!(t, Duration::from_secs(32));
+    }
+
+    #[test]
+    fn an_event_read_late_is_placed_after_the_position_before_it() {
+        let ms = Duration::from_millis;
+        // Read promptly: its receipt.
+        assert_eq!(untimed_event_at(ms(1_080), Some(ms(1_000))), ms(1_080));
+        assert_eq!(untimed_event_at(ms(1_250), Some(ms(1_000))), ms(1_250));
+        // Read 0.7 s late behind a backlog: just after the position before it.
+        assert_eq!(untimed_event_at(ms(1_700), Some(ms(1_000))), ms(1_250));
+        // Positions stopped long ago, or never came: nothing to go by.
+        assert_eq!(untimed_event_at(ms(2_500), Some(ms(1_000))), ms(2_500));
+        assert_eq!(untimed_event_at(ms(700), None), ms(700));
     }
 }

@@ -22,7 +22,9 @@
 //! a prediction of a whole flight needs.
 //!
 //! Legs that cannot be trusted are kept but tagged and left out of fits:
-//! `replan` (the mission changed during the leg), `gap` (samples were lost),
+//! `replan` (the mission changed during the leg), `gap` (samples were lost,
+//! or no position came for over [`TRACK_HOLE_US`]: the track across the hole
+//! is a chord, and where the vehicle passed a waypoint in it is unknown),
 //! `short` (start and end coincide), `takeoff` (the first leg after the
 //! take-off item, or after a waypoint right above the take-off point: it
 //! starts from a hover and carries the end of the climb). The climb to the first waypoint's
@@ -95,6 +97,8 @@ pub struct Segmenter {
     last: Option<Mark>,
     changes: Vec<u64>,
     gaps: Vec<u64>,
+    /// Stretches of the track without positions (from, to).
+    holes: Vec<(u64, u64)>,
     /// Energy source changes (time, source), oldest first.
     sources: VecDeque<(u64, EnergySource)>,
     next_seq: u32,
@@ -122,6 +126,9 @@ const LOOKBACK_US: u64 = 3_000_000;
 /// Positions stamped this much after an event's receipt may still place it
 /// (the two clocks are matched only to within the link's latency).
 const AFTER_EVENT_US: u64 = 250_000;
+/// Positions further apart than this leave a hole in the track: ten
+/// periods of the 10 Hz stream the daemon asks for, five of PX4's 5 Hz.
+pub const TRACK_HOLE_US: u64 = 1_000_000;
 /// Without a position after an event for this long, the receipt time is used.
 const POSITION_WAIT_US: u64 = 2_000_000;
 
@@ -158,6 +165,9 @@ impl Segmenter {
                 return;
             }
             self.odo_m += (pos.0 - last.pos.0).hypot(pos.1 - last.pos.1);
+            if t_us - last.t_us > TRACK_HOLE_US {
+                self.holes.push((last.t_us, t_us));
+            }
         }
         self.track.push_back(TrackPoint { t_us, pos, odo_m: self.odo_m, alt_m });
         if self.track.len() > MAX_TRACK {
@@ -426,6 +436,7 @@ impl Segmenter {
         let horizon = self.last.map_or(0, |m| m.t_us);
         self.changes.retain(|&t| t > horizon);
         self.gaps.retain(|&t| t > horizon);
+        self.holes.retain(|&(_, to)| to > horizon);
         out
     }
 
@@ -441,7 +452,9 @@ impl Segmenter {
         let within = |v: &[u64]| v.iter().any(|&t| t > a.t_us && t <= b.t_us);
         let tag = if within(&self.changes) {
             Some("replan".to_string())
-        } else if within(&self.gaps) {
+        } else if within(&self.gaps)
+            || self.holes.iter().any(|&(from, to)| from < b.t_us && to > a.t_us)
+        {
             Some("gap".to_string())
         } else if (b.pos.0 - a.pos.0).hypot(b.pos.1 - a.pos.1) < 0.5 {
             Some("short".to_string())
@@ -686,5 +699,26 @@ mod tests {
         // No turn is known at the start of a new chain.
         assert_eq!(legs[0].turn_deg, 0.0);
         assert!((legs[0].distance_m - 10.0).abs() < 1e-9, "{:?}", legs[0]);
+    }
+    #[test]
+    fn legs_across_a_hole_in_the_track_are_gaps() {
+        // East at 5 m/s past waypoints every 20 m; no position for 3.6 s
+        // around the one at 40 m (a frozen companion, a link dropout).
+        let mut s = Segmenter::new();
+        s.reached(0, (0.0, 0.0), true);
+        for k in 0..=180 {
+            let t = k as f64 * 0.1;
+            s.energy(us(t), 0.5 * t);
+            if k % 2 == 0 && !(5.5..9.1).contains(&t) {
+                s.position(us(t), (5.0 * t, 0.0));
+            }
+            if k > 0 && k % 40 == 0 {
+                s.reached(us(t), (5.0 * t, 0.0), false);
+            }
+        }
+        let legs = legs_only(s.poll());
+        let tags: Vec<Option<&str>> = legs.iter().map(|l| l.tag.as_deref()).collect();
+        assert_eq!(tags, [Some("takeoff"), Some("gap"), Some("gap"), None], "{legs:?}");
+        assert!((legs[3].distance_m - 20.0).abs() < 1e-6, "{:?}", legs[3]);
     }
 }

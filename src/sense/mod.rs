@@ -27,6 +27,6 @@ pub use config::{
 pub use convert::Converter;
 #[cfg(feature = "rpi")]
 pub use rpi::open_bus;
-pub use sampler::{RawScan, Sampler, SamplerReport, SamplerStats};
+pub use sampler::{RawScan, Sampler, SamplerReport, SamplerStats, stall_limit};
 pub use sim_adc::{Signal, SimAds1115, SimBus, SimFaults, SimI2cError};
 pub use zero::{ZeroCalibrator, ZeroError, ZeroOffsets};

@@ -4,7 +4,9 @@
 //! consumer — a full queue drops the batch and counts it — and it never
 //! gives up: a bus error or a missing device is counted, reported, retried
 //! with backoff (10 ms doubling to 1 s, the bus reopened), and the first
-//! scan after it carries a gap mark. With a supply ADC configured, the
+//! scan after it carries a gap mark, as does the first scan after the
+//! thread was held up for longer than [`stall_limit`] (a busy or frozen
+//! computer: the power in between is not known). With a supply ADC configured, the
 //! sensors' supply is read on the same bus every few scans and carried on
 //! each scan; a supply fault only costs the correction (counted, retried),
 //! never the currents.
@@ -33,7 +35,7 @@ pub struct RawScan {
     /// The sensors' supply, volts, from the supply ADC's latest good
     /// reading; `None` without one (the configured supply applies).
     pub supply_v: Option<f64>,
-    /// Scans were lost just before this one (fault or full queue).
+    /// Scans were lost just before this one (fault, full queue or a stall).
     pub gap_before: bool,
 }
 
@@ -46,6 +48,8 @@ pub struct SamplerStats {
     pub dropped_scans: AtomicU64,
     pub faults: AtomicU64,
     pub reconnects: AtomicU64,
+    /// Times the thread was held up past [`stall_limit`] between two scans.
+    pub stalls: AtomicU64,
     /// Supply ADC readings that failed or were implausible.
     pub supply_faults: AtomicU64,
     /// Latest good supply reading, millivolts (0 = none, or the last read failed).
@@ -94,6 +98,7 @@ pub struct SamplerReport {
     pub dropped_scans: u64,
     pub faults: u64,
     pub reconnects: u64,
+    pub stalls: u64,
     pub supply_faults: u64,
     /// Latest measured sensor supply, volts (with a supply ADC).
     pub supply_v: Option<f64>,
@@ -134,6 +139,7 @@ impl SamplerStats {
             dropped_scans,
             faults: self.faults.load(Ordering::Relaxed),
             reconnects: self.reconnects.load(Ordering::Relaxed),
+            stalls: self.stalls.load(Ordering::Relaxed),
             supply_faults: self.supply_faults.load(Ordering::Relaxed),
             supply_v: match self.supply_mv.load(Ordering::Relaxed) {
                 0 => None,
@@ -289,6 +295,36 @@ impl<I2C: I2c> SupplyReader<I2C> {
     }
 }
 
+/// The longest hold-up before or during a scan that still leaves one
+/// unbroken record: 20 scans' conversion time, and at least half a second (a turn's
+/// extra power lasts about a second; a longer hole is a gap, not a straight
+/// line between its ends).
+pub fn stall_limit(data_rate_sps: u32) -> Duration {
+    let scan = Duration::from_secs_f64(4.0 / f64::from(data_rate_sps.max(1)));
+    (scan * 20).max(STALL_MIN)
+}
+
+const STALL_MIN: Duration = Duration::from_millis(500);
+
+/// Tells when the thread was held up past [`stall_limit`] before or during a scan.
+struct StallWatch {
+    limit: Duration,
+    last_end: Option<Duration>,
+}
+
+impl StallWatch {
+    fn new(data_rate_sps: u32) -> Self {
+        StallWatch { limit: stall_limit(data_rate_sps), last_end: None }
+    }
+
+    /// A scan ran from `t0` to `t1`: whether a stall came before its end.
+    fn held_up(&mut self, t0: Duration, t1: Duration) -> bool {
+        let before = t0.saturating_sub(self.last_end.unwrap_or(t0));
+        self.last_end = Some(t1);
+        before.max(t1.saturating_sub(t0)) > self.limit
+    }
+}
+
 fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
     open_bus: &mut F,
     cfg: &SenseConfig,
@@ -333,6 +369,7 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
             }
         };
         let mut batch = Vec::with_capacity(cfg.batch_scans);
+        let mut stalls = StallWatch::new(cfg.data_rate_sps);
         while !stop.load(Ordering::Relaxed) {
             let t0 = clock.now();
             match adc.scan(&mut wait) {
@@ -341,6 +378,10 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
                     let t1 = clock.now();
                     let supply_v = supply.as_mut().and_then(|s| s.next(&bus, &mut wait, stats));
                     let t = t0 + (t1.saturating_sub(t0)) / 2;
+                    if stalls.held_up(t0, t1) {
+                        stats.stalls.fetch_add(1, Ordering::Relaxed);
+                        gap = true;
+                    }
                     batch.push(RawScan { t, raw, supply_v, gap_before: gap });
                     gap = false;
                     stats.scans.fetch_add(1, Ordering::Relaxed);

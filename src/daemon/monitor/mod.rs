@@ -10,7 +10,7 @@
 //! daemon clock, the same clock the samples carry.
 
 use super::Shutdown;
-use super::boot_clock::BootClock;
+use super::boot_clock::{BootClock, untimed_event_at};
 use super::coverage::Coverage;
 use super::ingest::ToIngest;
 use super::reports::PolicyStatus;
@@ -55,6 +55,8 @@ struct Monitor {
     frame: Option<LocalFrame>,
     coverage: Option<(u64, Coverage)>,
     last_pos_ms: Option<u32>,
+    /// When the newest position was measured, on the daemon's clock.
+    last_pos_at: Option<std::time::Duration>,
     reached_this_flight: u32,
     boot_clock: BootClock,
     /// Progress through the known mission, from arming on.
@@ -110,6 +112,7 @@ pub async fn run(p: MonitorParts) {
         frame: None,
         coverage: None,
         last_pos_ms: None,
+        last_pos_at: None,
         reached_this_flight: 0,
         boot_clock: BootClock::new(),
         progress: None,
@@ -150,6 +153,11 @@ pub async fn run(p: MonitorParts) {
 impl Monitor {
     fn now(&self) -> std::time::Duration {
         self.p.clock.now()
+    }
+
+    /// When an untimed flight event happened (see [`untimed_event_at`]).
+    fn event_time(&self) -> std::time::Duration {
+        untimed_event_at(self.now(), self.last_pos_at)
     }
 
     fn send(&self, m: ToIngest) {

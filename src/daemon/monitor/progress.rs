@@ -24,6 +24,7 @@ impl Monitor {
         }
         let Some(pos) = self.local(p) else { return };
         let t = self.boot_clock.map(g.time_boot_ms, self.now());
+        self.last_pos_at = Some(t);
         if self.armed == Some(true) {
             self.send(ToIngest::Position { t, pos, alt_m: f64::from(g.relative_alt) / 1000.0 });
         }
@@ -95,7 +96,7 @@ impl Monitor {
         }
         // The mission is not known (not downloaded yet): the first report
         // is the take-off, every other one a waypoint where the vehicle is.
-        let t = self.now();
+        let t = self.event_time();
         let takeoff = self.reached_this_flight == 0;
         self.reached_this_flight += 1;
         if let Some(pos) = self.vehicle_local() {
@@ -109,7 +110,7 @@ impl Monitor {
         if passed.is_empty() {
             return;
         }
-        let t = self.now();
+        let t = self.event_time();
         let items = self.p.mission.borrow().items.clone();
         for p in passed {
             self.reached_this_flight += 1;
