@@ -1,7 +1,9 @@
 //! Calibration flights against the simulator: one flown through the whole
 //! chain (the daemon's API uploads and starts it, the simulated ADS1115
 //! measures it, the daemon tags and logs the legs), fitted within 3 % of a
-//! ground truth chosen here; and 50 seeded flights of the same physics and
+//! ground truth chosen here (1 % scatter per leg: this flight pins the
+//! pipeline, at 10× real time so that a stall of the test machine stays
+//! short in flight time); and 50 seeded flights of the same physics and
 //! segmenter without the sockets, whose 95 % intervals must contain the
 //! truth at least 90 % of the time.
 
@@ -28,7 +30,7 @@ const LAMBDA: f64 = 0.09;
 const GAMMA: f64 = 0.025;
 const HOME: LatLon = LatLon { lat: 43.0008, lon: -78.7890 };
 
-/// The flight through the daemon runs 25× faster than real time; the CPU-bound
+/// The flight through the daemon runs 10× faster than real time; the CPU-bound
 /// seeded trials would otherwise share the two cores with it.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
@@ -63,8 +65,8 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
     let store_dir = dir.join("store");
     rt.block_on(async {
         let sim = SimAutopilot::start(SimConfig {
-            time_scale: 25.0,
-            truth: truth(0.02),
+            time_scale: 10.0,
+            truth: truth(0.01),
             seed: 11,
             home: HOME,
             ekf_ready_after: Duration::from_secs(2),
@@ -125,7 +127,7 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
     let segs = store.read_flight(flights[0].id).unwrap().segments;
     // Every pattern leg carries its tag — except a leg the daemon could not
     // trust: when this machine stalls the test, samples or positions stop
-    // for a while (25× time makes a 40 ms stall a second of flight), and the
+    // for a while (10× time makes a 0.1 s stall a second of flight), and the
     // legs across the hole are tagged `gap` and left out of the fit.
     let count =
         |p: &dyn Fn(&str) -> bool| segs.iter().filter(|s| s.tag.as_deref().is_some_and(p)).count();
