@@ -158,7 +158,7 @@ impl Clock for FrozenFor {
 }
 
 #[test]
-fn a_stalled_sampler_marks_the_hole_as_a_gap() {
+fn a_stalled_sampler_marks_the_scan_after_the_hole() {
     let clock = Arc::new(FrozenFor { base: MonotonicClock::new(), extra_us: AtomicU64::new(0) });
     let cfg = SenseConfig { batch_scans: 4, ..SenseConfig::default() };
     let limit = eecpp::sense::stall_limit(cfg.data_rate_sps);
@@ -170,16 +170,19 @@ fn a_stalled_sampler_marks_the_hole_as_a_gap() {
         Duration::from_micros(100),
     )
     .unwrap();
+    let marked = |v: &[eecpp::sense::RawScan]| v.iter().filter(|x| x.stalled_before).count();
     let before = collect(&s, 100);
-    assert!(!before.is_empty() && !before.iter().any(|x| x.gap_before), "no stall yet");
+    assert!(!before.is_empty() && marked(&before) == 0, "no stall yet");
     // Just under the limit: one unbroken record.
     clock.extra_us.fetch_add(limit.as_micros() as u64 / 2, Ordering::SeqCst);
     let short = collect(&s, 100);
-    assert!(!short.iter().any(|x| x.gap_before), "a quarter-second hitch is no gap");
-    // Past it: the first scan after the hole carries the gap mark, once.
+    assert_eq!(marked(&short), 0, "a quarter-second hitch is no stall");
+    // Past it: the first scan after the hole carries the stall mark, once;
+    // no scan was lost, so none is marked as after a gap.
     clock.extra_us.fetch_add(2 * limit.as_micros() as u64, Ordering::SeqCst);
     let after = collect(&s, 100);
-    assert_eq!(after.iter().filter(|x| x.gap_before).count(), 1, "one gap for one stall");
+    assert_eq!(marked(&after), 1, "one mark for one stall");
+    assert!(!after.iter().chain(&short).any(|x| x.gap_before), "a stall loses no scan");
     let r = s.stop();
     assert_eq!(r.stalls, 1, "{r:?}");
     assert_eq!(r.faults, 0, "a stall is not a device fault");

@@ -4,9 +4,9 @@
 //! consumer — a full queue drops the batch and counts it — and it never
 //! gives up: a bus error or a missing device is counted, reported, retried
 //! with backoff (10 ms doubling to 1 s, the bus reopened), and the first
-//! scan after it carries a gap mark, as does the first scan after the
-//! thread was held up for longer than [`stall_limit`] (a busy or frozen
-//! computer: the power in between is not known). With a supply ADC configured, the
+//! scan after it carries a gap mark. The first scan after the thread was
+//! held up for longer than [`stall_limit`] (a busy or frozen computer)
+//! carries a stall mark: the energy is bridged, the legs across not fitted. With a supply ADC configured, the
 //! sensors' supply is read on the same bus every few scans and carried on
 //! each scan; a supply fault only costs the correction (counted, retried),
 //! never the currents.
@@ -35,8 +35,10 @@ pub struct RawScan {
     /// The sensors' supply, volts, from the supply ADC's latest good
     /// reading; `None` without one (the configured supply applies).
     pub supply_v: Option<f64>,
-    /// Scans were lost just before this one (fault, full queue or a stall).
+    /// Scans were lost just before this one (a fault or a full queue).
     pub gap_before: bool,
+    /// The thread was held up past [`stall_limit`] just before this scan.
+    pub stalled_before: bool,
 }
 
 /// Counters the sampler keeps; read them any time.
@@ -378,11 +380,11 @@ fn run<I2C: I2c, F: FnMut() -> Result<I2C, String>>(
                     let t1 = clock.now();
                     let supply_v = supply.as_mut().and_then(|s| s.next(&bus, &mut wait, stats));
                     let t = t0 + (t1.saturating_sub(t0)) / 2;
-                    if stalls.held_up(t0, t1) {
+                    let stalled_before = stalls.held_up(t0, t1);
+                    if stalled_before {
                         stats.stalls.fetch_add(1, Ordering::Relaxed);
-                        gap = true;
                     }
-                    batch.push(RawScan { t, raw, supply_v, gap_before: gap });
+                    batch.push(RawScan { t, raw, supply_v, gap_before: gap, stalled_before });
                     gap = false;
                     stats.scans.fetch_add(1, Ordering::Relaxed);
                     stats.adc_log.ok("ADS1115");

@@ -31,6 +31,10 @@ pub mod flag {
     /// or SYS_STATUS), not the motor-current ADC: channel 1 holds the pack
     /// current in 10 mA units (±327 A), the other channels are zero.
     pub const AUTOPILOT: u8 = 0x40;
+    /// The sampler was held up for a while just before this sample (a busy
+    /// or frozen computer): the energy in between is bridged (trapezoid),
+    /// but the legs across it are not fitted.
+    pub const STALL_BEFORE: u8 = 0x80;
 }
 
 /// Where a sample's current came from.
@@ -125,6 +129,9 @@ impl SampleRecord {
     }
     pub fn gap_before(&self) -> bool {
         self.flags & flag::GAP_BEFORE != 0
+    }
+    pub fn stalled_before(&self) -> bool {
+        self.flags & flag::STALL_BEFORE != 0
     }
 }
 

@@ -13,7 +13,10 @@ impl Ingest {
             if self.flight.is_none() {
                 self.calibrate(s);
             }
-            let rec = self.converter.record(t_us, s.raw, s.supply_v, volts, s.gap_before);
+            let mut rec = self.converter.record(t_us, s.raw, s.supply_v, volts, s.gap_before);
+            if s.stalled_before {
+                rec.flags |= crate::store::flag::STALL_BEFORE;
+            }
             let used = self.switch.adc(rec);
             self.use_samples(used);
         }
@@ -75,7 +78,7 @@ impl Ingest {
         if std::mem::take(&mut self.pending_gap_after_resume) {
             rec.flags |= crate::store::flag::GAP_BEFORE;
         }
-        if rec.gap_before() {
+        if rec.gap_before() || rec.stalled_before() {
             self.segmenter.gap(t_us);
         }
         self.segmenter.source(t_us, rec.source());
