@@ -23,7 +23,7 @@
 //!
 //! Legs that cannot be trusted are kept but tagged and left out of fits:
 //! `replan` (the mission changed during the leg), `gap` (samples were lost,
-//! or no position came for over [`TRACK_HOLE_US`]: the track across the hole
+//! or no position came for over [`TRACK_HOLE_US`] and four usual intervals: the track across the hole
 //! is a chord, and where the vehicle passed a waypoint in it is unknown),
 //! `short` (start and end coincide), `takeoff` (the first leg after the
 //! take-off item, or after a waypoint right above the take-off point: it
@@ -99,6 +99,8 @@ pub struct Segmenter {
     gaps: Vec<u64>,
     /// Stretches of the track without positions (from, to).
     holes: Vec<(u64, u64)>,
+    /// The usual time between positions (a running mean), µs.
+    position_interval_us: f64,
     /// Energy source changes (time, source), oldest first.
     sources: VecDeque<(u64, EnergySource)>,
     next_seq: u32,
@@ -127,7 +129,8 @@ const LOOKBACK_US: u64 = 3_000_000;
 /// (the two clocks are matched only to within the link's latency).
 const AFTER_EVENT_US: u64 = 250_000;
 /// Positions further apart than this leave a hole in the track: ten
-/// periods of the 10 Hz stream the daemon asks for, five of PX4's 5 Hz.
+/// periods of the 10 Hz stream the daemon asks for, five of PX4's 5 Hz —
+/// or four of the usual intervals, on a link that streams them slower.
 pub const TRACK_HOLE_US: u64 = 1_000_000;
 /// Without a position after an event for this long, the receipt time is used.
 const POSITION_WAIT_US: u64 = 2_000_000;
@@ -165,8 +168,13 @@ impl Segmenter {
                 return;
             }
             self.odo_m += (pos.0 - last.pos.0).hypot(pos.1 - last.pos.1);
-            if t_us - last.t_us > TRACK_HOLE_US {
+            let dt = (t_us - last.t_us) as f64;
+            let usual = self.position_interval_us;
+            if usual > 0.0 && dt > (TRACK_HOLE_US as f64).max(4.0 * usual) {
                 self.holes.push((last.t_us, t_us));
+            } else {
+                let mean = &mut self.position_interval_us;
+                *mean = if *mean > 0.0 { 0.9 * *mean + 0.1 * dt } else { dt };
             }
         }
         self.track.push_back(TrackPoint { t_us, pos, odo_m: self.odo_m, alt_m });
@@ -720,5 +728,20 @@ mod tests {
         let tags: Vec<Option<&str>> = legs.iter().map(|l| l.tag.as_deref()).collect();
         assert_eq!(tags, [Some("takeoff"), Some("gap"), Some("gap"), None], "{legs:?}");
         assert!((legs[3].distance_m - 20.0).abs() < 1e-6, "{:?}", legs[3]);
+        // A link that streams positions every 1.5 s has no holes.
+        let mut s = Segmenter::new();
+        s.reached(0, (0.0, 0.0), true);
+        for k in 0..=180 {
+            let t = k as f64 * 0.1;
+            s.energy(us(t), 0.5 * t);
+            if k % 15 == 0 {
+                s.position(us(t), (5.0 * t, 0.0));
+            }
+            if k > 0 && k % 40 == 0 {
+                s.reached(us(t), (5.0 * t, 0.0), false);
+            }
+        }
+        let legs = legs_only(s.poll());
+        assert!(legs.iter().all(|l| l.tag.as_deref() != Some("gap")), "{legs:?}");
     }
 }
