@@ -163,7 +163,7 @@ fn complete_repetitions(
     warnings: &mut Vec<String>,
 ) -> Vec<Instance> {
     let mut instances = Vec::new();
-    let mut incomplete = 0;
+    let (mut incomplete, mut unmeasured) = (0, 0);
     for ((flight, name, rep), legs) in groups {
         let Some(p) = patterns.iter().find(|p| &p.name == name) else {
             warnings.push(format!(
@@ -179,6 +179,11 @@ fn complete_repetitions(
         let e: f64 = legs.values().map(|s| s.energy_kj).sum();
         let d: f64 = legs.values().map(|s| s.distance_m).sum();
         let t: f64 = legs.values().map(|s| (s.t_end_us - s.t_start_us) as f64 / 1e6).sum();
+        // A repetition's flown distance weighs it: none, and it says nothing.
+        if !(d > 0.0 && d.is_finite() && e.is_finite()) {
+            unmeasured += 1;
+            continue;
+        }
         instances.push(Instance {
             flight: *flight,
             pattern: name.clone(),
@@ -190,6 +195,11 @@ fn complete_repetitions(
     }
     if incomplete > 0 {
         warnings.push(format!("{incomplete} repetitions with missing legs (a gap, a replan or an early landing) left out"));
+    }
+    if unmeasured > 0 {
+        warnings.push(format!(
+            "{unmeasured} repetitions with no distance flown (no position track) left out"
+        ));
     }
     instances
 }
@@ -398,5 +408,21 @@ mod tests {
         assert!(f.warnings.iter().any(|w| w.contains("fewer than 3")));
         let neg = fit_calibration(&[(1, exact(0.1, -0.01, 3))], &standard(), 3).unwrap();
         assert!(neg.applicable().unwrap_err().contains("not both positive"));
+    }
+
+    #[test]
+    fn a_repetition_without_distance_is_left_out_not_fatal() {
+        // A leg placed at one instant (its track lost): zero metres, zero kJ.
+        let mut legs = exact(0.1, 0.02, 3);
+        let lost = legs.iter_mut().find(|l| l.tag.as_deref() == Some("cal:dist-40:2:0")).unwrap();
+        (lost.distance_m, lost.energy_kj) = (0.0, 0.0);
+        let f = fit_calibration(&[(1, legs)], &standard(), 3).unwrap();
+        assert!((f.lambda.value - 0.1).abs() < 1e-12, "{:?}", f.lambda);
+        assert_eq!(f.lambda.n, 8);
+        assert!(
+            f.warnings.iter().any(|w| w.contains("1 repetitions with no distance")),
+            "{:?}",
+            f.warnings
+        );
     }
 }
