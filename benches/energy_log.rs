@@ -94,7 +94,7 @@ fn main() {
             {
                 supply = Some(sa.volts(s.read(0, &mut || {}).expect("supply")));
             }
-            let r = conv.record(k * 1163, raw, supply, Some(22.2), false);
+            let r = conv.record(k * 1163, raw, supply, Some(22.2), 0);
             totals.add(&r);
         }
         let per = t.elapsed().as_secs_f64() / scans as f64 * 1e6;

@@ -59,7 +59,7 @@ fn exact_ads1115_register_traffic() {
     let amps = conv.amps(raw, None);
     assert!((amps[0] - 5.72).abs() < 1e-9, "{amps:?}");
     assert!((amps[1] - (0x3000 as f64 * 6.144 / 32768.0 - 2.5) / 0.1).abs() < 1e-9);
-    let rec = conv.record(0, raw, None, Some(22.0), false);
+    let rec = conv.record(0, raw, None, Some(22.0), 0);
     assert_eq!(rec.current_ma[0], 5720);
     // 0x1000 counts = 0.768 V: in range; the battery voltage came from the autopilot.
     assert_eq!(rec.flags, flag::VOLTS_MEASURED);
@@ -260,7 +260,7 @@ fn energy_is_the_trapezoid_integral_of_v_times_sum_i() {
         let t = k as f64 / 1000.0;
         let volts = 2.5 + 0.1 * t; // 1 A per second per channel
         let raw = ((volts / 6.144) * 32768.0).round() as i16;
-        let r = conv.record(k * 1000, [raw; 4], None, Some(22.0), false);
+        let r = conv.record(k * 1000, [raw; 4], None, Some(22.0), 0);
         totals.add(&r);
     }
     // Quantisation (ADC counts, mA) limits agreement to about 0.1 %.

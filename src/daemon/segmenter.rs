@@ -23,8 +23,9 @@
 //!
 //! Legs that cannot be trusted are kept but tagged and left out of fits:
 //! `replan` (the mission changed during the leg), `gap` (samples were lost,
-//! or no position came for over [`TRACK_HOLE_US`] and four usual intervals: the track across the hole
-//! is a chord, and where the vehicle passed a waypoint in it is unknown),
+//! the sampler stalled, or no position came for over [`TRACK_HOLE_US`] and
+//! four usual intervals: the track across the hole is a chord, and where
+//! the vehicle passed a waypoint in it is unknown),
 //! `short` (start and end coincide), `takeoff` (the first leg after the
 //! take-off item, or after a waypoint right above the take-off point: it
 //! starts from a hover and carries the end of the climb). The climb to the first waypoint's

@@ -60,16 +60,18 @@ impl Converter {
         })
     }
 
-    /// The stored sample for one scan.
+    /// The stored sample for one scan; `marks` are what the sampler noted
+    /// before it ([`flag::GAP_BEFORE`], [`flag::STALL_BEFORE`], see
+    /// [`RawScan::marks`](super::RawScan::marks)).
     pub fn record(
         &self,
         t_us: u64,
         raw: [i16; 4],
         supply_v: Option<f64>,
         battery_v: Option<f64>,
-        gap_before: bool,
+        marks: u8,
     ) -> SampleRecord {
-        let mut flags = 0u8;
+        let mut flags = marks & (flag::GAP_BEFORE | flag::STALL_BEFORE);
         for (k, &r) in raw.iter().enumerate() {
             if r == i16::MAX
                 || r == i16::MIN
@@ -80,9 +82,6 @@ impl Converter {
         }
         if battery_v.is_some() {
             flags |= flag::VOLTS_MEASURED;
-        }
-        if gap_before {
-            flags |= flag::GAP_BEFORE;
         }
         SampleRecord::new(
             t_us,

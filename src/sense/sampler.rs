@@ -6,8 +6,8 @@
 //! with backoff (10 ms doubling to 1 s, the bus reopened), and the first
 //! scan after it carries a gap mark. The first scan after the thread was
 //! held up for longer than [`stall_limit`] (a busy or frozen computer)
-//! carries a stall mark: the energy is bridged, the legs across not fitted. With a supply ADC configured, the
-//! sensors' supply is read on the same bus every few scans and carried on
+//! carries a stall mark: the energy is bridged, the legs across not
+//! fitted. With a supply ADC configured, the sensors' supply is read on the same bus every few scans and carried on
 //! each scan; a supply fault only costs the correction (counted, retried),
 //! never the currents.
 
@@ -15,6 +15,7 @@ use super::adc::{AdcError, CurrentAdc};
 use super::config::{SUPPLY_PLAUSIBLE_V, SenseConfig, SupplyAdcConfig};
 use super::fault_log::{self, FaultLog};
 use crate::clock::Clock;
+use crate::store::flag;
 use embedded_hal::i2c::I2c;
 use embedded_hal_bus::i2c::RcDevice;
 use serde::Serialize;
@@ -39,6 +40,14 @@ pub struct RawScan {
     pub gap_before: bool,
     /// The thread was held up past [`stall_limit`] just before this scan.
     pub stalled_before: bool,
+}
+
+impl RawScan {
+    /// The store flags of what came before this scan (a gap, a stall).
+    pub fn marks(&self) -> u8 {
+        let mark = |on: bool, f: u8| if on { f } else { 0 };
+        mark(self.gap_before, flag::GAP_BEFORE) | mark(self.stalled_before, flag::STALL_BEFORE)
+    }
 }
 
 /// Counters the sampler keeps; read them any time.

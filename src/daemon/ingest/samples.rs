@@ -13,10 +13,7 @@ impl Ingest {
             if self.flight.is_none() {
                 self.calibrate(s);
             }
-            let mut rec = self.converter.record(t_us, s.raw, s.supply_v, volts, s.gap_before);
-            if s.stalled_before {
-                rec.flags |= crate::store::flag::STALL_BEFORE;
-            }
+            let rec = self.converter.record(t_us, s.raw, s.supply_v, volts, s.marks());
             let used = self.switch.adc(rec);
             self.use_samples(used);
         }
