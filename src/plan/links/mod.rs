@@ -10,6 +10,7 @@
 //! (see [`dominates`]), so nothing useful is lost. Links are computed lazily
 //! and cached; no n² table is ever built.
 
+mod arrival_turning;
 mod scratch;
 mod search;
 mod shared;
@@ -23,6 +24,7 @@ pub use variant::{LinkRef, MAX_VARIANTS, TurnCosts, Variant, Variants, dominates
 
 use crate::area::{CellId, Dir, Grid};
 use crate::energy::EnergyModel;
+use arrival_turning::ArrivalTurning;
 use rustc_hash::FxHashMap;
 use scratch::{NO_PARENT, Scratch};
 
@@ -54,6 +56,8 @@ pub struct LinkOracle<'a> {
     diag_extra: f64,
     step_cost: [f64; 8],
     turns: TurnCosts,
+    /// The least turning into each last heading (4-neighbourhood only).
+    arrival: Option<std::sync::Arc<ArrivalTurning>>,
     lb_per_cell: f64,
     /// Non-adjacent links: (start, count) of their variants in `arena`, oriented low id → high id.
     cache: FxHashMap<u64, Entry>,
@@ -131,6 +135,8 @@ impl<'a> LinkOracle<'a> {
                 model.distance_kj(Dir::from_index(d).length_cells() * cell)
             }),
             turns: TurnCosts::new(model),
+            arrival: (grid.neighbourhood() == crate::area::Neighbourhood::Four)
+                .then(|| std::sync::Arc::new(ArrivalTurning::new(&TurnCosts::new(model)))),
             lb_per_cell: model.distance_kj(cell),
             cache: FxHashMap::default(),
             arena: Vec::new(),

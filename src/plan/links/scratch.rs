@@ -16,7 +16,8 @@ pub(super) struct Node {
 pub(super) struct Scratch {
     pub(super) nodes: Vec<Node>,
     pub(super) current: u32,
-    pub(super) heap: BinaryHeap<Reverse<(u64, u32)>>,
+    /// Open states by (estimate, ties to the deeper state, state).
+    heap: BinaryHeap<Reverse<(u64, u64, u32)>>,
 }
 
 pub(super) const NO_PARENT: u32 = u32::MAX;
@@ -38,6 +39,21 @@ impl Scratch {
             self.current = 1;
         }
         self.heap.clear();
+    }
+
+    /// Opens state `s` at estimate `f` and cost so far `g`. Among equal
+    /// estimates the deeper state (larger `g`) comes first: on a grid many
+    /// paths tie, and going deep first reaches the target without settling
+    /// the whole tied region.
+    #[inline]
+    pub(super) fn push(&mut self, f: f64, g: f64, s: u32) {
+        self.heap.push(Reverse((fbits(f), !fbits(g), s)));
+    }
+
+    /// The open state of least estimate: (the estimate's bits, state).
+    #[inline]
+    pub(super) fn pop(&mut self) -> Option<(u64, u32)> {
+        self.heap.pop().map(|Reverse((f, _, s))| (f, s))
     }
 
     pub(super) fn is_closed(&self, s: u32) -> bool {

@@ -2,11 +2,10 @@
 //! the per-first-heading variant search, and the open-ground shortcuts that
 //! need none.
 
-use super::scratch::{NO_PARENT, fbits};
+use super::scratch::NO_PARENT;
 use super::variant::keep_useful;
 use super::{LinkOracle, Variant, Variants};
 use crate::area::{CellId, Dir};
-use std::cmp::Reverse;
 
 impl LinkOracle<'_> {
     /// The cheapest path cost from `a` to `b` if at most `budget`: A* from
@@ -23,11 +22,11 @@ impl LinkOracle<'_> {
                 let f = g + h(self.rc[nc as usize], k);
                 let st = nc * 8 + k as u32;
                 if f <= budget && self.scratch.relax(st, g, NO_PARENT) {
-                    self.scratch.heap.push(Reverse((fbits(f), st)));
+                    self.scratch.push(f, g, st);
                 }
             }
         }
-        while let Some(Reverse((_, s))) = self.scratch.heap.pop() {
+        while let Some((_, s)) = self.scratch.pop() {
             if self.scratch.is_closed(s) {
                 continue;
             }
@@ -51,7 +50,7 @@ impl LinkOracle<'_> {
                 }
                 let ns = nc * 8 + k as u32;
                 if self.scratch.relax(ns, ng, s) {
-                    self.scratch.heap.push(Reverse((fbits(nf), ns)));
+                    self.scratch.push(nf, ng, ns);
                 }
             }
         }
@@ -79,12 +78,16 @@ impl LinkOracle<'_> {
         let (lb_cell, diag_extra) = (self.lb_per_cell, self.diag_extra);
         let four = diag_extra >= 1.0;
         let turns = self.turns;
+        let arrival = self.arrival.clone();
         move |rc: (u32, u32), d: usize| {
             let (vr, vc) = (i64::from(tr) - i64::from(rc.0), i64::from(tc) - i64::from(rc.1));
             let (dr, dc) = (vr.unsigned_abs() as f64, vc.unsigned_abs() as f64);
             let length = lb_cell * (dr.max(dc) + diag_extra * dr.min(dc));
             if vr == 0 && vc == 0 {
                 return (length, 0.0);
+            }
+            if let Some(at) = &arrival {
+                return (length, at.unavoidable(d, vr, vc));
             }
             let (ur, uc) = Dir::from_index(d).delta();
             let dot = (i64::from(ur) * vr + i64::from(uc) * vc) as f64;
@@ -149,18 +152,31 @@ impl LinkOracle<'_> {
         let g0 = self.step_cost[f.index()];
         self.scratch.relax(s0, g0, NO_PARENT);
         let h0 = self.state_heuristic(b)(self.rc[n0 as usize], f.index());
-        self.scratch.heap.push(Reverse((fbits(g0 + h0), s0)));
+        self.scratch.push(g0 + h0, g0, s0);
         let mut bound = initial_bound;
         let mut found = [false; 8];
         let parts = self.heuristic_parts(b);
         let turns = self.turns;
         let mut limit = arrivals.unwrap_or([f64::INFINITY; 8]);
+        let arrival = self.arrival.clone();
+        let (tr, tc) = self.rc[b as usize];
         let useless = |limit: &[f64; 8], g: f64, rc: (u32, u32), d: Dir| {
             let (length, turning) = parts(rc, d.index());
-            (0..8)
-                .all(|l| g + length + turning.max(turns.between(d, Dir::from_index(l))) >= limit[l])
+            match &arrival {
+                Some(at) => {
+                    let (dr, dc) =
+                        (i64::from(tr) - i64::from(rc.0), i64::from(tc) - i64::from(rc.1));
+                    // Diagonal last headings cannot happen here.
+                    (0..8).step_by(2).all(|l| {
+                        g + length + at.at_least(d, Dir::from_index(l), dr, dc) >= limit[l]
+                    })
+                }
+                None => (0..8).all(|l| {
+                    g + length + turning.max(turns.between(d, Dir::from_index(l))) >= limit[l]
+                }),
+            }
         };
-        while let Some(Reverse((fb, s))) = self.scratch.heap.pop() {
+        while let Some((fb, s)) = self.scratch.pop() {
             if self.scratch.is_closed(s) {
                 continue;
             }
@@ -200,7 +216,7 @@ impl LinkOracle<'_> {
                 }
                 let ns = nc * 8 + k as u32;
                 if self.scratch.relax(ns, ng, s) {
-                    self.scratch.heap.push(Reverse((fbits(nf), ns)));
+                    self.scratch.push(nf, ng, ns);
                 }
             }
         }

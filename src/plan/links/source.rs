@@ -6,11 +6,10 @@
 //! heading, last heading) way to every cell, so those links are read off a
 //! table that the fleet computes once per launch cell and shares.
 
-use super::scratch::{NO_PARENT, fbits};
+use super::scratch::NO_PARENT;
 use super::variant::keep_useful;
 use super::{LinkOracle, Variant, Variants};
 use crate::area::{CellId, Dir};
-use std::cmp::Reverse;
 
 /// The cheapest cost from one source cell to every (cell, last heading),
 /// for each first heading. Built by [`LinkOracle::source_links`]; only
@@ -66,8 +65,8 @@ impl LinkOracle<'_> {
             let s0 = n0 * 8 + f.index() as u32;
             let g0 = self.step_cost[f.index()];
             self.scratch.relax(s0, g0, NO_PARENT);
-            self.scratch.heap.push(Reverse((fbits(g0), s0)));
-            while let Some(Reverse((_, s))) = self.scratch.heap.pop() {
+            self.scratch.push(g0, g0, s0);
+            while let Some((_, s)) = self.scratch.pop() {
                 if self.scratch.is_closed(s) {
                     continue;
                 }
@@ -86,7 +85,7 @@ impl LinkOracle<'_> {
                         + self.turns.between(Dir::from_index(d), Dir::from_index(k));
                     let ns = nc * 8 + k as u32;
                     if self.scratch.relax(ns, ng, s) {
-                        self.scratch.heap.push(Reverse((fbits(ng), ns)));
+                        self.scratch.push(ng, ng, ns);
                     }
                 }
             }
