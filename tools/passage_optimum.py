@@ -16,6 +16,12 @@ its passages chain into one closed walk, which the script checks ("optimal");
 otherwise, or when the time limit stops HiGHS first, it reports HiGHS's
 proved lower bound ("bound").
 
+With `--incumbent` HiGHS starts from eecpp's own tour of each map (`eecpp
+plan --json`, its passages counted along the walk; their cost is printed
+and equals the tour's energy): a feasible solution lets branch-and-bound
+prune from the first node, so the proved bound rises faster under a time
+limit. `--ratios` picks the turn costs solved.
+
 Run from the repository root after `cargo build --release`:
 
     python3 tools/passage_optimum.py --sides 12,20 --seeds 1,2,3,4 \
@@ -25,6 +31,7 @@ Not used by the tests or at run time: its output is committed.
 """
 import argparse
 import collections
+import json
 import subprocess
 import sys
 import tempfile
@@ -173,11 +180,51 @@ class Model:
         return walks
 
 
-def solve(free, start, gamma, neighbourhood, time_limit):
+def tour_walk(eecpp, path, gamma, neighbourhood):
+    """eecpp's own tour of the map as a closed walk of cells (its waypoints
+    joined by straight steps) and its energy, from `eecpp plan --json`."""
+    out = subprocess.run(
+        [eecpp, "plan", "--map", path, "--neighbourhood", str(neighbourhood),
+         "--gamma", repr(gamma), "--json"], check=True, capture_output=True, text=True).stdout
+    drone = json.loads(out)["drones"][0]
+    corners = [(w["row"], w["col"]) for w in drone["waypoints"]]
+    walk = [corners[0]]
+    for (r, c) in corners[1:] + corners[:1]:
+        while walk[-1] != (r, c):
+            pr, pc = walk[-1]
+            walk.append((pr + (r > pr) - (r < pr), pc + (c > pc) - (c < pc)))
+    return walk[:-1], drone["energy_kj"]
+
+
+def heading(a, b):
+    return STEPS.index((b[0] - a[0], b[1] - a[1]))
+
+
+def incumbent(model, walk):
+    """The passage counts of a closed walk: a feasible integer solution."""
+    index = {(cell, a, b): k for k, (cell, a, b, _) in enumerate(model.vars)}
+    x = np.zeros(len(model.vars))
+    n = len(walk)
+    for i, cell in enumerate(walk):
+        back = heading(cell, walk[i - 1])
+        on = heading(cell, walk[(i + 1) % n])
+        x[index[(cell, min(back, on), max(back, on))]] += 1
+    return x
+
+
+def solve(free, start, gamma, neighbourhood, time_limit, walk=None):
     lp = Model(free, start, gamma, neighbourhood, False, time_limit)
     lp.h.run()
     lp_kj = lp.h.getInfo().objective_function_value
     m = Model(free, start, gamma, neighbourhood, True, time_limit)
+    if walk is not None:
+        x = incumbent(m, walk)
+        kj = float(x @ np.array([v[3] for v in m.vars]))
+        print(f"  its passages cost {kj:.4f} kJ", file=sys.stderr, flush=True)
+        sol = highspy.HighsSolution()
+        sol.col_value = list(x)
+        sol.value_valid = True
+        m.h.setSolution(sol)
     cuts = 0
     while True:
         m.h.run()
@@ -200,6 +247,9 @@ def main():
     ap.add_argument("--eecpp", default="target/release/eecpp")
     ap.add_argument("--sides", default="12,20")
     ap.add_argument("--seeds", default="1,2,3,4")
+    ap.add_argument("--incumbent", action="store_true",
+                    help="start HiGHS from eecpp's own tour (a feasible solution prunes early)")
+    ap.add_argument("--ratios", default="paper,5,50", help="turn costs to solve, of paper,5,50")
     ap.add_argument("--time-limit", type=float, default=300.0, help="seconds per integer solve")
     ap.add_argument("--map", help="one map file instead of generated ones (10 m cells)")
     ap.add_argument("--neighbourhood", type=int, choices=(4, 8), default=4)
@@ -207,7 +257,12 @@ def main():
     args = ap.parse_args()
     if args.map:
         free, start = read_map(args.map)
-        lp_kj, best, kind, cuts = solve(free, start, args.gamma, args.neighbourhood, args.time_limit)
+        walk = None
+        if args.incumbent:
+            walk, tour_kj = tour_walk(args.eecpp, args.map, args.gamma, args.neighbourhood)
+            print(f"{args.map}: eecpp's tour {tour_kj:.2f} kJ", file=sys.stderr, flush=True)
+        lp_kj, best, kind, cuts = solve(free, start, args.gamma, args.neighbourhood,
+                                        args.time_limit, walk)
         print("map,neighbourhood,gamma_kj_per_deg,free_cells,lp_kj,best_bound_kj,kind,cuts")
         print(f"{args.map},{args.neighbourhood},{args.gamma},{len(free)},{lp_kj:.4f},{best:.4f},{kind},{cuts}")
         return
@@ -220,9 +275,14 @@ def main():
                     [args.eecpp, "gen-map", "--seed", str(seed), "--rows", str(side),
                      "--cols", str(side), "--out", path], check=True, capture_output=True)
                 free, start = read_map(path)
-                for label, ratio in RATIOS:
+                for label, ratio in (r for r in RATIOS if r[0] in args.ratios.split(",")):
                     gamma = ratio * LAMBDA_KJ_PER_M * CELL_M / 90.0
-                    lp_kj, best, kind, cuts = solve(free, start, gamma, 4, args.time_limit)
+                    walk = None
+                    if args.incumbent:
+                        walk, tour_kj = tour_walk(args.eecpp, path, gamma, 4)
+                        print(f"{side}x{side} seed {seed} {label}: eecpp's tour {tour_kj:.2f} kJ",
+                              file=sys.stderr, flush=True)
+                    lp_kj, best, kind, cuts = solve(free, start, gamma, 4, args.time_limit, walk)
                     print(f"{side},{seed},{label},{len(free)},{lp_kj:.4f},{best:.4f},{kind},{cuts}",
                           flush=True)
                     print(f"{side}x{side} seed {seed} {label}: LP {lp_kj:.2f}, {kind} {best:.2f} kJ",
