@@ -89,7 +89,7 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, PlanErr
         Algo::Exact => (exact(problem, &mut oracle)?, None),
         Algo::Lkhd => {
             let init = construct(problem, &mut oracle, opts.lkhd.lane_start)?;
-            let second = opts.lkhd.lp_start && lanes_fit(problem, opts.lkhd.lane_start);
+            let second = opts.lkhd.lp_start;
             let s = improve_from_starts(
                 problem,
                 oracle,

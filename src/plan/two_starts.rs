@@ -1,12 +1,15 @@
-//! LKH-D from two starts at once: the usual start and, where lanes fit, the
-//! LP-guided lane start ([`lp_lanes`]: each cell on a row or a column lane
-//! as the passage LP flies it). Each start is searched on its own thread
+//! LKH-D from two starts at once: the usual start and the LP-guided lane
+//! start ([`lp_lanes`]: each cell on a row or a column lane as the passage
+//! LP flies it). Each start is searched on its own thread
 //! with its own link oracle (searched links shared through a
 //! [`SharedLinks`]) and the full budget; the cheaper end is kept,
 //! the usual start's on a tie, so the result is the same on any number of
 //! cores. Neither start wins everywhere: searched alone, the LP start ended
 //! 1.3 % lower than the usual one on the 12×12 map with holes of seed 1 at
-//! 5 moves per 90°, and 8 % higher on seed 4.
+//! 5 moves per 90°, and 8 % higher on seed 4. In the 8-neighbourhood at the
+//! paper's ratio, where the usual start alone was searched before, the two
+//! ended 1.7 % lower on the campus map (4,911.3 → 4,825.4 kJ) and 0–4.7 %
+//! lower on generated maps with holes of 28×28 to 62×62 (seeds 1–3).
 
 use super::Problem;
 use super::lanes::lp_lanes;

@@ -20,7 +20,7 @@ mod order;
 use super::Problem;
 use super::links::LinkOracle;
 use super::tour::Tour;
-use crate::area::{CellId, Dir};
+use crate::area::{CellId, Dir, Neighbourhood};
 use pathfinding::directed::edmonds_karp::edmonds_karp_sparse;
 
 /// One straight lane: its cells in the order of `heading`.
@@ -49,7 +49,7 @@ pub fn lp_lanes(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
     if problem.targets.is_empty() {
         return None;
     }
-    let rows = super::bound::row_oriented(problem)?;
+    let rows = orientation(problem)?;
     let want = wanted_mask(problem);
     let along = |by_rows: bool| -> Vec<bool> {
         want.iter().zip(&rows).map(|(&w, &r)| w && r == by_rows).collect()
@@ -57,6 +57,24 @@ pub fn lp_lanes(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
     let mut lanes = runs(problem, &along(true), true);
     lanes.extend(runs(problem, &along(false), false));
     fly(problem, oracle, &lanes)
+}
+
+/// Each cell's lane orientation from the passage LP (`true`: a row).
+/// Lanes are rows and columns, so in the 8-neighbourhood the LP of the
+/// same area without diagonal moves decides — a third of the passages
+/// (campus: 26,268 against 82,305; 0.27 s against 1.27 s), and on the
+/// generated 8-neighbourhood maps of 28×28 to 62×62 (seeds 1–3) its starts
+/// ended lower on 7 of 9 than the full LP's. Where that LP cannot be
+/// solved (cells joined only diagonally), the full one decides.
+fn orientation(problem: &Problem) -> Option<Vec<bool>> {
+    if problem.grid.neighbourhood() == Neighbourhood::Eight {
+        let four = problem.grid.clone().with_neighbourhood(Neighbourhood::Four);
+        let rows_and_columns = Problem { grid: &four, start_links: None, ..problem.clone() };
+        if let Some(rows) = super::bound::row_oriented(&rows_and_columns) {
+            return Some(rows);
+        }
+    }
+    super::bound::row_oriented(problem)
 }
 
 /// Chains `lanes` and expands the chain to a visiting order.

@@ -65,6 +65,12 @@ impl Joins<'_, '_, '_> {
         }
     }
 
+    /// A cost no join from `a` into `b` can beat (without a search).
+    fn at_least(&self, a: Flown, b: Flown) -> f64 {
+        let (from, to) = (self.exit(a).0, self.entry(b).0);
+        if from == to { 0.0 } else { self.oracle.lower_bound(from, to) }
+    }
+
     /// Energy from leaving `a` to flying into `b` along its heading.
     fn cost(&mut self, a: Flown, b: Flown) -> f64 {
         let key = (Self::code(a), Self::code(b));
@@ -148,13 +154,25 @@ fn greedy(problem: &Problem, joins: &mut Joins, lanes: &[Lane]) -> Vec<Flown> {
             let l = &lanes[j].cells;
             (manhattan(problem, here, l[0]).min(manhattan(problem, here, l[l.len() - 1])), j)
         });
+        // Nearest first by what no join can beat, so that far joins (long
+        // searches around obstacles) are only priced when they might win.
+        let mut tries: Vec<(f64, usize, bool)> = left
+            .iter()
+            .take(NEAREST)
+            .enumerate()
+            .flat_map(|(k, &j)| {
+                [false, true].map(|back| (joins.at_least(last, (j, back)), k, back))
+            })
+            .collect();
+        tries.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
         let mut best = (f64::INFINITY, 0usize, false);
-        for (k, &j) in left.iter().take(NEAREST).enumerate() {
-            for back in [false, true] {
-                let c = joins.cost(last, (j, back));
-                if c < best.0 {
-                    best = (c, k, back);
-                }
+        for (low, k, back) in tries {
+            if low >= best.0 {
+                break;
+            }
+            let c = joins.cost(last, (left[k], back));
+            if c < best.0 || (c == best.0 && (k, back) < (best.1, best.2)) {
+                best = (c, k, back);
             }
         }
         let j = left.swap_remove(best.1);
@@ -188,7 +206,10 @@ fn position(seq: &[Flown], lane: usize) -> usize {
 fn move_lane(joins: &mut Joins, near: &[Vec<usize>], seq: &mut Vec<Flown>, lane: usize) -> bool {
     let i = position(seq, lane);
     let (p, me, n) = (seq[i - 1], seq[i], seq[i + 1]);
-    let removed = joins.cost(p, me) + joins.cost(me, n) - joins.cost(p, n);
+    let kept = joins.cost(p, me) + joins.cost(me, n);
+    // The join p → n may be long; it is priced only once a move might pay.
+    let mut removed: Option<f64> = None;
+    let removed_at_most = kept - joins.at_least(p, n);
     let mut best = (1e-9, usize::MAX, false);
     for &other in &near[lane] {
         let j = position(seq, other);
@@ -200,7 +221,13 @@ fn move_lane(joins: &mut Joins, near: &[Vec<usize>], seq: &mut Vec<Flown>, lane:
             let (a, b) = (seq[at - 1], seq[at]);
             for back in [false, true] {
                 let m = (lane, back);
-                let saving = removed - (joins.cost(a, m) + joins.cost(m, b) - joins.cost(a, b));
+                let old = joins.cost(a, b);
+                let low = joins.at_least(a, m) + joins.at_least(m, b) - old;
+                if removed_at_most - low <= best.0 {
+                    continue;
+                }
+                let r = *removed.get_or_insert_with(|| kept - joins.cost(p, n));
+                let saving = r - (joins.cost(a, m) + joins.cost(m, b) - old);
                 if saving > best.0 {
                     best = (saving, at, back);
                 }
@@ -229,6 +256,11 @@ fn reverse_run(joins: &mut Joins, near: &[Vec<usize>], seq: &mut [Flown], lane: 
             continue;
         }
         let before = joins.cost(seq[i - 1], seq[i]) + joins.cost(seq[j], seq[j + 1]);
+        let low =
+            joins.at_least(seq[i - 1], flip(seq[j])) + joins.at_least(flip(seq[i]), seq[j + 1]);
+        if low >= before - 1e-9 {
+            continue;
+        }
         let after = joins.cost(seq[i - 1], flip(seq[j])) + joins.cost(flip(seq[i]), seq[j + 1]);
         if after < before - 1e-9 {
             seq[i..=j].reverse();

@@ -58,8 +58,8 @@ pub struct LkhdOptions {
     /// Also build the lane start where it fits (see `solve`'s `construct`)
     /// and begin from the cheaper of it and the look-ahead start.
     pub lane_start: bool,
-    /// Where lanes fit, also search from the LP-guided lane start
-    /// (`lanes::lp_lanes`) on a second thread and keep the cheaper end.
+    /// Also search from the LP-guided lane start (`lanes::lp_lanes`) on a
+    /// second thread and keep the cheaper end (in both neighbourhoods).
     pub lp_start: bool,
 }
 
