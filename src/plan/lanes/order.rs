@@ -14,6 +14,10 @@ use rustc_hash::FxHashMap;
 const NEAREST: usize = 10;
 /// Passes of whole-lane moves at most.
 const MAX_PASSES: usize = 50;
+/// Margin (kJ) by which a straight-line bound must exceed the best so far
+/// before a join is left unpriced: more than the bound's rounding, so that
+/// pricing fewer joins never changes the chain.
+const TIE: f64 = 1e-9;
 
 /// One lane of the chain and whether it is flown against its heading.
 type Flown = (usize, bool);
@@ -167,7 +171,10 @@ fn greedy(problem: &Problem, joins: &mut Joins, lanes: &[Lane]) -> Vec<Flown> {
         tries.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
         let mut best = (f64::INFINITY, 0usize, false);
         for (low, k, back) in tries {
-            if low >= best.0 {
+            // Clearly dearer joins are left unpriced (the margin covers the
+            // bound's rounding); ties go to the nearer lane, as when every
+            // join was priced.
+            if low > best.0 + TIE {
                 break;
             }
             let c = joins.cost(last, (left[k], back));
@@ -223,7 +230,7 @@ fn move_lane(joins: &mut Joins, near: &[Vec<usize>], seq: &mut Vec<Flown>, lane:
                 let m = (lane, back);
                 let old = joins.cost(a, b);
                 let low = joins.at_least(a, m) + joins.at_least(m, b) - old;
-                if removed_at_most - low <= best.0 {
+                if removed_at_most - low < best.0 - TIE {
                     continue;
                 }
                 let r = *removed.get_or_insert_with(|| kept - joins.cost(p, n));
@@ -258,7 +265,7 @@ fn reverse_run(joins: &mut Joins, near: &[Vec<usize>], seq: &mut [Flown], lane: 
         let before = joins.cost(seq[i - 1], seq[i]) + joins.cost(seq[j], seq[j + 1]);
         let low =
             joins.at_least(seq[i - 1], flip(seq[j])) + joins.at_least(flip(seq[i]), seq[j + 1]);
-        if low >= before - 1e-9 {
+        if low > before + TIE {
             continue;
         }
         let after = joins.cost(seq[i - 1], flip(seq[j])) + joins.cost(flip(seq[i]), seq[j + 1]);

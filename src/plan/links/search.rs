@@ -158,24 +158,7 @@ impl LinkOracle<'_> {
         let parts = self.heuristic_parts(b);
         let turns = self.turns;
         let mut limit = arrivals.unwrap_or([f64::INFINITY; 8]);
-        let arrival = self.arrival.clone();
-        let (tr, tc) = self.rc[b as usize];
-        let useless = |limit: &[f64; 8], g: f64, rc: (u32, u32), d: Dir| {
-            let (length, turning) = parts(rc, d.index());
-            match &arrival {
-                Some(at) => {
-                    let (dr, dc) =
-                        (i64::from(tr) - i64::from(rc.0), i64::from(tc) - i64::from(rc.1));
-                    // Diagonal last headings cannot happen here.
-                    (0..8).step_by(2).all(|l| {
-                        g + length + at.at_least(d, Dir::from_index(l), dr, dc) >= limit[l]
-                    })
-                }
-                None => (0..8).all(|l| {
-                    g + length + turning.max(turns.between(d, Dir::from_index(l))) >= limit[l]
-                }),
-            }
-        };
+        let useless = self.only_dominated(b);
         while let Some((fb, s)) = self.scratch.pop() {
             if self.scratch.is_closed(s) {
                 continue;
@@ -221,6 +204,38 @@ impl LinkOracle<'_> {
             }
         }
         Some(())
+    }
+
+    /// Whether a state — cost so far `g`, at `rc` in heading `d` — can only
+    /// reach `target` in last headings whose arrivals are already dominated
+    /// (`limit`, per last heading): its estimate plus the least turning
+    /// into each heading reaches that heading's limit. In the
+    /// 4-neighbourhood the turning is [`ArrivalTurning`](super::arrival_turning::ArrivalTurning)'s,
+    /// elsewhere the larger of the unavoidable turning and the plain turn.
+    fn only_dominated(
+        &self,
+        target: CellId,
+    ) -> impl Fn(&[f64; 8], f64, (u32, u32), Dir) -> bool + use<> {
+        let parts = self.heuristic_parts(target);
+        let turns = self.turns;
+        let arrival = self.arrival.clone();
+        let (tr, tc) = self.rc[target as usize];
+        move |limit: &[f64; 8], g: f64, rc: (u32, u32), d: Dir| {
+            let (length, turning) = parts(rc, d.index());
+            match &arrival {
+                Some(at) => {
+                    let (dr, dc) =
+                        (i64::from(tr) - i64::from(rc.0), i64::from(tc) - i64::from(rc.1));
+                    // Diagonal last headings cannot happen here.
+                    (0..8).step_by(2).all(|l| {
+                        g + length + at.at_least(d, Dir::from_index(l), dr, dc) >= limit[l]
+                    })
+                }
+                None => (0..8).all(|l| {
+                    g + length + turning.max(turns.between(d, Dir::from_index(l))) >= limit[l]
+                }),
+            }
+        }
     }
 
     /// Walks `k` steps in heading `d` from `c`; the end cell if every step is legal.
