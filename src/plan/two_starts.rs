@@ -69,7 +69,17 @@ mod tests {
     use crate::plan::{Algo, LkhdOptions, Problem, SolveOptions, solve};
 
     fn energy(side: u32, seed: u64, model: EnergyModel, lp_start: bool) -> (f64, bool) {
-        let area = parse_ascii("m", &campus_map(seed, side, side), 10.0, Neighbourhood::Four)
+        energy_in(Neighbourhood::Four, side, seed, model, lp_start)
+    }
+
+    fn energy_in(
+        moves: Neighbourhood,
+        side: u32,
+        seed: u64,
+        model: EnergyModel,
+        lp_start: bool,
+    ) -> (f64, bool) {
+        let area = parse_ascii("m", &campus_map(seed, side, side), 10.0, moves)
             .expect("a generated map parses");
         let p = Problem::closed_tour(&area.grid, area.starts[0], model).expect("a problem");
         let lkhd = LkhdOptions { lp_start, ..LkhdOptions::default() };
@@ -97,6 +107,22 @@ mod tests {
             }
         }
         assert!(twos <= 0.995 * ones, "two starts {twos:.2} kJ in all, one start {ones:.2}");
+    }
+
+    /// In the 8-neighbourhood at the paper's ratio too (the lanes' orientation
+    /// from the LP without diagonal moves): 20×20 maps with holes, seeds 1–3.
+    #[test]
+    fn two_starts_end_lower_in_the_eight_neighbourhood_too() {
+        let (mut ones, mut twos) = (0.0, 0.0);
+        for seed in 1..=3 {
+            let (one, _) = energy_in(Neighbourhood::Eight, 20, seed, EnergyModel::PAPER, false);
+            let (two, _) = energy_in(Neighbourhood::Eight, 20, seed, EnergyModel::PAPER, true);
+            eprintln!("seed {seed}: one start {one:.2} kJ, two {two:.2}");
+            assert!(two <= one, "seed {seed}: {two:.2} kJ from two starts, {one:.2} from one");
+            ones += one;
+            twos += two;
+        }
+        assert!(twos <= 0.99 * ones, "two starts {twos:.2} kJ in all, one start {ones:.2}");
     }
 
     #[test]

@@ -17,7 +17,7 @@ pub(super) struct Scratch {
     pub(super) nodes: Vec<Node>,
     pub(super) current: u32,
     /// Open states by (estimate, ties to the deeper state, state).
-    heap: BinaryHeap<Reverse<(u64, u64, u32)>>,
+    heap: BinaryHeap<Reverse<(u64, u32, u32)>>,
 }
 
 pub(super) const NO_PARENT: u32 = u32::MAX;
@@ -47,7 +47,9 @@ impl Scratch {
     /// the whole tied region.
     #[inline]
     pub(super) fn push(&mut self, f: f64, g: f64, s: u32) {
-        self.heap.push(Reverse((fbits(f), !fbits(g), s)));
+        // The top half of g's bits orders depth to a millionth: enough to
+        // break ties, and the entry stays 16 bytes.
+        self.heap.push(Reverse((fbits(f), !((fbits(g) >> 32) as u32), s)));
     }
 
     /// The open state of least estimate: (the estimate's bits, state).
