@@ -151,9 +151,14 @@ fn a_calibration_flight_through_the_daemon_recovers_lambda_and_gamma() {
     );
     assert!(dl.abs() < 0.03 && dg.abs() < 0.03, "{:?} {:?}", f.lambda, f.gamma);
     // The only warnings a run may give: repetitions left out for a gap, and
-    // the patterns that left with fewer than asked for.
-    let of_gaps =
-        |w: &str| w.contains("repetitions with missing legs") || w.contains(", fewer than 3");
+    // the patterns that left with fewer than asked for (on a loaded machine
+    // at 10× time a 0.1 s hold-up is a second of flight: 44 gap legs were
+    // seen with one other busy process, and the straight reference went).
+    let of_gaps = |w: &str| {
+        w.contains("repetitions with missing legs")
+            || w.contains(", fewer than 3")
+            || w.contains("fewer than 2 repetitions of turn-0")
+    };
     let unexpected: Vec<&String> =
         f.warnings.iter().filter(|w| !(gaps > 0 && of_gaps(w))).collect();
     assert!(unexpected.is_empty(), "{unexpected:?}");

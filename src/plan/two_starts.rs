@@ -82,7 +82,9 @@ mod tests {
         let area = parse_ascii("m", &campus_map(seed, side, side), 10.0, moves)
             .expect("a generated map parses");
         let p = Problem::closed_tour(&area.grid, area.starts[0], model).expect("a problem");
-        let lkhd = LkhdOptions { lp_start, ..LkhdOptions::default() };
+        // 6 kicks per cell (the lone plan's floor of 3,000 would hide the
+        // start's part on these small maps; lane-shaped ones keep theirs).
+        let lkhd = LkhdOptions { lp_start, kick_floor: 0, ..LkhdOptions::default() };
         let s = solve(&p, &SolveOptions { algo: Algo::Lkhd, lkhd, dls_depth: 6 }).expect("a tour");
         (s.stats.energy_kj, s.search.is_some_and(|x| x.lp_start_kept))
     }
@@ -110,7 +112,8 @@ mod tests {
     }
 
     /// In the 8-neighbourhood at the paper's ratio too (the lanes' orientation
-    /// from the LP without diagonal moves): 20×20 maps with holes, seeds 1–3.
+    /// from the LP without diagonal moves): 20×20 maps with holes, seeds 1–3,
+    /// at 6 kicks per cell (as a fleet's tours are searched).
     #[test]
     fn two_starts_end_lower_in_the_eight_neighbourhood_too() {
         let (mut ones, mut twos) = (0.0, 0.0);

@@ -223,7 +223,10 @@ fn balanced(
         let budget = b.rounds + opts.polish_rounds;
         b.rounds_with(&mut sols, &short, budget, progress)?;
         let orders: Vec<Vec<CellId>> = sols.into_iter().map(|s| s.order).collect();
-        let mut sols = tours.solve_all(&jobs(homes, &b.regions), &opts.tours, Some(&orders))?;
+        // Many small tours at once: 6 kicks per cell, not a lone plan's floor.
+        let mut full = opts.tours.clone();
+        full.lkhd.kick_floor = 0;
+        let mut sols = tours.solve_all(&jobs(homes, &b.regions), &full, Some(&orders))?;
         let budget = b.rounds + opts.final_rounds;
         let mut warm = opts.tours.clone();
         warm.lkhd.kicks = Some(WARM_KICKS);

@@ -58,6 +58,9 @@ pub struct LkhdOptions {
     /// Also build the lane start where it fits (see `solve`'s `construct`)
     /// and begin from the cheaper of it and the look-ahead start.
     pub lane_start: bool,
+    /// With `kicks` unset, at least this many (see [`PLAN_MIN_KICKS`]); a
+    /// fleet's many small tours set it to 0.
+    pub kick_floor: usize,
     /// Also search from the LP-guided lane start (`lanes::lp_lanes`) on a
     /// second thread and keep the cheaper end (in both neighbourhoods).
     pub lp_start: bool,
@@ -75,6 +78,7 @@ impl Default for LkhdOptions {
             accept_equal: true,
             lane_start: true,
             lp_start: true,
+            kick_floor: PLAN_MIN_KICKS,
         }
     }
 }
@@ -100,9 +104,18 @@ pub fn default_kicks(n: usize) -> usize {
 /// optima already).
 pub const LANE_SHAPED_MIN_KICKS: usize = 6_000;
 
-/// The default kick budget for this problem's tour of `n` cells.
-fn default_kicks_for(problem: &Problem, n: usize) -> usize {
-    let k = default_kicks(n);
+/// At least this many kicks by default for a plan of its own (not one of
+/// a fleet's tours: [`LkhdOptions::kick_floor`]). At 6 per cell a
+/// 100-cell map stops after 50–90 ms, far inside the ground's second,
+/// and some have more to give: at the paper's ratio in the
+/// 8-neighbourhood, 3,000 kicks take area2 from 160.74 kJ to 157.22 kJ,
+/// its proved optimum, and 20×20 maps with holes 3.1 %, 0, 0.5 % and
+/// 0.4 % lower (seeds 1–4), in 0.14–0.32 s.
+pub const PLAN_MIN_KICKS: usize = 3_000;
+
+/// The default kick budget for this problem's tour of `n` cells, at least `floor`.
+fn default_kicks_for(problem: &Problem, n: usize, floor: usize) -> usize {
+    let k = default_kicks(n).max(floor);
     if problem.lane_shaped() { k.max(LANE_SHAPED_MIN_KICKS) } else { k }
 }
 
@@ -307,7 +320,8 @@ pub fn improve(
     let mut best = s.tour.clone();
     s.dirty = None;
     s.stats.time_to_best = started.elapsed();
-    let kicks = opts.kicks.unwrap_or_else(|| default_kicks_for(s.problem, s.tour.len()));
+    let kicks =
+        opts.kicks.unwrap_or_else(|| default_kicks_for(s.problem, s.tour.len(), opts.kick_floor));
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     for _ in 0..kicks {
         if opts.time_limit.is_some_and(|t| started.elapsed() >= t) {
