@@ -58,7 +58,7 @@ pub struct LkhdOptions {
     /// Also build the lane start where it fits (see `solve`'s `construct`)
     /// and begin from the cheaper of it and the look-ahead start.
     pub lane_start: bool,
-    /// With `kicks` unset, at least this many (see [`PLAN_MIN_KICKS`]); a
+    /// With `kicks` unset, at least this many (`PLAN_MIN_KICKS`, 3,000); a
     /// fleet's many small tours set it to 0.
     pub kick_floor: usize,
     /// Also search from the LP-guided lane start (`lanes::lp_lanes`) on a
