@@ -15,7 +15,7 @@ use crate::area::Dir;
 
 /// `table[d][l][m]`: the least turning from axis heading `d` to axis
 /// heading `l` (indices 0 E, 1 N, 2 W, 3 S) visiting every heading in mask `m`.
-#[derive(Clone, Copy, Debug)]
+#[derive(Debug)]
 pub(super) struct ArrivalTurning {
     table: [[[f64; 16]; 4]; 4],
     /// `reach[d][m]`: the least turning from `d` visiting every heading in `m`, ending anywhere.

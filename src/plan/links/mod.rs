@@ -122,6 +122,7 @@ impl<'a> LinkOracle<'a> {
                 dir_of_diff[(o + diff_base) as usize] = d as u8;
             }
         }
+        let turns = TurnCosts::new(model);
         LinkOracle {
             grid,
             mask,
@@ -134,9 +135,9 @@ impl<'a> LinkOracle<'a> {
             step_cost: std::array::from_fn(|d| {
                 model.distance_kj(Dir::from_index(d).length_cells() * cell)
             }),
-            turns: TurnCosts::new(model),
+            turns,
             arrival: (grid.neighbourhood() == crate::area::Neighbourhood::Four)
-                .then(|| std::sync::Arc::new(ArrivalTurning::new(&TurnCosts::new(model)))),
+                .then(|| std::sync::Arc::new(ArrivalTurning::new(&turns))),
             lb_per_cell: model.distance_kj(cell),
             cache: FxHashMap::default(),
             arena: Vec::new(),

@@ -62,8 +62,10 @@ impl LinkOracle<'_> {
     /// no path can avoid. Every heading a path uses lies within its total
     /// turning T of `d`, so the way to the target does too: T is at least
     /// the angle between `d` and the target's bearing, rounded up to the
-    /// neighbourhood's turn step (45° or 90°). Straight steps never shrink
-    /// that angle and a turn shrinks it by at most itself, hence consistent.
+    /// 45° turn step. Straight steps never shrink that angle and a turn
+    /// shrinks it by at most itself, hence consistent. In the
+    /// 4-neighbourhood the same turning (at 90° steps) is read off
+    /// [`ArrivalTurning::unavoidable`](super::arrival_turning::ArrivalTurning::unavoidable).
     fn state_heuristic(&self, target: CellId) -> impl Fn((u32, u32), usize) -> f64 + use<> {
         let parts = self.heuristic_parts(target);
         move |rc, d| {
@@ -76,7 +78,6 @@ impl LinkOracle<'_> {
     fn heuristic_parts(&self, target: CellId) -> impl Fn((u32, u32), usize) -> (f64, f64) + use<> {
         let (tr, tc) = self.rc[target as usize];
         let (lb_cell, diag_extra) = (self.lb_per_cell, self.diag_extra);
-        let four = diag_extra >= 1.0;
         let turns = self.turns;
         let arrival = self.arrival.clone();
         move |rc: (u32, u32), d: usize| {
@@ -93,7 +94,7 @@ impl LinkOracle<'_> {
             let dot = (i64::from(ur) * vr + i64::from(uc) * vc) as f64;
             let cos = dot / ((f64::from(ur * ur + uc * uc) * (dr * dr + dc * dc)).sqrt());
             const SLACK: f64 = 1e-9;
-            let mut steps: usize = if cos >= 1.0 - SLACK {
+            let steps: usize = if cos >= 1.0 - SLACK {
                 0
             } else if cos >= std::f64::consts::FRAC_1_SQRT_2 - SLACK {
                 1
@@ -104,9 +105,6 @@ impl LinkOracle<'_> {
             } else {
                 4
             };
-            if four {
-                steps = steps.div_ceil(2) * 2;
-            }
             (length, turns.0[steps])
         }
     }
