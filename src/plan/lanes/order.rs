@@ -69,10 +69,11 @@ impl Joins<'_, '_, '_> {
         }
     }
 
-    /// A cost no join from `a` into `b` can beat (without a search).
+    /// A cost no join from `a` into `b` can beat (without a search): the
+    /// straight-line bound with the turns out of `a` and into `b`.
     fn at_least(&self, a: Flown, b: Flown) -> f64 {
-        let (from, to) = (self.exit(a).0, self.entry(b).0);
-        if from == to { 0.0 } else { self.oracle.lower_bound(from, to) }
+        let ((from, tin), (to, tout)) = (self.exit(a), self.entry(b));
+        if from == to { 0.0 } else { self.oracle.lower_bound_between(from, to, tin, tout) }
     }
 
     /// Energy from leaving `a` to flying into `b` along its heading.

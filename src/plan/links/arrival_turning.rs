@@ -9,6 +9,9 @@
 //! it to drop states that could only end in dominated variants: arriving
 //! "from the wrong side" costs two more turns than the plain angle to the
 //! target says, and at 50 moves per 90° that is a large ball of states.
+//! The same table bounds a new link with the turns at both its ends
+//! (`LinkOracle::lower_bound_between`), which lets a move or a lane join
+//! that cannot gain be refused before any search.
 
 use super::variant::TurnCosts;
 use crate::area::Dir;
@@ -20,6 +23,17 @@ pub(super) struct ArrivalTurning {
     table: [[[f64; 16]; 4]; 4],
     /// `reach[d][m]`: the least turning from `d` visiting every heading in `m`, ending anywhere.
     reach: [[f64; 16]; 4],
+    /// `through[d][o][r][c]`: the least turning from `d` to a target whose
+    /// offset is in row class `r` and column class `c` (see [`class`]),
+    /// then on into heading `o` after it.
+    through: [[[[f64; 5]; 5]; 4]; 4],
+}
+
+/// An offset's class along one axis: ≤ −2, −1, 0, 1, ≥ 2 as 0..=4. The
+/// signs of the offset less one step, in any heading, depend on no more.
+#[inline]
+fn class(x: i64) -> usize {
+    (x.clamp(-2, 2) + 2) as usize
 }
 
 /// The axis headings a displacement `(dr, dc)` needs steps in, as a mask
@@ -71,7 +85,34 @@ impl ArrivalTurning {
                 *x = (0..4).map(|l| row[l][need]).fold(f64::INFINITY, f64::min);
             }
         }
-        ArrivalTurning { table, reach }
+        let mut through = [[[[f64::INFINITY; 5]; 5]; 4]; 4];
+        let mut t = ArrivalTurning { table, reach, through };
+        for (d, per_o) in through.iter_mut().enumerate() {
+            for (o, per_r) in per_o.iter_mut().enumerate() {
+                for (r, per_c) in per_r.iter_mut().enumerate() {
+                    for (c, x) in per_c.iter_mut().enumerate() {
+                        let (dr, dc) = (r as i64 - 2, c as i64 - 2);
+                        *x = (0..4)
+                            .map(|l| {
+                                t.at_least(axis(d), axis(l), dr, dc)
+                                    + turns.between(axis(l), axis(o))
+                            })
+                            .fold(f64::INFINITY, f64::min);
+                    }
+                }
+            }
+        }
+        t.through = through;
+        t
+    }
+
+    /// The least turning of a path from a cell entered in axis heading `d`
+    /// to a target `(dr, dc)` away and on into axis heading `o` after it:
+    /// [`Self::at_least`] into each last heading plus the turn from it to
+    /// `o`, the least of those.
+    #[inline]
+    pub(super) fn through(&self, d: Dir, o: Dir, dr: i64, dc: i64) -> f64 {
+        self.through[d.index() / 2][o.index() / 2][class(dr)][class(dc)]
     }
 
     /// The least turning of a path from a cell entered in heading `d` to a
@@ -124,6 +165,36 @@ mod tests {
         // Already there in the wrong heading: leave and come back, 270°.
         assert!((t.at_least(Dir::E, Dir::N, 0, 0) - 3.0 * q).abs() < 1e-12);
         assert_eq!(t.at_least(Dir::E, Dir::from_index(1), 2, 2), f64::INFINITY);
+    }
+
+    /// The table through a target into a heading after it agrees with its
+    /// definition (each last heading, then the turn on) at offsets near
+    /// and far, where the offset classes stop telling offsets apart.
+    #[test]
+    fn turning_through_a_target_is_the_least_over_last_headings() {
+        let model = EnergyModel::new(EnergyModel::PAPER_LAMBDA, 0.5).expect("a model");
+        let turns = TurnCosts::new(&model);
+        let t = ArrivalTurning::new(&turns);
+        for d in (0..8).step_by(2).map(Dir::from_index) {
+            for o in (0..8).step_by(2).map(Dir::from_index) {
+                for dr in -5i64..=5 {
+                    for dc in -5i64..=5 {
+                        let want = (0..8)
+                            .step_by(2)
+                            .map(|l| {
+                                let l = Dir::from_index(l);
+                                t.at_least(d, l, dr, dc) + turns.between(l, o)
+                            })
+                            .fold(f64::INFINITY, f64::min);
+                        let got = t.through(d, o, dr, dc);
+                        assert!(
+                            (got - want).abs() < 1e-12,
+                            "{d:?}→{o:?} ({dr},{dc}): {got} vs {want}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// Checked against a Dijkstra over (cell, heading) on open ground that

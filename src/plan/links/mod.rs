@@ -179,6 +179,39 @@ impl<'a> LinkOracle<'a> {
         self.lb_per_cell * self.octile(a, b) + turn
     }
 
+    /// A cost no way from `a` to `b` can beat with the turns at its ends
+    /// counted: into the link from heading `tin` (arriving at `a`) and out
+    /// of it into `tout` (leaving `b`), either free. In the 4-neighbourhood
+    /// the turning is the arrival table's (every heading the path must
+    /// visit, from `tin` round to `tout`); elsewhere it is
+    /// [`Self::lower_bound`]'s. Admissible for `best_between` with the same
+    /// headings, so moves pruned by it could not have gained.
+    pub fn lower_bound_between(
+        &self,
+        a: CellId,
+        b: CellId,
+        tin: Option<Dir>,
+        tout: Option<Dir>,
+    ) -> f64 {
+        let axis = |d: Option<Dir>| d.filter(|d| !d.is_diagonal());
+        let (Some(at), tin, tout) = (&self.arrival, axis(tin), axis(tout)) else {
+            return self.lower_bound(a, b);
+        };
+        let (ra, ca) = self.rc[a as usize];
+        let (rb, cb) = self.rc[b as usize];
+        let (dr, dc) = (i64::from(rb) - i64::from(ra), i64::from(cb) - i64::from(ca));
+        // Each of these is at least the one turn `lower_bound` charges a
+        // pair off a line: such an offset needs steps in two headings.
+        let turning = match (tin, tout) {
+            (None, None) => return self.lower_bound(a, b),
+            (Some(d), None) => at.unavoidable(d.index(), dr, dc),
+            // The same path flown back from `b`, entered against `tout`.
+            (None, Some(o)) => at.unavoidable(o.opposite().index(), -dr, -dc),
+            (Some(d), Some(o)) => at.through(d, o, dr, dc),
+        };
+        self.lb_per_cell * (dr.unsigned_abs() + dc.unsigned_abs()) as f64 + turning
+    }
+
     /// Octile (or Manhattan, for the 4-neighbourhood) distance in cells.
     fn octile(&self, a: CellId, b: CellId) -> f64 {
         let (ra, ca) = self.rc[a as usize];

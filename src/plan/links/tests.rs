@@ -320,3 +320,49 @@ fn shared_links_give_the_same_variants_without_searching_again() {
 fn shared_links_are_refused_on_other_cells_or_another_model() {
     refused_elsewhere(|o| super::SharedLinks::like(o), |o, s| o.share_links(s));
 }
+
+#[test]
+fn bound_with_end_turns_never_exceeds_the_cheapest_way() {
+    // Every pair of the detour maps, every pair of end headings (free
+    // included): the bound with end turns is at most the cheapest path's
+    // cost with those turns (plain Dijkstra), and above the plain bound
+    // somewhere in the 4-neighbourhood, where it has the turn table.
+    detour_cases(|g, mask, nb, moves, model| {
+        let turns = TurnCosts::new(&model);
+        let o = LinkOracle::new(g, mask, &model);
+        let ends: Vec<Option<Dir>> = std::iter::once(None).chain(Dir::ALL.map(Some)).collect();
+        let mut raised = 0;
+        for a in g.free_cells() {
+            for b in g.free_cells() {
+                if a == b {
+                    continue;
+                }
+                let all = reference_costs(g, mask, &model, a, b);
+                for &tin in &ends {
+                    for &tout in &ends {
+                        let truth = all
+                            .iter()
+                            .map(|v| {
+                                tin.map_or(0.0, |d| turns.between(d, v.first))
+                                    + v.cost
+                                    + tout.map_or(0.0, |d| turns.between(v.last, d))
+                            })
+                            .fold(f64::INFINITY, f64::min);
+                        let bound = o.lower_bound_between(a, b, tin, tout);
+                        assert!(
+                            bound <= truth + 1e-9,
+                            "{nb:?} {moves} {a}->{b} {tin:?}/{tout:?}: bound {bound}, way {truth}"
+                        );
+                        if bound > o.lower_bound(a, b) + 1e-9 {
+                            raised += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            nb == Neighbourhood::Eight || raised > 0,
+            "{nb:?} {moves}: never above the plain bound"
+        );
+    });
+}

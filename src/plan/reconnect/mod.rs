@@ -12,6 +12,8 @@ use super::tour::Tour;
 use crate::area::{CellId, Dir};
 use smallvec::SmallVec;
 
+mod fast_moves;
+
 /// Positions `lo..=hi` of the current tour, flown backwards when `rev`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Seg {
@@ -85,6 +87,23 @@ impl Tour {
         (from, to)
     }
 
+    /// The headings [`Self::best_variants`] charges junction `j`'s turns
+    /// against on their own: into it from inside a segment of two or more
+    /// cells (or the tour's heading at the start), out of it into the next
+    /// such segment. A one-cell segment's turn couples two junctions and
+    /// leaves both ends free.
+    fn junction_headings(&self, segs: &[Seg], j: usize) -> (Option<Dir>, Option<Dir>) {
+        let tin = if segs[j].len() >= 2 {
+            Some(self.inner_in(&segs[j]))
+        } else if j == 0 {
+            self.heading()
+        } else {
+            None
+        };
+        let tout = segs.get(j + 1).filter(|t| t.len() >= 2).map(|t| self.inner_out(t));
+        (tin, tout)
+    }
+
     fn fixed_junction(&self, segs: &[Seg], j: usize) -> Option<Variant> {
         let s = segs[j];
         match segs.get(j + 1) {
@@ -149,7 +168,7 @@ impl Tour {
         prune: bool,
     ) -> Option<[LinkRef; MAX_SEGS]> {
         let m = segs.len();
-        let mut ends = [(0 as CellId, 0 as CellId); MAX_SEGS];
+        let mut ends: [NewLink; MAX_SEGS] = [(0, 0, None, None); MAX_SEGS];
         let mut fixed: [Option<Variant>; MAX_SEGS] = [None; MAX_SEGS];
         let mut bound = 0.0;
         for j in 0..m {
@@ -157,14 +176,16 @@ impl Tour {
             match fixed[j] {
                 Some(v) => bound += v.cost,
                 None => {
-                    ends[j] = self.junction_cells(segs, j);
-                    bound += oracle.lower_bound(ends[j].0, ends[j].1);
+                    let (a, b) = self.junction_cells(segs, j);
+                    let (tin, tout) = self.junction_headings(segs, j);
+                    ends[j] = (a, b, tin, tout);
+                    bound += oracle.lower_bound_between(a, b, tin, tout);
                 }
             }
         }
         if prune {
             let fixed_cost: f64 = fixed[..m].iter().flatten().map(|v| v.cost).sum();
-            let new_links: SmallVec<[(CellId, CellId); MAX_SEGS]> =
+            let new_links: SmallVec<[NewLink; MAX_SEGS]> =
                 (0..m).filter(|&j| fixed[j].is_none()).map(|j| ends[j]).collect();
             if bound >= old - 1e-9 || !could_gain(oracle, old - fixed_cost, &new_links) {
                 return None;
@@ -299,21 +320,30 @@ impl Tour {
     }
 }
 
+/// A new link a move would make: its two cells and, where the move fixes
+/// them, the headings into its first cell and out of its last.
+pub type NewLink = (CellId, CellId, Option<Dir>, Option<Dir>);
+
 /// Whether new links between these cell pairs could cost less than `old`
-/// in total: first by straight-line lower bounds, then by the cheapest path
-/// of each link under what the others leave it (bounded searches, cached),
-/// so that full link variants are only ever computed for moves that may gain.
-pub fn could_gain(oracle: &mut LinkOracle, old: f64, links: &[(CellId, CellId)]) -> bool {
-    let mut low: SmallVec<[f64; MAX_SEGS]> =
-        links.iter().map(|&(a, b)| oracle.lower_bound(a, b)).collect();
+/// in total: first by lower bounds with the turns at their ends
+/// ([`LinkOracle::lower_bound_between`]), then by the cheapest path of each
+/// link under what the others leave it (bounded searches, cached), so that
+/// full link variants are only ever computed for moves that may gain.
+pub fn could_gain(oracle: &mut LinkOracle, old: f64, links: &[NewLink]) -> bool {
+    let mut low: SmallVec<[f64; MAX_SEGS]> = links
+        .iter()
+        .map(|&(a, b, tin, tout)| oracle.lower_bound_between(a, b, tin, tout))
+        .collect();
     let mut sum: f64 = low.iter().sum();
     if sum >= old - 1e-9 {
         return false;
     }
-    for (j, &(a, b)) in links.iter().enumerate() {
+    for (j, &(a, b, _, _)) in links.iter().enumerate() {
         let budget = old - (sum - low[j]);
         match oracle.cheapest_within(a, b, budget) {
             Some(c) => {
+                // The cheapest path leaves out the end turns the bound may hold.
+                let c = c.max(low[j]);
                 sum += c - low[j];
                 low[j] = c;
             }
@@ -321,155 +351,4 @@ pub fn could_gain(oracle: &mut LinkOracle, old: f64, links: &[(CellId, CellId)])
         }
     }
     sum < old - 1e-9
-}
-
-/// Fast exact evaluation of the two most frequent moves in general
-/// position, where the new links do not share a cell whose turn they would
-/// both change: each new link then picks its best variant on its own. They
-/// agree with [`Tour::evaluate`] (checked by the property tests) and, like
-/// it, return `None` early when a lower bound shows no gain, or when a link
-/// is impossible.
-impl Tour {
-    fn turn_into(&self, i: usize) -> Option<Dir> {
-        if i == 0 { self.heading() } else { Some(self.link(i - 1).last) }
-    }
-
-    fn turn_out_of(&self, i: usize) -> Option<Dir> {
-        (i < self.len()).then(|| self.link(i).first)
-    }
-
-    /// 2-opt reversing positions `p+1..=q` (`q ≥ p + 2`).
-    pub fn two_opt_move(
-        &self,
-        oracle: &mut LinkOracle,
-        p: usize,
-        q: usize,
-    ) -> Option<(Segs, Evaluation)> {
-        let n = self.len();
-        debug_assert!(q >= p + 2 && q < n);
-        let (a, b, c, d) = (self.cell(p), self.cell(q), self.cell(p + 1), self.link_target(q));
-        let old = self.link(p).cost
-            + self.link(q).cost
-            + self.turn_at(p)
-            + self.turn_at(p + 1)
-            + self.turn_at(q)
-            + self.turn_at(q + 1);
-        if !could_gain(oracle, old, &[(a, b), (c, d)]) {
-            return None;
-        }
-        let (r1, r2) = (oracle.link(a, b), oracle.link(c, d));
-        let (v1, c1) =
-            oracle.best_between(&r1, self.turn_into(p), Some(self.link(q - 1).last.opposite()));
-        let (v2, c2) = oracle.best_between(
-            &r2,
-            Some(self.link(p + 1).first.opposite()),
-            self.turn_out_of(q + 1),
-        );
-        let mut segs: Segs = smallvec::smallvec![Seg::fwd(0, p), Seg::rev(p + 1, q)];
-        let mut choices: SmallVec<[Variant; MAX_SEGS]> = smallvec::smallvec![v1, v2];
-        if q + 1 < n {
-            segs.push(Seg::fwd(q + 1, n - 1));
-            choices.push(self.link(n - 1));
-        }
-        Some((segs, Evaluation { delta: c1 + c2 - old, choices }))
-    }
-
-    /// The best pair of links into and out of a single moved cell, whose
-    /// turn couples them: (in, out, their cost with every turn).
-    #[inline]
-    fn single_cell_links(
-        &self,
-        oracle: &LinkOracle,
-        ri: &LinkRef,
-        ro: &LinkRef,
-        tin: Option<Dir>,
-        tout: Option<Dir>,
-    ) -> (Variant, Variant, f64) {
-        let t = self.turns();
-        let mut best = (oracle.get(ri, 0), oracle.get(ro, 0), f64::INFINITY);
-        for k in 0..ri.len() {
-            let vi = oracle.get(ri, k);
-            let ci = tin.map_or(0.0, |d| t.between(d, vi.first)) + vi.cost;
-            for l in 0..ro.len() {
-                let vo = oracle.get(ro, l);
-                let c = ci
-                    + t.between(vi.last, vo.first)
-                    + vo.cost
-                    + tout.map_or(0.0, |d| t.between(vo.last, d));
-                if c < best.2 {
-                    best = (vi, vo, c);
-                }
-            }
-        }
-        best
-    }
-
-    /// Or-opt moving positions `s..=e` (`s ≥ 1`) to just after position `p`,
-    /// reversed when `rev`, for `p ≤ s − 3` or `p ≥ e + 2`.
-    pub fn or_opt_move(
-        &self,
-        oracle: &mut LinkOracle,
-        s: usize,
-        e: usize,
-        p: usize,
-        rev: bool,
-    ) -> Option<(Segs, Evaluation)> {
-        let n = self.len();
-        debug_assert!(s >= 1 && e < n && s <= e && (p + 3 <= s || p >= e + 2) && p < n);
-        let (head, tail) =
-            if rev { (self.cell(e), self.cell(s)) } else { (self.cell(s), self.cell(e)) };
-        let (gap_from, gap_to) = (self.cell(s - 1), self.link_target(e));
-        let (ins_from, ins_to) = (self.cell(p), self.link_target(p));
-        let mut old = self.link(s - 1).cost
-            + self.link(e).cost
-            + self.link(p).cost
-            + self.turn_at(s - 1)
-            + self.turn_at(s)
-            + self.turn_at(e + 1)
-            + self.turn_at(p)
-            + self.turn_at(p + 1);
-        if e != s {
-            old += self.turn_at(e);
-        }
-        if !could_gain(oracle, old, &[(gap_from, gap_to), (ins_from, head), (tail, ins_to)]) {
-            return None;
-        }
-        let rc = oracle.link(gap_from, gap_to);
-        let ri = oracle.link(ins_from, head);
-        let ro = oracle.link(tail, ins_to);
-        let (vc, cc) = oracle.best_between(&rc, self.turn_into(s - 1), self.turn_out_of(e + 1));
-        let tin = self.turn_into(p);
-        let tout = self.turn_out_of(p + 1);
-        let (vi, vo, cio) = if e > s {
-            let (inner_out, inner_in) = if rev {
-                (self.link(e - 1).last.opposite(), self.link(s).first.opposite())
-            } else {
-                (self.link(s).first, self.link(e - 1).last)
-            };
-            let (vi, ci) = oracle.best_between(&ri, tin, Some(inner_out));
-            let (vo, co) = oracle.best_between(&ro, Some(inner_in), tout);
-            (vi, vo, ci + co)
-        } else {
-            self.single_cell_links(oracle, &ri, &ro, tin, tout)
-        };
-        let moved = Seg { lo: s as u32, hi: e as u32, rev };
-        let mut segs: Segs = SmallVec::new();
-        let mut choices: SmallVec<[Variant; MAX_SEGS]> = SmallVec::new();
-        if p + 3 <= s {
-            segs.extend([Seg::fwd(0, p), moved, Seg::fwd(p + 1, s - 1)]);
-            choices.extend([vi, vo, vc]);
-            if e + 1 < n {
-                segs.push(Seg::fwd(e + 1, n - 1));
-                choices.push(self.link(n - 1));
-            }
-        } else {
-            segs.extend([Seg::fwd(0, s - 1), Seg::fwd(e + 1, p), moved]);
-            choices.extend([vc, vi, vo]);
-            if p + 1 < n {
-                segs.push(Seg::fwd(p + 1, n - 1));
-                choices.push(self.link(n - 1));
-            }
-        }
-        Some((segs, Evaluation { delta: cc + cio - old, choices }))
-    }
 }
