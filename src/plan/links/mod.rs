@@ -11,6 +11,7 @@
 //! and cached; no n² table is ever built.
 
 mod arrival_turning;
+mod cone_turning;
 mod scratch;
 mod search;
 mod shared;
@@ -25,6 +26,7 @@ pub use variant::{LinkRef, MAX_VARIANTS, TurnCosts, Variant, Variants, dominates
 use crate::area::{CellId, Dir, Grid};
 use crate::energy::EnergyModel;
 use arrival_turning::ArrivalTurning;
+use cone_turning::ConeTurning;
 use rustc_hash::FxHashMap;
 use scratch::{NO_PARENT, Scratch};
 
@@ -58,6 +60,8 @@ pub struct LinkOracle<'a> {
     turns: TurnCosts,
     /// The least turning into each last heading (4-neighbourhood only).
     arrival: Option<std::sync::Arc<ArrivalTurning>>,
+    /// The least turning between a link's end headings (8-neighbourhood only).
+    cone: Option<std::sync::Arc<ConeTurning>>,
     lb_per_cell: f64,
     /// Non-adjacent links: (start, count) of their variants in `arena`, oriented low id → high id.
     cache: FxHashMap<u64, Entry>,
@@ -138,6 +142,8 @@ impl<'a> LinkOracle<'a> {
             turns,
             arrival: (grid.neighbourhood() == crate::area::Neighbourhood::Four)
                 .then(|| std::sync::Arc::new(ArrivalTurning::new(&turns))),
+            cone: (grid.neighbourhood() == crate::area::Neighbourhood::Eight)
+                .then(|| std::sync::Arc::new(ConeTurning::new(&turns))),
             lb_per_cell: model.distance_kj(cell),
             cache: FxHashMap::default(),
             arena: Vec::new(),
@@ -193,6 +199,9 @@ impl<'a> LinkOracle<'a> {
         tin: Option<Dir>,
         tout: Option<Dir>,
     ) -> f64 {
+        if let Some(cone) = &self.cone {
+            return self.cone_bound_between(cone, a, b, tin, tout);
+        }
         let axis = |d: Option<Dir>| d.filter(|d| !d.is_diagonal());
         let (Some(at), tin, tout) = (&self.arrival, axis(tin), axis(tout)) else {
             return self.lower_bound(a, b);
@@ -210,6 +219,29 @@ impl<'a> LinkOracle<'a> {
             (Some(d), Some(o)) => at.through(d, o, dr, dc),
         };
         self.lb_per_cell * (dr.unsigned_abs() + dc.unsigned_abs()) as f64 + turning
+    }
+
+    /// [`Self::lower_bound_between`] in the 8-neighbourhood: the turning
+    /// from [`ConeTurning`], the length the octile distance.
+    fn cone_bound_between(
+        &self,
+        cone: &ConeTurning,
+        a: CellId,
+        b: CellId,
+        tin: Option<Dir>,
+        tout: Option<Dir>,
+    ) -> f64 {
+        let plain = self.lower_bound(a, b);
+        let (ra, ca) = self.rc[a as usize];
+        let (rb, cb) = self.rc[b as usize];
+        let (dr, dc) = (i64::from(rb) - i64::from(ra), i64::from(cb) - i64::from(ca));
+        let turning = match (tin, tout) {
+            (None, None) => return plain,
+            (Some(d), None) => cone.reach(d, dr, dc),
+            (None, Some(o)) => cone.reach(o.opposite(), -dr, -dc),
+            (Some(d), Some(o)) => cone.through(d, o, dr, dc),
+        };
+        (self.lb_per_cell * self.octile(a, b) + turning).max(plain)
     }
 
     /// Octile (or Manhattan, for the 4-neighbourhood) distance in cells.

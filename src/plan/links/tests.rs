@@ -326,7 +326,7 @@ fn bound_with_end_turns_never_exceeds_the_cheapest_way() {
     // Every pair of the detour maps, every pair of end headings (free
     // included): the bound with end turns is at most the cheapest path's
     // cost with those turns (plain Dijkstra), and above the plain bound
-    // somewhere in the 4-neighbourhood, where it has the turn table.
+    // somewhere in both neighbourhoods.
     detour_cases(|g, mask, nb, moves, model| {
         let turns = TurnCosts::new(&model);
         let o = LinkOracle::new(g, mask, &model);
@@ -360,9 +360,6 @@ fn bound_with_end_turns_never_exceeds_the_cheapest_way() {
                 }
             }
         }
-        assert!(
-            nb == Neighbourhood::Eight || raised > 0,
-            "{nb:?} {moves}: never above the plain bound"
-        );
+        assert!(raised > 0, "{nb:?} {moves}: never above the plain bound");
     });
 }
