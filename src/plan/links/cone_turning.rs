@@ -20,11 +20,12 @@ use std::collections::BinaryHeap;
 const CLASSES: usize = 17;
 const ZERO: usize = 16;
 
-/// `through[d][o][class]` and `reach[d][class]`: see [`ConeTurning::through`]
-/// and [`ConeTurning::reach`].
+/// `through[d][o][class]`, `into[d][l][class]` and `reach[d][class]`: see
+/// [`ConeTurning::through`], [`ConeTurning::arriving`] and [`ConeTurning::reach`].
 #[derive(Debug)]
 pub(super) struct ConeTurning {
     through: [[[f64; CLASSES]; 8]; 8],
+    into: [[[f64; CLASSES]; 8]; 8],
     reach: [[f64; CLASSES]; 8],
 }
 
@@ -96,6 +97,7 @@ impl ConeTurning {
             .collect();
         let mut through = [[[f64::INFINITY; CLASSES]; 8]; 8];
         let mut reach = [[f64::INFINITY; CLASSES]; 8];
+        let mut into_all = [[[f64::INFINITY; CLASSES]; 8]; 8];
         for d in 0..8 {
             let best = least_turning_from(d, turns);
             // Per last heading l and class: the cheapest set holding l and the class.
@@ -120,8 +122,9 @@ impl ConeTurning {
                         .fold(f64::INFINITY, f64::min);
                 }
             }
+            into_all[d] = into;
         }
-        ConeTurning { through, reach }
+        ConeTurning { through, into: into_all, reach }
     }
 
     /// The least turning of a path from a cell entered in heading `d` to a
@@ -130,6 +133,14 @@ impl ConeTurning {
     pub(super) fn through(&self, d: Dir, o: Dir, dr: i64, dc: i64) -> f64 {
         let c = class(dr, dc);
         if c == ZERO { 0.0 } else { self.through[d.index()][o.index()][c] }
+    }
+
+    /// The least turning of a path from a cell entered in heading `d` to a
+    /// target `(dr, dc)` away whose last step is in heading `l`.
+    #[inline]
+    pub(super) fn arriving(&self, d: Dir, l: Dir, dr: i64, dc: i64) -> f64 {
+        let c = class(dr, dc);
+        if c == ZERO { 0.0 } else { self.into[d.index()][l.index()][c] }
     }
 
     /// The least turning of a path from a cell entered in heading `d` to a

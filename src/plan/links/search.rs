@@ -209,7 +209,8 @@ impl LinkOracle<'_> {
     /// (`limit`, per last heading): its estimate plus the least turning
     /// into each heading reaches that heading's limit. In the
     /// 4-neighbourhood the turning is [`ArrivalTurning`](super::arrival_turning::ArrivalTurning)'s,
-    /// elsewhere the larger of the unavoidable turning and the plain turn.
+    /// in the 8-neighbourhood the larger of [`ConeTurning`](super::cone_turning::ConeTurning)'s
+    /// and the plain turn.
     fn only_dominated(
         &self,
         target: CellId,
@@ -217,19 +218,23 @@ impl LinkOracle<'_> {
         let parts = self.heuristic_parts(target);
         let turns = self.turns;
         let arrival = self.arrival.clone();
+        let cone = self.cone.clone();
         let (tr, tc) = self.rc[target as usize];
         move |limit: &[f64; 8], g: f64, rc: (u32, u32), d: Dir| {
             let (length, turning) = parts(rc, d.index());
-            match &arrival {
-                Some(at) => {
-                    let (dr, dc) =
-                        (i64::from(tr) - i64::from(rc.0), i64::from(tc) - i64::from(rc.1));
+            let (dr, dc) = (i64::from(tr) - i64::from(rc.0), i64::from(tc) - i64::from(rc.1));
+            match (&arrival, &cone) {
+                (Some(at), _) => {
                     // Diagonal last headings cannot happen here.
                     (0..8).step_by(2).all(|l| {
                         g + length + at.at_least(d, Dir::from_index(l), dr, dc) >= limit[l]
                     })
                 }
-                None => (0..8).all(|l| {
+                (None, Some(cone)) => (0..8).all(|l| {
+                    let l_turning = cone.arriving(d, Dir::from_index(l), dr, dc);
+                    g + length + l_turning.max(turns.between(d, Dir::from_index(l))) >= limit[l]
+                }),
+                (None, None) => (0..8).all(|l| {
                     g + length + turning.max(turns.between(d, Dir::from_index(l))) >= limit[l]
                 }),
             }
