@@ -30,6 +30,7 @@ Run from the repository root after `cargo build --release`:
 Not used by the tests or at run time: its output is committed.
 """
 import argparse
+import os
 import collections
 import json
 import subprocess
@@ -152,6 +153,11 @@ class Model:
                     count.update(self.ends[(cell, d)])
         self.row(2.0, highspy.kHighsInf, dict(count))
 
+    def used(self, x):
+        """The passages of a solution: (row, col, heading in, heading out, count)."""
+        return [(self.vars[k][0][0], self.vars[k][0][1], self.vars[k][1], self.vars[k][2],
+                 int(round(x[k]))) for k in np.nonzero(x > 0.5)[0]]
+
     def closed_walks(self, x):
         """Closed walks the passages chain into (greedily)."""
         items = []
@@ -232,11 +238,11 @@ def solve(free, start, gamma, neighbourhood, time_limit, walk=None):
         status = m.h.getModelStatus()
         x = np.array(m.h.getSolution().col_value)
         if status != highspy.HighsModelStatus.kOptimal:
-            return lp_kj, info.mip_dual_bound, "bound", cuts
+            return lp_kj, info.mip_dual_bound, "bound", cuts, m.used(x)
         pieces = m.pieces(x)
         if len(pieces) == 1:
             kind = "optimal" if m.closed_walks(x) == 1 else "bound"
-            return lp_kj, info.mip_dual_bound, kind, cuts
+            return lp_kj, info.mip_dual_bound, kind, cuts, m.used(x)
         for p in pieces:
             m.cut(p)
             cuts += 1
@@ -254,15 +260,32 @@ def main():
     ap.add_argument("--map", help="one map file instead of generated ones (10 m cells)")
     ap.add_argument("--neighbourhood", type=int, choices=(4, 8), default=4)
     ap.add_argument("--gamma", type=float, default=PAPER_GAMMA_KJ_PER_DEG, help="with --map, kJ/deg")
+    ap.add_argument("--passages-out", metavar="DIR",
+                    help="write HiGHS's best passages of each map (row,col,a,b,count: the headings "
+                         "towards the two neighbours a passage joins, 0 E .. 7 SE) and, with "
+                         "--incumbent, eecpp's walk (row,col) to DIR")
     args = ap.parse_args()
+
+    def dump(name, used, walk):
+        if not args.passages_out:
+            return
+        os.makedirs(args.passages_out, exist_ok=True)
+        with open(os.path.join(args.passages_out, f"{name}_highs.csv"), "w") as f:
+            f.write("row,col,a,b,count\n")
+            f.writelines(f"{r},{c},{a},{b},{n}\n" for r, c, a, b, n in used)
+        if walk is not None:
+            with open(os.path.join(args.passages_out, f"{name}_eecpp.csv"), "w") as f:
+                f.write("row,col\n")
+                f.writelines(f"{r},{c}\n" for r, c in walk)
     if args.map:
         free, start = read_map(args.map)
         walk = None
         if args.incumbent:
             walk, tour_kj = tour_walk(args.eecpp, args.map, args.gamma, args.neighbourhood)
             print(f"{args.map}: eecpp's tour {tour_kj:.2f} kJ", file=sys.stderr, flush=True)
-        lp_kj, best, kind, cuts = solve(free, start, args.gamma, args.neighbourhood,
-                                        args.time_limit, walk)
+        lp_kj, best, kind, cuts, used = solve(free, start, args.gamma, args.neighbourhood,
+                                              args.time_limit, walk)
+        dump(os.path.splitext(os.path.basename(args.map))[0], used, walk)
         print("map,neighbourhood,gamma_kj_per_deg,free_cells,lp_kj,best_bound_kj,kind,cuts")
         print(f"{args.map},{args.neighbourhood},{args.gamma},{len(free)},{lp_kj:.4f},{best:.4f},{kind},{cuts}")
         return
@@ -282,7 +305,9 @@ def main():
                         walk, tour_kj = tour_walk(args.eecpp, path, gamma, 4)
                         print(f"{side}x{side} seed {seed} {label}: eecpp's tour {tour_kj:.2f} kJ",
                               file=sys.stderr, flush=True)
-                    lp_kj, best, kind, cuts = solve(free, start, gamma, 4, args.time_limit, walk)
+                    lp_kj, best, kind, cuts, used = solve(free, start, gamma, 4, args.time_limit,
+                                                          walk)
+                    dump(f"{side}x{side}_s{seed}_{label}", used, walk)
                     print(f"{side},{seed},{label},{len(free)},{lp_kj:.4f},{best:.4f},{kind},{cuts}",
                           flush=True)
                     print(f"{side}x{side} seed {seed} {label}: LP {lp_kj:.2f}, {kind} {best:.2f} kJ",
