@@ -318,9 +318,6 @@ pub fn improve(
         s.descend();
     }
     let mut best = s.tour.clone();
-    if std::env::var("TSPLIT").is_ok() {
-        eprintln!("descended at {:?} total {:.2}", started.elapsed(), s.tour.total());
-    }
     s.dirty = None;
     s.stats.time_to_best = started.elapsed();
     let kicks =
@@ -351,8 +348,5 @@ pub fn improve(
         s.stats.time_to_best = started.elapsed();
     }
     s.stats.polish_kj = p + saved;
-    if std::env::var("TSPLIT").is_ok() {
-        eprintln!("kicked at {:?} total {:.2}", started.elapsed(), best.total());
-    }
     (best, s.stats)
 }
