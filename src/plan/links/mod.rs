@@ -189,9 +189,11 @@ impl<'a> LinkOracle<'a> {
     /// counted: into the link from heading `tin` (arriving at `a`) and out
     /// of it into `tout` (leaving `b`), either free. In the 4-neighbourhood
     /// the turning is the arrival table's (every heading the path must
-    /// visit, from `tin` round to `tout`); elsewhere it is
-    /// [`Self::lower_bound`]'s. Admissible for `best_between` with the same
-    /// headings, so moves pruned by it could not have gained.
+    /// visit, from `tin` round to `tout`; a diagonal end counts as free), in
+    /// the 8-neighbourhood the cone table's (the cheapest turn sequence
+    /// whose headings can add up to the offset). Never above
+    /// `best_between` with the same headings, so moves pruned by it could
+    /// not have gained.
     pub fn lower_bound_between(
         &self,
         a: CellId,
