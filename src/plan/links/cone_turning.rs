@@ -90,41 +90,60 @@ fn in_cone(m: usize, (vx, vy): (i64, i64)) -> bool {
     })
 }
 
+/// Which direction classes each set of headings' cone holds; the same for
+/// every turn cost, so worked out once per process.
+fn holds() -> &'static [[bool; CLASSES]; 256] {
+    static HOLDS: std::sync::OnceLock<Box<[[bool; CLASSES]; 256]>> = std::sync::OnceLock::new();
+    HOLDS.get_or_init(|| {
+        Box::new(std::array::from_fn(|m| {
+            std::array::from_fn(|c| c != ZERO && in_cone(m, representative(c)))
+        }))
+    })
+}
+
+/// Class `c` seen from a heading `k` steps counter-clockwise of east.
+fn rotated(c: usize, k: usize) -> usize {
+    if c == ZERO { ZERO } else { (c + 16 - 2 * k) % 16 }
+}
+
 impl ConeTurning {
+    /// Turn costs depend on the angle only, so the tables from east are
+    /// worked out and turned to every other first heading.
     pub(super) fn new(turns: &TurnCosts) -> Self {
-        let holds: Vec<[bool; CLASSES]> = (0..256)
-            .map(|m| std::array::from_fn(|c| c != ZERO && in_cone(m, representative(c))))
-            .collect();
-        let mut through = [[[f64::INFINITY; CLASSES]; 8]; 8];
-        let mut reach = [[f64::INFINITY; CLASSES]; 8];
-        let mut into_all = [[[f64::INFINITY; CLASSES]; 8]; 8];
-        for d in 0..8 {
-            let best = least_turning_from(d, turns);
-            // Per last heading l and class: the cheapest set holding l and the class.
-            let mut into = [[f64::INFINITY; CLASSES]; 8];
-            for (l, row) in into.iter_mut().enumerate() {
-                for (m, &c) in best[l].iter().enumerate() {
-                    if !c.is_finite() {
-                        continue;
-                    }
-                    for (x, _) in row.iter_mut().zip(holds[m]).filter(|(_, h)| *h) {
-                        *x = x.min(c);
-                    }
+        let holds = holds();
+        let best = least_turning_from(0, turns);
+        // From east, per last heading l and class: the cheapest set holding l and the class.
+        let mut from_east = [[f64::INFINITY; CLASSES]; 8];
+        for (l, row) in from_east.iter_mut().enumerate() {
+            for (m, &c) in best[l].iter().enumerate() {
+                if !c.is_finite() {
+                    continue;
+                }
+                for (x, _) in row.iter_mut().zip(holds[m]).filter(|(_, h)| *h) {
+                    *x = x.min(c);
                 }
             }
-            for class in 0..CLASSES {
-                reach[d][class] = (0..8).map(|l| into[l][class]).fold(f64::INFINITY, f64::min);
-                for (o, per_class) in through[d].iter_mut().enumerate() {
-                    per_class[class] = (0..8)
-                        .map(|l| {
-                            into[l][class] + turns.between(Dir::from_index(l), Dir::from_index(o))
-                        })
-                        .fold(f64::INFINITY, f64::min);
-                }
-            }
-            into_all[d] = into;
         }
-        ConeTurning { through, into: into_all, reach }
+        let into: [[[f64; CLASSES]; 8]; 8] = std::array::from_fn(|d| {
+            std::array::from_fn(|l| {
+                std::array::from_fn(|c| from_east[(l + 8 - d) % 8][rotated(c, d)])
+            })
+        });
+        let reach = std::array::from_fn(|d| {
+            std::array::from_fn(|c| (0..8).map(|l| into[d][l][c]).fold(f64::INFINITY, f64::min))
+        });
+        let through = std::array::from_fn(|d| {
+            std::array::from_fn(|o| {
+                std::array::from_fn(|c| {
+                    (0..8)
+                        .map(|l| {
+                            into[d][l][c] + turns.between(Dir::from_index(l), Dir::from_index(o))
+                        })
+                        .fold(f64::INFINITY, f64::min)
+                })
+            })
+        });
+        ConeTurning { through, into, reach }
     }
 
     /// The least turning of a path from a cell entered in heading `d` to a
@@ -196,6 +215,30 @@ mod tests {
         for c in 0..16 {
             let (x, y) = representative(c);
             assert_eq!(class(-y, x), c, "representative of class {c}");
+        }
+    }
+
+    /// The tables turned from east agree with a search from each heading.
+    #[test]
+    fn turned_tables_match_a_search_from_every_heading() {
+        let model = EnergyModel::new(EnergyModel::PAPER_LAMBDA, 0.3).expect("a model");
+        let turns = TurnCosts::new(&model);
+        let t = ConeTurning::new(&turns);
+        for d in 0..8 {
+            let best = least_turning_from(d, &turns);
+            for l in 0..8 {
+                for c in 0..CLASSES {
+                    let want = (0..256)
+                        .filter(|&m| holds()[m][c])
+                        .map(|m| best[l][m])
+                        .fold(f64::INFINITY, f64::min);
+                    let got = t.into[d][l][c];
+                    assert!(
+                        got == want || (got - want).abs() < 1e-12,
+                        "d {d} l {l} class {c}: {got} vs {want}"
+                    );
+                }
+            }
         }
     }
 
