@@ -226,11 +226,11 @@ mod tests {
         let t = ConeTurning::new(&turns);
         for d in 0..8 {
             let best = least_turning_from(d, &turns);
-            for l in 0..8 {
+            for (l, from_l) in best.iter().enumerate() {
                 for c in 0..CLASSES {
                     let want = (0..256)
                         .filter(|&m| holds()[m][c])
-                        .map(|m| best[l][m])
+                        .map(|m| from_l[m])
                         .fold(f64::INFINITY, f64::min);
                     let got = t.into[d][l][c];
                     assert!(
