@@ -85,25 +85,23 @@ impl ArrivalTurning {
                 *x = (0..4).map(|l| row[l][need]).fold(f64::INFINITY, f64::min);
             }
         }
-        let mut through = [[[[f64::INFINITY; 5]; 5]; 4]; 4];
-        let mut t = ArrivalTurning { table, reach, through };
-        for (d, per_o) in through.iter_mut().enumerate() {
-            for (o, per_r) in per_o.iter_mut().enumerate() {
-                for (r, per_c) in per_r.iter_mut().enumerate() {
-                    for (c, x) in per_c.iter_mut().enumerate() {
+        let t = ArrivalTurning { table, reach, through: [[[[f64::INFINITY; 5]; 5]; 4]; 4] };
+        let through = std::array::from_fn(|d| {
+            std::array::from_fn(|o| {
+                std::array::from_fn(|r| {
+                    std::array::from_fn(|c| {
                         let (dr, dc) = (r as i64 - 2, c as i64 - 2);
-                        *x = (0..4)
+                        (0..4)
                             .map(|l| {
                                 t.at_least(axis(d), axis(l), dr, dc)
                                     + turns.between(axis(l), axis(o))
                             })
-                            .fold(f64::INFINITY, f64::min);
-                    }
-                }
-            }
-        }
-        t.through = through;
-        t
+                            .fold(f64::INFINITY, f64::min)
+                    })
+                })
+            })
+        });
+        ArrivalTurning { through, ..t }
     }
 
     /// The least turning of a path from a cell entered in axis heading `d`

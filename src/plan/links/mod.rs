@@ -208,9 +208,7 @@ impl<'a> LinkOracle<'a> {
         let (Some(at), tin, tout) = (&self.arrival, axis(tin), axis(tout)) else {
             return self.lower_bound(a, b);
         };
-        let (ra, ca) = self.rc[a as usize];
-        let (rb, cb) = self.rc[b as usize];
-        let (dr, dc) = (i64::from(rb) - i64::from(ra), i64::from(cb) - i64::from(ca));
+        let (dr, dc) = self.offset(a, b);
         // Each of these is at least the one turn `lower_bound` charges a
         // pair off a line: such an offset needs steps in two headings.
         let turning = match (tin, tout) {
@@ -234,9 +232,7 @@ impl<'a> LinkOracle<'a> {
         tout: Option<Dir>,
     ) -> f64 {
         let plain = self.lower_bound(a, b);
-        let (ra, ca) = self.rc[a as usize];
-        let (rb, cb) = self.rc[b as usize];
-        let (dr, dc) = (i64::from(rb) - i64::from(ra), i64::from(cb) - i64::from(ca));
+        let (dr, dc) = self.offset(a, b);
         let turning = match (tin, tout) {
             (None, None) => return plain,
             (Some(d), None) => cone.reach(d, dr, dc),
@@ -244,6 +240,13 @@ impl<'a> LinkOracle<'a> {
             (Some(d), Some(o)) => cone.through(d, o, dr, dc),
         };
         (self.lb_per_cell * self.octile(a, b) + turning).max(plain)
+    }
+
+    /// Rows and columns from `a` to `b`.
+    fn offset(&self, a: CellId, b: CellId) -> (i64, i64) {
+        let (ra, ca) = self.rc[a as usize];
+        let (rb, cb) = self.rc[b as usize];
+        (i64::from(rb) - i64::from(ra), i64::from(cb) - i64::from(ca))
     }
 
     /// Octile (or Manhattan, for the 4-neighbourhood) distance in cells.

@@ -170,24 +170,20 @@ impl Tour {
         let m = segs.len();
         let mut ends: [NewLink; MAX_SEGS] = [(0, 0, None, None); MAX_SEGS];
         let mut fixed: [Option<Variant>; MAX_SEGS] = [None; MAX_SEGS];
-        let mut bound = 0.0;
         for j in 0..m {
             fixed[j] = self.fixed_junction(segs, j);
-            match fixed[j] {
-                Some(v) => bound += v.cost,
-                None => {
-                    let (a, b) = self.junction_cells(segs, j);
-                    let (tin, tout) = self.junction_headings(segs, j);
-                    ends[j] = (a, b, tin, tout);
-                    bound += oracle.lower_bound_between(a, b, tin, tout);
-                }
+            if fixed[j].is_none() {
+                let (a, b) = self.junction_cells(segs, j);
+                let (tin, tout) = self.junction_headings(segs, j);
+                ends[j] = (a, b, tin, tout);
             }
         }
         if prune {
+            // `could_gain` first compares the new links' bounds with what they replace.
             let fixed_cost: f64 = fixed[..m].iter().flatten().map(|v| v.cost).sum();
             let new_links: SmallVec<[NewLink; MAX_SEGS]> =
                 (0..m).filter(|&j| fixed[j].is_none()).map(|j| ends[j]).collect();
-            if bound >= old - 1e-9 || !could_gain(oracle, old - fixed_cost, &new_links) {
+            if !could_gain(oracle, old - fixed_cost, &new_links) {
                 return None;
             }
         }
