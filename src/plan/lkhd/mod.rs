@@ -3,8 +3,9 @@
 //! scored moves by distance and only checked energy on acceptance).
 //!
 //! Moves: 2-opt, Or-opt (segments of 1 to `or_opt_max` cells, 8 by
-//! default, and the whole straight run through a cell when it is longer;
-//! both orientations) and a
+//! default, the whole straight run through a cell when it is longer, and
+//! on large tours segments of up to 60 cells that end where the tour
+//! turns; both orientations) and a
 //! sequential 3-opt (segment exchange with and without reversals), all tried
 //! against candidate lists with don't-look bits, all evaluated in O(1) by
 //! [`Tour::evaluate`]. Between descents a seeded, local double-bridge kick
@@ -64,6 +65,9 @@ pub struct LkhdOptions {
     /// Also search from the LP-guided lane start (`lanes::lp_lanes`) on a
     /// second thread and keep the cheaper end (in both neighbourhoods).
     pub lp_start: bool,
+    /// On tours of [`LONG_SEGMENT_MIN_TOUR`] cells or more, Or-opt also
+    /// moves segments longer than `or_opt_max` that end where the tour turns.
+    pub long_segments: bool,
 }
 
 impl Default for LkhdOptions {
@@ -78,10 +82,29 @@ impl Default for LkhdOptions {
             accept_equal: true,
             lane_start: true,
             lp_start: true,
+            long_segments: true,
             kick_floor: PLAN_MIN_KICKS,
         }
     }
 }
+
+/// Tours of at least this many cells get Or-opt's long segments
+/// ([`LkhdOptions::long_segments`]). Below it the search already ends
+/// within about 1 % of the proved optima (bound benchmark, 100–600 cells)
+/// and the long segments only cost time: on 8 maps with holes of 20×20 at
+/// 50 moves per 90°, mean tour / LP 1.0737 → 1.0782 (one seed; 1.0739 →
+/// 1.0779 and 1.0734 → 1.0729 with two others) at 1.7× the time. On 8 of
+/// 38×38 (about 1,050 cells), 1.0725 → 1.0676, 1.0869 → 1.0824 and
+/// 1.0984 → 1.0797 at the paper's ratio, 5 and 50 moves per 90°.
+pub const LONG_SEGMENT_MIN_TOUR: usize = 800;
+
+/// Long segments tried each way from a cell (the nearest ends at a turn).
+/// Of 3, 4, 6, 8 and 12 (with the longest 40–120 cells), 6 and 60 gave
+/// the lowest tours at 38×38 for the time.
+pub const LONG_SEGMENT_ENDS: usize = 6;
+
+/// The longest segment Or-opt moves, cells.
+pub const LONG_SEGMENT_MAX: usize = 60;
 
 /// The default kick budget for a tour of `n` cells: 6 per cell, 300 to
 /// 8,000 — on a 2-core machine the 3,251-cell campus map then plans in about
@@ -145,6 +168,9 @@ struct Search<'p, 'g, 'o, 'a> {
     queued: Vec<bool>,
     stats: SearchStats,
     or_opt_max: usize,
+    /// How many long segments Or-opt tries each way from a cell (0: none;
+    /// see [`LONG_SEGMENT_MIN_TOUR`]).
+    long_ends: usize,
     /// Positions changed since the tour last matched the best tour.
     dirty: Option<(usize, usize)>,
     /// Smallest change counted as an improvement (see [`threshold`]).
@@ -291,6 +317,7 @@ pub fn improve(
     started: Instant,
 ) -> (Tour, SearchStats) {
     let cand = Candidates::build(problem, opts.candidates, opts.radius);
+    let tour_len = tour.len();
     let grid_len = problem.grid.len();
     let mut s = Search {
         problem,
@@ -301,6 +328,11 @@ pub fn improve(
         queued: vec![false; grid_len],
         stats: SearchStats::default(),
         or_opt_max: opts.or_opt_max.max(1),
+        long_ends: if opts.long_segments && tour_len >= LONG_SEGMENT_MIN_TOUR {
+            LONG_SEGMENT_ENDS
+        } else {
+            0
+        },
         dirty: None,
         eps: 0.0,
         deadline: opts.time_limit.map(|t| started + t),
@@ -350,3 +382,6 @@ pub fn improve(
     s.stats.polish_kj = p + saved;
     (best, s.stats)
 }
+
+#[cfg(test)]
+mod tests;

@@ -2,7 +2,7 @@
 //! from one cell, each returning its best improving reconnection. Every
 //! candidate passes a lower-bound gain test before the tour evaluates it.
 
-use super::Search;
+use super::{LONG_SEGMENT_MAX, Search};
 use crate::area::CellId;
 use crate::plan::candidates::CandidateList;
 use crate::plan::reconnect::{Evaluation, Seg, Segs};
@@ -129,7 +129,39 @@ impl Search<'_, '_, '_, '_> {
                 self.or_opt_segment(s, e, &mut best);
             }
         }
+        for (s, e) in self.long_segments_at(i) {
+            self.or_opt_segment(s, e, &mut best);
+        }
         best
+    }
+
+    /// Segments longer than `or_opt_max` (up to [`LONG_SEGMENT_MAX`] cells)
+    /// from position `i` forwards and backwards, ending where the tour
+    /// turns: the nearest `long_ends` ends each way whose cut link has a
+    /// turn at either end. On large maps a lane with its turns, or two
+    /// lanes and the U-turn between them, has to move as one piece; the
+    /// straight run alone does not carry its turns along.
+    fn long_segments_at(&self, i: usize) -> SmallVec<[(usize, usize); 12]> {
+        let n = self.tour.len();
+        let mut out = SmallVec::new();
+        if self.long_ends == 0 || i == 0 {
+            return out;
+        }
+        let bends = |p: usize| self.tour.turn_at(p) > 0.0;
+        let ahead = (i + self.or_opt_max..=(n - 2).min(i + LONG_SEGMENT_MAX))
+            .filter(|&e| bends(e) || bends(e + 1))
+            .take(self.long_ends)
+            .map(|e| (i, e));
+        out.extend(ahead);
+        if i >= self.or_opt_max {
+            let behind = (1.max(i.saturating_sub(LONG_SEGMENT_MAX))..=i - self.or_opt_max)
+                .rev()
+                .filter(|&s| bends(s) || bends(s - 1))
+                .take(self.long_ends)
+                .map(|s| (s, i));
+            out.extend(behind);
+        }
+        out
     }
 
     /// Whether link `k` is a single step in heading `h`.
