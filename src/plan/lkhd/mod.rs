@@ -4,8 +4,8 @@
 //!
 //! Moves: 2-opt, Or-opt (segments of 1 to `or_opt_max` cells, 8 by
 //! default, the whole straight run through a cell when it is longer, and
-//! on large tours segments of up to 60 cells that end where the tour
-//! turns; both orientations) and a
+//! on large tours segments reaching up to 60 cells further and ending
+//! where the tour turns; both orientations) and a
 //! sequential 3-opt (segment exchange with and without reversals), all tried
 //! against candidate lists with don't-look bits, all evaluated in O(1) by
 //! [`Tour::evaluate`]. Between descents a seeded, local double-bridge kick
@@ -103,7 +103,8 @@ pub const LONG_SEGMENT_MIN_TOUR: usize = 800;
 /// the lowest tours at 38×38 for the time.
 pub const LONG_SEGMENT_ENDS: usize = 6;
 
-/// The longest segment Or-opt moves, cells.
+/// How far a long segment reaches past the cell it is tried from, cells
+/// (so it is at most 61 cells long).
 pub const LONG_SEGMENT_MAX: usize = 60;
 
 /// The default kick budget for a tour of `n` cells: 6 per cell, 300 to

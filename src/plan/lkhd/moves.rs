@@ -135,8 +135,8 @@ impl Search<'_, '_, '_, '_> {
         best
     }
 
-    /// Segments longer than `or_opt_max` (up to [`LONG_SEGMENT_MAX`] cells)
-    /// from position `i` forwards and backwards, ending where the tour
+    /// Segments longer than `or_opt_max` from position `i` forwards and
+    /// backwards (to at most [`LONG_SEGMENT_MAX`] positions away), ending where the tour
     /// turns: the nearest `long_ends` ends each way whose cut link has a
     /// turn at either end. On large maps a lane with its turns, or two
     /// lanes and the U-turn between them, has to move as one piece; the
