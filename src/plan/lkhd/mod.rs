@@ -65,7 +65,7 @@ pub struct LkhdOptions {
     /// Also search from the LP-guided lane start (`lanes::lp_lanes`) on a
     /// second thread and keep the cheaper end (in both neighbourhoods).
     pub lp_start: bool,
-    /// On tours of [`LONG_SEGMENT_MIN_TOUR`] cells or more, Or-opt also
+    /// On tours of `LONG_SEGMENT_MIN_TOUR` (800) cells or more, Or-opt also
     /// moves segments longer than `or_opt_max` that end where the tour turns.
     pub long_segments: bool,
 }
