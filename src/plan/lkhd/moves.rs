@@ -124,13 +124,17 @@ impl Search<'_, '_, '_, '_> {
         }
         // A whole straight run through `a` longer than that: where turns
         // dominate, a lane has to move as one piece.
-        for (s, e) in self.straight_runs_at(i) {
+        let runs = self.straight_runs_at(i);
+        for &(s, e) in &runs {
             if e + 1 - s > self.or_opt_max && s >= 1 && e < n {
                 self.or_opt_segment(s, e, &mut best);
             }
         }
-        for (s, e) in self.long_segments_at(i) {
-            self.or_opt_segment(s, e, &mut best);
+        // A run that ends at a turn is one of these too: tried once.
+        for span in self.long_segments_at(i) {
+            if !runs.contains(&span) {
+                self.or_opt_segment(span.0, span.1, &mut best);
+            }
         }
         best
     }
