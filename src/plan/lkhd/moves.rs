@@ -6,6 +6,8 @@ use super::{LONG_SEGMENT_MAX, Search};
 use crate::area::CellId;
 use crate::plan::candidates::CandidateList;
 use crate::plan::reconnect::{Evaluation, Seg, Segs};
+#[cfg(doc)]
+use crate::plan::tour::Tour;
 use smallvec::{SmallVec, smallvec};
 
 /// The link a 3-opt move gives up first: from `a` at position `x` to `t2`.
@@ -15,6 +17,20 @@ struct Cut {
     x: usize,
     t2: CellId,
 }
+
+/// What taking an Or-opt segment out cuts (the links into and out of it
+/// and the turns at their ends) and a lower bound on the link closing the
+/// gap, turns at both its ends counted.
+#[derive(Clone, Copy)]
+struct Gap {
+    cut: f64,
+    bound: f64,
+}
+
+/// How far (kJ) the gap's bound must exceed what a move cuts before the
+/// move is refused without evaluating it: far above the rounding of the
+/// sums, so that only moves [`Tour::or_opt_move`] would refuse are.
+const GAP_MARGIN: f64 = 1e-6;
 
 /// The rest of the tour after position `z`, if any.
 fn tail(z: usize, n: usize) -> Option<Seg> {
@@ -214,16 +230,17 @@ impl Search<'_, '_, '_, '_> {
         // Taking the segment out must pay for closing the gap.
         let before = self.tour.cell(s - 1);
         let after = self.tour.link_target(e);
-        let taken_out = self.tour.link(s - 1).cost
+        let cut = self.tour.link(s - 1).cost
             + self.tour.link(e).cost
             + self.tour.turn_at(s - 1)
             + self.tour.turn_at(s)
             + if e != s { self.tour.turn_at(e) } else { 0.0 }
-            + self.tour.turn_at(e + 1)
-            - self.oracle.lower_bound(before, after);
+            + self.tour.turn_at(e + 1);
+        let taken_out = cut - self.oracle.lower_bound(before, after);
         if taken_out <= self.eps {
             return;
         }
+        let gap = Gap { cut, bound: self.tour.or_opt_gap_bound(self.oracle, s, e) };
         let mut ends: SmallVec<[CellId; 2]> = smallvec![self.tour.cell(s)];
         if e != s {
             ends.push(self.tour.cell(e));
@@ -248,7 +265,7 @@ impl Search<'_, '_, '_, '_> {
                         continue;
                     }
                     let x_is_head = x == self.tour.cell(s);
-                    self.or_opt_insert(s, e, p, x_is_head != x_first, best);
+                    self.or_opt_insert(s, e, p, x_is_head != x_first, gap, best);
                 }
             }
         }
@@ -263,12 +280,19 @@ impl Search<'_, '_, '_, '_> {
         e: usize,
         p: usize,
         rev: bool,
+        gap: Gap,
         best: &mut Option<(Segs, Evaluation)>,
     ) {
         let n = self.tour.len();
         if p + 3 <= s || p >= e + 2 {
+            // The move cuts `gap.cut` and link `p`; when closing the gap
+            // alone cannot cost less, `could_gain` would refuse it first.
+            if gap.bound >= gap.cut + self.removable(p) - 1e-9 + GAP_MARGIN {
+                return;
+            }
             self.stats.evaluations += 1;
-            if let Some((segs, ev)) = self.tour.or_opt_move(self.oracle, s, e, p, rev)
+            if let Some((segs, ev)) =
+                self.tour.or_opt_move_given(self.oracle, s, e, p, rev, gap.bound)
                 && ev.delta < best.as_ref().map_or(-self.eps, |(_, b)| b.delta)
             {
                 *best = Some((segs, ev));

@@ -2,7 +2,7 @@
 //! 2-opt and or-opt whose new links do not share a cell whose turn they
 //! would both change.
 
-use super::{Evaluation, MAX_SEGS, Seg, Segs, could_gain};
+use super::{Evaluation, MAX_SEGS, Seg, Segs, could_gain, could_gain_given};
 use crate::area::Dir;
 use crate::plan::links::{LinkOracle, LinkRef, Variant};
 use crate::plan::tour::Tour;
@@ -89,6 +89,18 @@ impl Tour {
         best
     }
 
+    /// A lower bound on the link that closes the gap moving positions
+    /// `s..=e` away leaves (from `s − 1` to the cell after `e`), the turns
+    /// at both its ends counted: the same wherever the segment goes.
+    pub fn or_opt_gap_bound(&self, oracle: &LinkOracle, s: usize, e: usize) -> f64 {
+        oracle.lower_bound_between(
+            self.cell(s - 1),
+            self.link_target(e),
+            self.turn_into(s - 1),
+            self.turn_out_of(e + 1),
+        )
+    }
+
     /// Or-opt moving positions `s..=e` (`s ≥ 1`) to just after position `p`,
     /// reversed when `rev`, for `p ≤ s − 3` or `p ≥ e + 2`.
     pub fn or_opt_move(
@@ -98,6 +110,22 @@ impl Tour {
         e: usize,
         p: usize,
         rev: bool,
+    ) -> Option<(Segs, Evaluation)> {
+        let gap = self.or_opt_gap_bound(oracle, s, e);
+        self.or_opt_move_given(oracle, s, e, p, rev, gap)
+    }
+
+    /// [`Self::or_opt_move`] with the gap's bound already known
+    /// ([`Self::or_opt_gap_bound`]): a search tries each segment at many
+    /// places.
+    pub fn or_opt_move_given(
+        &self,
+        oracle: &mut LinkOracle,
+        s: usize,
+        e: usize,
+        p: usize,
+        rev: bool,
+        gap_bound: f64,
     ) -> Option<(Segs, Evaluation)> {
         let n = self.len();
         debug_assert!(s >= 1 && e < n && s <= e && (p + 3 <= s || p >= e + 2) && p < n);
@@ -132,7 +160,7 @@ impl Tour {
             (ins_from, head, tin, inner_out),
             (tail, ins_to, inner_in, tout),
         ];
-        if !could_gain(oracle, old, &new_links) {
+        if !could_gain_given(oracle, old, &new_links, Some(gap_bound)) {
             return None;
         }
         let rc = oracle.link(gap_from, gap_to);

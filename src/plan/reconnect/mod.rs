@@ -326,13 +326,31 @@ pub type NewLink = (CellId, CellId, Option<Dir>, Option<Dir>);
 /// link under what the others leave it (bounded searches, cached), so that
 /// full link variants are only ever computed for moves that may gain.
 pub fn could_gain(oracle: &mut LinkOracle, old: f64, links: &[NewLink]) -> bool {
-    let mut low: SmallVec<[f64; MAX_SEGS]> = links
-        .iter()
-        .map(|&(a, b, tin, tout)| oracle.lower_bound_between(a, b, tin, tout))
-        .collect();
-    let mut sum: f64 = low.iter().sum();
-    if sum >= old - 1e-9 {
-        return false;
+    could_gain_given(oracle, old, links, None)
+}
+
+/// [`could_gain`] with the first link's bound already known (`first`, as
+/// [`LinkOracle::lower_bound_between`] gives it). The bounds are summed in
+/// order and the test stops at the first partial sum that reaches `old`:
+/// they are never negative, so the answer is the same.
+pub fn could_gain_given(
+    oracle: &mut LinkOracle,
+    old: f64,
+    links: &[NewLink],
+    first: Option<f64>,
+) -> bool {
+    let mut low: SmallVec<[f64; MAX_SEGS]> = SmallVec::new();
+    let mut sum = 0.0;
+    for (j, &(a, b, tin, tout)) in links.iter().enumerate() {
+        let l = match first {
+            Some(f) if j == 0 => f,
+            _ => oracle.lower_bound_between(a, b, tin, tout),
+        };
+        sum += l;
+        if sum >= old - 1e-9 {
+            return false;
+        }
+        low.push(l);
     }
     for (j, &(a, b, _, _)) in links.iter().enumerate() {
         let budget = old - (sum - low[j]);
