@@ -49,7 +49,7 @@ pub struct PlanArgs {
     /// Stop searching after this many milliseconds (LKH-D kicks, DLS look-ahead), per tour.
     #[arg(long, value_name = "MS")]
     pub time_ms: Option<u64>,
-    /// Number of LKH-D kicks per tour (default: 6 per cell, up to 8000; a lone plan at least 3000, 6000 in the 4-neighbourhood or where turns dominate).
+    /// Number of LKH-D kicks per tour (default: 6 per cell, up to 8000; a lone plan at least 3000, 6000 in the 4-neighbourhood or where turns dominate, 8000 for tours of 800 cells or more where turns dominate).
     #[arg(long)]
     pub kicks: Option<usize>,
     /// Moves between cells: 8 (diagonals, no corner cutting) or 4.

@@ -68,6 +68,18 @@ pub struct LkhdOptions {
     /// On tours of `LONG_SEGMENT_MIN_TOUR` (800) cells or more, Or-opt also
     /// moves segments longer than `or_opt_max` that end where the tour turns.
     pub long_segments: bool,
+    /// On tours of `LONG_SEGMENT_MIN_TOUR` (800) cells or more where turns
+    /// dominate ([`Problem::turn_dominated`]), Or-opt's first gain test
+    /// bounds the link that closes a segment's gap with the turns at its
+    /// ends, not by its length alone: a segment whose removal cannot pay
+    /// for those turns is not tried, which is most of them. With the same
+    /// kicks, on 8 maps with holes of 38×38 (4-neighbourhood): 5 moves per
+    /// 90° 18,292 → 18,288 kJ in 0.40 → 0.27 s, 50 moves 84,523 → 84,537
+    /// kJ in 0.85 → 0.57 s; the 3,251-cell campus map at 50 moves −0.2 %
+    /// and −0.5 % (seeds 1, 2) in 2.1 → 1.3 s. At the paper's ratio it
+    /// cost 0.2 % for 10–15 % less time, and on 20×20 at 50 moves 0.8 %
+    /// (0.4 % even with twice the kicks), so it stays off there.
+    pub turn_aware_gap: bool,
 }
 
 impl Default for LkhdOptions {
@@ -83,6 +95,7 @@ impl Default for LkhdOptions {
             lane_start: true,
             lp_start: true,
             long_segments: true,
+            turn_aware_gap: true,
             kick_floor: PLAN_MIN_KICKS,
         }
     }
@@ -137,10 +150,22 @@ pub const LANE_SHAPED_MIN_KICKS: usize = 6_000;
 /// 0.4 % lower (seeds 1–4), in 0.14–0.32 s.
 pub const PLAN_MIN_KICKS: usize = 3_000;
 
-/// The default kick budget for this problem's tour of `n` cells, at least `floor`.
-fn default_kicks_for(problem: &Problem, n: usize, floor: usize) -> usize {
+/// The default kicks where Or-opt's gap test is turn-aware
+/// ([`LkhdOptions::turn_aware_gap`]): the test makes each kick about a
+/// third cheaper, and the time saved buys more of them. On 8 maps with
+/// holes of 38×38 (seeds 1–8, about 1,050 cells): 5 moves per 90° 18,292
+/// kJ in 0.43 s at 6 kicks per cell without the test, 18,278 kJ in 0.29 s
+/// with it, 18,250 kJ in 0.32 s with it and these kicks; 50 moves 84,523
+/// kJ in 0.81 s, 84,537 in 0.52 s, 84,341 in 0.64 s. The 3,251-cell
+/// campus map had 8,000 already.
+pub const TURN_AWARE_KICKS: usize = 8_000;
+
+/// The default kick budget for this problem's tour of `n` cells, at least
+/// `floor`; [`TURN_AWARE_KICKS`] at least where the gap test is turn-aware.
+fn default_kicks_for(problem: &Problem, n: usize, floor: usize, turn_aware: bool) -> usize {
     let k = default_kicks(n).max(floor);
-    if problem.lane_shaped() { k.max(LANE_SHAPED_MIN_KICKS) } else { k }
+    let k = if problem.lane_shaped() { k.max(LANE_SHAPED_MIN_KICKS) } else { k };
+    if turn_aware { k.max(TURN_AWARE_KICKS) } else { k }
 }
 
 /// What the search did.
@@ -172,6 +197,9 @@ struct Search<'p, 'g, 'o, 'a> {
     /// How many long segments Or-opt tries each way from a cell (0: none;
     /// see [`LONG_SEGMENT_MIN_TOUR`]).
     long_ends: usize,
+    /// Or-opt's first gain test charges the closing link's end turns (see
+    /// [`LkhdOptions::turn_aware_gap`]).
+    turn_aware_gap: bool,
     /// Positions changed since the tour last matched the best tour.
     dirty: Option<(usize, usize)>,
     /// Smallest change counted as an improvement (see [`threshold`]).
@@ -334,6 +362,9 @@ pub fn improve(
         } else {
             0
         },
+        turn_aware_gap: opts.turn_aware_gap
+            && tour_len >= LONG_SEGMENT_MIN_TOUR
+            && problem.turn_dominated(),
         dirty: None,
         eps: 0.0,
         deadline: opts.time_limit.map(|t| started + t),
@@ -353,8 +384,9 @@ pub fn improve(
     let mut best = s.tour.clone();
     s.dirty = None;
     s.stats.time_to_best = started.elapsed();
-    let kicks =
-        opts.kicks.unwrap_or_else(|| default_kicks_for(s.problem, s.tour.len(), opts.kick_floor));
+    let kicks = opts.kicks.unwrap_or_else(|| {
+        default_kicks_for(s.problem, s.tour.len(), opts.kick_floor, s.turn_aware_gap)
+    });
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     for _ in 0..kicks {
         if opts.time_limit.is_some_and(|t| started.elapsed() >= t) {

@@ -236,11 +236,19 @@ impl Search<'_, '_, '_, '_> {
             + self.tour.turn_at(s)
             + if e != s { self.tour.turn_at(e) } else { 0.0 }
             + self.tour.turn_at(e + 1);
-        let taken_out = cut - self.oracle.lower_bound(before, after);
-        if taken_out <= self.eps {
+        // What taking the segment out can save at most: the closing link
+        // bounded by its length, or with the turns at its ends too where
+        // `turn_aware_gap` says so.
+        let by_length =
+            (!self.turn_aware_gap).then(|| cut - self.oracle.lower_bound(before, after));
+        if by_length.is_some_and(|t| t <= self.eps) {
             return;
         }
         let gap = Gap { cut, bound: self.tour.or_opt_gap_bound(self.oracle, s, e) };
+        let taken_out = by_length.unwrap_or(cut - gap.bound);
+        if taken_out <= self.eps {
+            return;
+        }
         let mut ends: SmallVec<[CellId; 2]> = smallvec![self.tour.cell(s)];
         if e != s {
             ends.push(self.tour.cell(e));

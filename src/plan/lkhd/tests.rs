@@ -1,30 +1,50 @@
-//! The long Or-opt segments on a large turn-dominated map.
+//! Or-opt's long segments and its turn-aware gap test on a large
+//! turn-dominated map.
 
 use super::LONG_SEGMENT_MIN_TOUR;
 use crate::area::{Neighbourhood, campus_map, parse_ascii};
 use crate::energy::EnergyModel;
 use crate::plan::{Algo, LkhdOptions, Problem, SolveOptions, solve};
 
-/// Energy of the 38×38 map with holes of `seed` at 50 moves per 90°,
-/// 1,500 kicks, with or without the long segments.
-fn energy(seed: u64, long_segments: bool) -> f64 {
+/// Energy and moves evaluated on the 38×38 map with holes of `seed` at 50
+/// moves per 90°, 1,500 kicks, with these switches.
+fn search(seed: u64, long_segments: bool, turn_aware_gap: bool) -> (f64, u64) {
     let gamma = 50.0 * EnergyModel::PAPER.lambda_kj_per_m * 10.0 / 90.0;
     let model = EnergyModel::new(EnergyModel::PAPER_LAMBDA, gamma).expect("a model");
     let area =
         parse_ascii("holes", &campus_map(seed, 38, 38), 10.0, Neighbourhood::Four).expect("a map");
     assert!(area.grid.free_count() >= LONG_SEGMENT_MIN_TOUR, "the map is large enough");
     let p = Problem::closed_tour(&area.grid, area.starts[0], model).expect("a problem");
-    let lkhd = LkhdOptions { kicks: Some(1_500), long_segments, ..LkhdOptions::default() };
-    solve(&p, &SolveOptions { algo: Algo::Lkhd, lkhd, dls_depth: 6 })
-        .expect("a tour")
-        .stats
-        .energy_kj
+    assert!(p.turn_dominated());
+    let lkhd =
+        LkhdOptions { kicks: Some(1_500), long_segments, turn_aware_gap, ..LkhdOptions::default() };
+    let s = solve(&p, &SolveOptions { algo: Algo::Lkhd, lkhd, dls_depth: 6 }).expect("a tour");
+    (s.stats.energy_kj, s.search.map_or(0, |x| x.evaluations))
+}
+
+/// The sums over seeds 1–3 of [`search`]'s energy and evaluations.
+fn three_maps(long_segments: bool, turn_aware_gap: bool) -> (f64, u64) {
+    (1..=3)
+        .map(|s| search(s, long_segments, turn_aware_gap))
+        .fold((0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
 }
 
 #[test]
 fn long_segments_lower_large_turn_dominated_tours() {
-    let with: f64 = (1..=3).map(|s| energy(s, true)).sum();
-    let without: f64 = (1..=3).map(|s| energy(s, false)).sum();
-    // Measured: 31,423 kJ against 32,122 kJ (−2.2 %).
+    let (with, _) = three_maps(true, true);
+    let (without, _) = three_maps(false, true);
+    // Measured: 31,456 kJ against 32,254 kJ (−2.5 %).
     assert!(with < 0.99 * without, "with long segments {with:.2} kJ, without {without:.2} kJ");
+}
+
+#[test]
+fn the_turn_aware_gap_test_evaluates_fewer_moves_for_as_good_tours() {
+    let (on_kj, on_moves) = three_maps(true, true);
+    let (off_kj, off_moves) = three_maps(true, false);
+    // Measured: 31,456 kJ from 1.10 M moves against 31,423 kJ from 2.67 M.
+    assert!(
+        (on_moves as f64) < 0.7 * off_moves as f64,
+        "{on_moves} moves evaluated with the test, {off_moves} without"
+    );
+    assert!(on_kj < 1.01 * off_kj, "{on_kj:.2} kJ with the test, {off_kj:.2} kJ without");
 }
