@@ -144,4 +144,34 @@ fn main() {
             doc["peak_rss_kb"]
         );
     }
+
+    // The same map in the 4-neighbourhood where turns cost more: the
+    // ground's "about a second" for ≤ 3,500 cells, with the raster sweep of
+    // the same run as the baseline.
+    println!("\n### campus.txt, 4-neighbourhood — a 90° turn worth 1.34 (paper), 5 and 50 moves");
+    for (label, moves) in [("paper", None), ("5", Some(5.0)), ("50", Some(50.0))] {
+        let gamma = moves.map_or(EnergyModel::PAPER.gamma_kj_per_deg, |m: f64| {
+            m * EnergyModel::PAPER.lambda_kj_per_m * 10.0 / 90.0
+        });
+        let mut energy = [f64::NAN; 2];
+        let mut time = f64::NAN;
+        for (i, algo) in ["raster", "lkhd"].into_iter().enumerate() {
+            let out = Command::new(exe)
+                .args(["plan", "--map", &map, "--algo", algo, "--neighbourhood", "4", "--json"])
+                .args(["--gamma", &gamma.to_string()])
+                .output()
+                .expect("runs eecpp");
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+            energy[i] = doc["drones"][0]["energy_kj"].as_f64().unwrap_or(f64::NAN);
+            time = doc["drones"][0]["runtime_ms"].as_f64().unwrap_or(f64::NAN);
+        }
+        println!(
+            "90° = {label:<5}  raster {:>9.2} kJ  lkhd {:>9.2} kJ  lkhd/raster {:.3}  lkhd time {:>7.1} ms",
+            energy[0],
+            energy[1],
+            energy[1] / energy[0],
+            time
+        );
+    }
 }
