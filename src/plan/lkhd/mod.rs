@@ -74,12 +74,13 @@ pub struct LkhdOptions {
     /// ends, not by its length alone: a segment whose removal cannot pay
     /// for those turns is not tried, which is most of them. With the same
     /// kicks, on 8 maps with holes of 38×38 (4-neighbourhood): 5 moves per
-    /// 90° 18,292 → 18,288 kJ in 0.40 → 0.27 s, 50 moves 84,523 → 84,537
-    /// kJ in 0.85 → 0.57 s. The 3,251-cell campus map (seeds 1–3, with
+    /// 90° 18,292 → 18,278 kJ in 0.43 → 0.29 s, 50 moves 84,523 → 84,537
+    /// kJ in 0.81 → 0.52 s. The 3,251-cell campus map (seeds 1–3, with
     /// the 8,000 kicks it had already): 5 moves the same mean, 50 moves
-    /// +0.3 % on average (−0.3 to +1.0 %), in 2.0–2.4 → 1.3–1.6 s. At the paper's ratio it
-    /// cost 0.2 % for 10–15 % less time, and on 20×20 at 50 moves 0.8 %
-    /// (0.4 % even with twice the kicks), so it stays off there.
+    /// +0.3 % on average (−0.3 to +1.0 %), in 2.0–2.4 → 1.3–1.6 s. At the
+    /// paper's ratio it cost 0.2 % for 10–15 % less time, and on 20×20 at
+    /// 50 moves 0.8 % (0.4 % even with twice the kicks), so it stays off
+    /// there.
     pub turn_aware_gap: bool,
 }
 
