@@ -237,6 +237,9 @@ def solve(free, start, gamma, neighbourhood, time_limit, walk=None):
         info = m.h.getInfo()
         status = m.h.getModelStatus()
         x = np.array(m.h.getSolution().col_value)
+        print(f"  solve {cuts and 'after ' + str(cuts) + ' cuts' or 'without cuts'}: "
+              f"{status}, bound {info.mip_dual_bound:.4f}, best {info.objective_function_value:.4f} kJ",
+              file=sys.stderr, flush=True)
         if status != highspy.HighsModelStatus.kOptimal:
             return lp_kj, info.mip_dual_bound, "bound", cuts, m.used(x)
         pieces = m.pieces(x)
