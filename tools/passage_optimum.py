@@ -88,13 +88,20 @@ def passages(free, start, gamma, neighbourhood):
     return out
 
 
+# Set from --highs-log: HiGHS's own log (the dual bound as the search goes) goes there.
+HIGHS_LOG = None
+
+
 class Model:
     def __init__(self, free, start, gamma, neighbourhood, integer, time_limit):
         self.free, self.start = free, start
         self.heads = range(0, 8, 2) if neighbourhood == 4 else range(8)
         self.vars = passages(free, start, gamma, neighbourhood)
         self.h = highspy.Highs()
-        self.h.setOptionValue("output_flag", False)
+        self.h.setOptionValue("output_flag", HIGHS_LOG is not None)
+        if HIGHS_LOG is not None:
+            self.h.setOptionValue("log_to_console", False)
+            self.h.setOptionValue("log_file", HIGHS_LOG)
         self.h.setOptionValue("threads", 1)
         self.h.setOptionValue("time_limit", float(time_limit))
         n = len(self.vars)
@@ -267,7 +274,11 @@ def main():
                     help="write HiGHS's best passages of each map (row,col,a,b,count: the headings "
                          "towards the two neighbours a passage joins, 0 E .. 7 SE) and, with "
                          "--incumbent, eecpp's walk (row,col) to DIR")
+    ap.add_argument("--highs-log", metavar="FILE",
+                    help="append HiGHS's log (dual bound and best value as it searches) to FILE")
     args = ap.parse_args()
+    global HIGHS_LOG
+    HIGHS_LOG = args.highs_log
 
     def dump(name, used, walk):
         if not args.passages_out:
