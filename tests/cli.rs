@@ -3,7 +3,6 @@
 
 mod common;
 
-use std::path::PathBuf;
 use std::process::Output;
 
 fn eecpp(args: &[&str]) -> Output {
@@ -14,12 +13,9 @@ fn eecpp(args: &[&str]) -> Output {
         .expect("runs the binary")
 }
 
-fn tmp(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("eecpp-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
+/// `text` as the file `name`, removed when the test passes.
+fn tmp(name: &str, text: &str) -> common::TestFile {
+    common::TestFile::new(&format!("cli-{name}"), name, text)
 }
 
 fn fails_with(args: &[&str], needle: &str) {
@@ -133,8 +129,7 @@ fn shipped_campus_map_matches_its_generator() {
 
 #[test]
 fn fleet_plan_writes_missions_picture_and_summary() {
-    let dir = std::env::temp_dir().join(format!("eecpp-fleet-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = common::TestDir::absent("fleet");
     let out = eecpp(&[
         "plan",
         "--area",
@@ -195,8 +190,7 @@ fn fleet_plan_writes_missions_picture_and_summary() {
 
 #[test]
 fn ascii_fleet_with_origin_and_a_shared_launch_point() {
-    let dir = std::env::temp_dir().join(format!("eecpp-ascii-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = common::TestDir::absent("ascii");
     let out = eecpp(&[
         "plan",
         "--map",
@@ -256,17 +250,13 @@ fn impossible_fleets_are_clear_errors() {
 
 /// A daemon config on this machine (no I²C backend in a non-`rpi` build):
 /// `source = "ads1115"` with `missing_adc` as given.
-fn adc_only_config(name: &str, missing: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("eecpp-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+fn adc_only_config(name: &str, missing: &str) -> common::TestFile {
+    let dir = common::TestDir::new(&format!("cli-{name}"));
     let text = format!(
         "[link]\naddress = \"tcpout:127.0.0.1:9\"\n[sense]\nsource = \"ads1115\"\nmissing_adc = \"{missing}\"\n[store]\ndir = \"{}\"\n[api]\nenabled = false\n",
         dir.join("store").display()
     );
-    let path = dir.join("eecpp.toml");
-    std::fs::write(&path, text).unwrap();
-    path
+    common::TestFile::in_dir(dir, "eecpp.toml", &text)
 }
 
 #[test]
@@ -345,8 +335,7 @@ fn southern_and_western_coordinates_need_no_equals_sign() {
         "--json",
     ]);
     assert!(out.status.success(), "--start LAT,-LON: {}", String::from_utf8_lossy(&out.stderr));
-    let dir = std::env::temp_dir().join(format!("eecpp-cli-south-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TestDir::new("cli-south");
     let out = eecpp(&[
         "calibrate",
         "plan",

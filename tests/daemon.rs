@@ -10,15 +10,12 @@ use eecpp::mission::{MissionEnd, MissionSettings};
 use eecpp::sim::TruthModel;
 use eecpp::simulate::{SimulationOptions, run};
 use eecpp::store::{Store, StoreConfig};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("eecpp-daemon-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn temp_dir(name: &str) -> common::TestDir {
+    common::TestDir::new(&format!("daemon-{name}"))
 }
 
 /// The simulated flights run one at a time: each runs its vehicle 25× faster

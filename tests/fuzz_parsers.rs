@@ -6,6 +6,9 @@
 //! parser (proptest, fixed seed so a failure reproduces); the MAVLink
 //! stream into the link is fuzzed in `tests/mav.rs`.
 
+#[path = "common/test_dir.rs"]
+mod test_dir;
+
 use eecpp::area::{Neighbourhood, parse_ascii, parse_geojson, parse_qgc_plan};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
@@ -42,7 +45,7 @@ fn parsers() -> Vec<Case> {
     let assignment = {
         static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let n = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-        let dir = std::env::temp_dir().join(format!("eecpp-fuzz-plan-{}-{n}", std::process::id()));
+        let dir = test_dir::TestDir::absent(&format!("fuzz-plan-{n}"));
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_eecpp"))
             .args(["plan", "--map"])
             .arg(format!("{}/config/examples/rect3x6.txt", env!("CARGO_MANIFEST_DIR")))
@@ -54,7 +57,7 @@ fn parsers() -> Vec<Case> {
         dir
     };
     let read = |name: &str| std::fs::read(assignment.join(name)).unwrap();
-    vec![
+    let cases: Vec<Case> = vec![
         ("ascii map", example("area4.txt"), |b| {
             let _ = parse_ascii("fuzz", &text(b), 10.0, Neighbourhood::Eight);
         }),
@@ -79,7 +82,9 @@ fn parsers() -> Vec<Case> {
         ("flight log", flight_log(), |b| {
             let _ = eecpp::store::parse_flight_log(b);
         }),
-    ]
+    ];
+    drop(assignment);
+    cases
 }
 
 /// A valid input with a few random edits: bytes flipped, inserted, removed, cut.

@@ -11,7 +11,7 @@ use eecpp::energy::EnergyModel;
 use eecpp::store::{FitRecord, SampleRecord, SegmentRecord, Store, StoreConfig};
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -19,11 +19,8 @@ use std::time::{Duration, Instant};
 const CONTROL: &str = "control-token-0123456789";
 const READER: &str = "read-only-token-0123456789";
 
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("eecpp-pull-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn temp_dir(name: &str) -> common::TestDir {
+    common::TestDir::new(&format!("pull-{name}"))
 }
 
 fn runtime() -> tokio::runtime::Runtime {

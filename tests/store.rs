@@ -15,10 +15,8 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("eecpp-store-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+fn temp_dir(name: &str) -> common::TestDir {
+    common::TestDir::absent(&format!("store-{name}"))
 }
 
 fn sample(k: u64) -> SampleRecord {
@@ -193,8 +191,7 @@ fn refusals_are_clear() {
     let e = Store::open(StoreConfig::new(&dir)).err().unwrap();
     assert!(e.to_string().contains("newer eecpp (schema 7"), "{e}");
     // A path that cannot be a directory.
-    let file = std::env::temp_dir().join(format!("eecpp-store-file-{}", std::process::id()));
-    std::fs::write(&file, b"x").unwrap();
+    let file = common::TestFile::new("store-file", "not-a-dir", "x");
     let e = Store::open(StoreConfig::new(file.join("store"))).err().unwrap();
     assert!(matches!(e, StoreError::NotWritable { .. }), "{e}");
     // A flight that is not there.

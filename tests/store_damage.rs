@@ -11,10 +11,8 @@ use eecpp::energy::EnergyModel;
 use eecpp::store::{FitRecord, SampleRecord, Store, StoreConfig};
 use std::path::{Path, PathBuf};
 
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("eecpp-damage-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+fn temp_dir(name: &str) -> common::TestDir {
+    common::TestDir::absent(&format!("damage-{name}"))
 }
 
 fn open(dir: &Path) -> (Store, eecpp::store::OpenReport) {

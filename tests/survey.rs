@@ -5,25 +5,26 @@
 //! KML areas, the briefing picture's numbers, and every bad option refused
 //! by name.
 
+#[path = "common/test_dir.rs"]
+mod test_dir;
+
 use eecpp::area::{self, LatLon, LoadOptions, LocalFrame};
 use eecpp::mission::{cmd, frame, read_qgc_plan, read_wpl};
 use eecpp::survey::{Camera, Footprint};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 fn eecpp() -> Command {
     Command::new(env!("CARGO_BIN_EXE_eecpp"))
 }
 
-fn out_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("eecpp-survey-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+fn out_dir(name: &str) -> test_dir::TestDir {
+    test_dir::TestDir::absent(&format!("survey-{name}"))
 }
 
 /// Runs `eecpp plan` on the field KML with `args`; (summary, out dir).
-fn plan(name: &str, args: &[&str]) -> (Value, PathBuf) {
+fn plan(name: &str, args: &[&str]) -> (Value, test_dir::TestDir) {
     let out = out_dir(name);
     let r = eecpp()
         .args(["plan", "--area", "config/examples/field.kml", "--json", "--out"])

@@ -227,14 +227,15 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
             }
         }
     });
+    if !keep {
+        // Without --store the flight's store is scratch: removed whether it flew or failed.
+        let _ = std::fs::remove_dir_all(&temp);
+    }
     let report = report.map_err(|m| anyhow!(m))?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print_report(&report, &store, keep);
-    }
-    if !keep {
-        let _ = std::fs::remove_dir_all(&temp);
     }
     Ok(())
 }

@@ -7,6 +7,10 @@ use eecpp::area::{CellId, Grid, Neighbourhood};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+mod test_dir;
+#[allow(unused_imports)]
+pub use test_dir::{TestDir, TestFile};
+
 /// A random grid with obstacles, reduced to the free component holding the
 /// most cells (everything else becomes obstacle), plus a start cell in it.
 pub fn random_map(
@@ -74,12 +78,9 @@ pub async fn idle_daemon(
     eecpp::daemon::Daemon::start(cfg, open, clock, std::time::Duration::from_micros(200)).await
 }
 
-/// A fresh directory for one test (removed first if a run left it).
-pub fn temp_dir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("eecpp-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("a temporary directory");
-    d
+/// A fresh directory for one test, removed when it passes.
+pub fn temp_dir(name: &str) -> TestDir {
+    TestDir::new(name)
 }
 
 /// Every `.rs` file under `dir`, sorted (for the tests that read the source).

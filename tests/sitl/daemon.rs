@@ -11,10 +11,9 @@ use std::time::{Duration, Instant};
 /// A survey of 79 cells around obstacle blocks, launch in the north-west corner.
 pub const MEDIUM: &str = "S..........\n...........\n..##....#..\n..##....#..\n.......##..\n...........\n.....#.....\n...........\n";
 
-pub fn work_dir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("eecpp-sitl-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+/// A work folder for one test, removed when it passes (kept when it fails).
+pub fn work_dir(name: &str) -> crate::test_dir::TestDir {
+    crate::test_dir::TestDir::absent(&format!("sitl-test-{name}"))
 }
 
 /// The cells of the assignment the vehicle's own track covered (within

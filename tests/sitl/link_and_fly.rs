@@ -1,5 +1,6 @@
 //! The link, telemetry, a mission round trip and `eecpp mav fly` on a real ArduCopter.
 
+use crate::daemon::work_dir;
 use crate::harness::*;
 use eecpp::area::LatLon;
 use eecpp::mav::dialect::MavMessage;
@@ -10,12 +11,6 @@ use std::time::Duration;
 
 /// A small survey next to SITL's home (a 6×4 field with one obstacle cell).
 pub const SMALL: &str = "S.....\n......\n..#...\n......\n";
-
-fn work_dir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("eecpp-sitl-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// Counts the GLOBAL_POSITION_INTs at 0,0 before the first real one, and
 /// how many of them the link took as a position.

@@ -17,3 +17,5 @@ mod ground_station;
 mod harness;
 mod link_and_fly;
 mod survey;
+#[path = "../common/test_dir.rs"]
+mod test_dir;
