@@ -230,16 +230,23 @@ def solve(free, start, gamma, neighbourhood, time_limit, walk=None):
     lp.h.run()
     lp_kj = lp.h.getInfo().objective_function_value
     m = Model(free, start, gamma, neighbourhood, True, time_limit)
+    start_x = None
     if walk is not None:
-        x = incumbent(m, walk)
-        kj = float(x @ np.array([v[3] for v in m.vars]))
+        start_x = incumbent(m, walk)
+        kj = float(start_x @ np.array([v[3] for v in m.vars]))
         print(f"  its passages cost {kj:.4f} kJ", file=sys.stderr, flush=True)
-        sol = highspy.HighsSolution()
-        sol.col_value = list(x)
-        sol.value_valid = True
-        m.h.setSolution(sol)
     cuts = 0
+    # Every solve's optimum or dual bound is a lower bound on every tour (each
+    # model relaxes the tour problem); a later solve stopped by the time limit
+    # may prove less than an earlier one did, so the highest is kept.
+    proved = -np.inf
     while True:
+        if start_x is not None:
+            # Our tour is connected, so it satisfies every cut: each solve starts from it.
+            sol = highspy.HighsSolution()
+            sol.col_value = list(start_x)
+            sol.value_valid = True
+            m.h.setSolution(sol)
         m.h.run()
         info = m.h.getInfo()
         status = m.h.getModelStatus()
@@ -247,12 +254,13 @@ def solve(free, start, gamma, neighbourhood, time_limit, walk=None):
         print(f"  solve {cuts and 'after ' + str(cuts) + ' cuts' or 'without cuts'}: "
               f"{status}, bound {info.mip_dual_bound:.4f}, best {info.objective_function_value:.4f} kJ",
               file=sys.stderr, flush=True)
+        proved = max(proved, info.mip_dual_bound)
         if status != highspy.HighsModelStatus.kOptimal:
-            return lp_kj, info.mip_dual_bound, "bound", cuts, m.used(x)
+            return lp_kj, proved, "bound", cuts, m.used(x)
         pieces = m.pieces(x)
         if len(pieces) == 1:
             kind = "optimal" if m.closed_walks(x) == 1 else "bound"
-            return lp_kj, info.mip_dual_bound, kind, cuts, m.used(x)
+            return lp_kj, proved, kind, cuts, m.used(x)
         for p in pieces:
             m.cut(p)
             cuts += 1
