@@ -225,7 +225,7 @@ def incumbent(model, walk):
     return x
 
 
-def solve(free, start, gamma, neighbourhood, time_limit, walk=None):
+def solve(free, start, gamma, neighbourhood, time_limit, walk=None, max_solves=None):
     lp = Model(free, start, gamma, neighbourhood, False, time_limit)
     lp.h.run()
     lp_kj = lp.h.getInfo().objective_function_value
@@ -240,7 +240,9 @@ def solve(free, start, gamma, neighbourhood, time_limit, walk=None):
     # model relaxes the tour problem); a later solve stopped by the time limit
     # may prove less than an earlier one did, so the highest is kept.
     proved = -np.inf
+    solves = 0
     while True:
+        solves += 1
         if start_x is not None:
             # Our tour is connected, so it satisfies every cut: each solve starts from it.
             sol = highspy.HighsSolution()
@@ -261,6 +263,9 @@ def solve(free, start, gamma, neighbourhood, time_limit, walk=None):
         if len(pieces) == 1:
             kind = "optimal" if m.closed_walks(x) == 1 else "bound"
             return lp_kj, proved, kind, cuts, m.used(x)
+        if max_solves is not None and solves >= max_solves:
+            # Still in pieces: the optimum of this relaxation is the bound.
+            return lp_kj, proved, "bound", cuts, m.used(x)
         for p in pieces:
             m.cut(p)
             cuts += 1
@@ -275,6 +280,9 @@ def main():
                     help="start HiGHS from eecpp's own tour (a feasible solution prunes early)")
     ap.add_argument("--ratios", default="paper,5,50", help="turn costs to solve, of paper,5,50")
     ap.add_argument("--time-limit", type=float, default=300.0, help="seconds per integer solve")
+    ap.add_argument("--max-solves", type=int, metavar="N",
+                    help="stop after N integer solves even if the best is still in pieces "
+                         "(the row is then a bound: the last relaxation's optimum)")
     ap.add_argument("--map", help="one map file instead of generated ones (10 m cells)")
     ap.add_argument("--neighbourhood", type=int, choices=(4, 8), default=4)
     ap.add_argument("--gamma", type=float, default=PAPER_GAMMA_KJ_PER_DEG, help="with --map, kJ/deg")
@@ -306,7 +314,7 @@ def main():
             walk, tour_kj = tour_walk(args.eecpp, args.map, args.gamma, args.neighbourhood)
             print(f"{args.map}: eecpp's tour {tour_kj:.2f} kJ", file=sys.stderr, flush=True)
         lp_kj, best, kind, cuts, used = solve(free, start, args.gamma, args.neighbourhood,
-                                              args.time_limit, walk)
+                                              args.time_limit, walk, args.max_solves)
         dump(os.path.splitext(os.path.basename(args.map))[0], used, walk)
         print("map,neighbourhood,gamma_kj_per_deg,free_cells,lp_kj,best_bound_kj,kind,cuts")
         print(f"{args.map},{args.neighbourhood},{args.gamma},{len(free)},{lp_kj:.4f},{best:.4f},{kind},{cuts}")
@@ -328,7 +336,7 @@ def main():
                         print(f"{side}x{side} seed {seed} {label}: eecpp's tour {tour_kj:.2f} kJ",
                               file=sys.stderr, flush=True)
                     lp_kj, best, kind, cuts, used = solve(free, start, gamma, 4, args.time_limit,
-                                                          walk)
+                                                          walk, args.max_solves)
                     dump(f"{side}x{side}_s{seed}_{label}", used, walk)
                     print(f"{side},{seed},{label},{len(free)},{lp_kj:.4f},{best:.4f},{kind},{cuts}",
                           flush=True)
