@@ -210,24 +210,18 @@ fn solve_lp(problem: &Problem, model: &Model, q: &[f64]) -> Result<LpSolution, P
     Ok(LpSolution { x: s.x.clone(), z: s.z[..nm].to_vec(), obj_val: s.obj_val })
 }
 
-/// For each cell, whether the LP relaxation flies it more along rows (east
-/// or west) than along columns: the orientation an LP-guided lane start
-/// gives the cell. `None` when the LP cannot be solved.
-pub(crate) fn row_oriented(problem: &Problem) -> Option<Vec<bool>> {
+/// For each cell and heading, how much the LP relaxation flies the move out
+/// of the cell that way (a U-turn passage counts its move twice). `None`
+/// when the LP cannot be solved.
+pub(crate) fn move_flows(problem: &Problem) -> Option<Vec<[f64; 8]>> {
     let model = build(problem);
     let s = solve_lp(problem, &model, &model.costs()).ok()?;
-    let mut rows = vec![0.0; problem.grid.len()];
-    let mut cols = vec![0.0; problem.grid.len()];
+    let mut flow = vec![[0.0; 8]; problem.grid.len()];
     for (p, &x) in model.passages.iter().zip(&s.x) {
-        for d in [p.a, p.b] {
-            match d {
-                0 | 4 => rows[p.cell as usize] += x,
-                2 | 6 => cols[p.cell as usize] += x,
-                _ => {}
-            }
-        }
+        flow[p.cell as usize][p.a] += x;
+        flow[p.cell as usize][p.b] += x;
     }
-    Some(rows.iter().zip(&cols).map(|(r, c)| r >= c).collect())
+    Some(flow)
 }
 
 /// The dual objective once feasible: with the move prices `z` fixed, each

@@ -1,6 +1,6 @@
-//! LKH-D from two starts at once: the usual start and the LP-guided lane
-//! start ([`lp_lanes`]: each cell on a row or a column lane as the passage
-//! LP flies it). Each start is searched on its own thread
+//! LKH-D from two starts at once: the usual start and the LP-guided start
+//! ([`lp_start`]: the cheaper of the passage LP's lanes and of its paths).
+//! Each start is searched on its own thread
 //! with its own link oracle (searched links shared through a
 //! [`SharedLinks`]) and the full budget; the cheaper end is kept,
 //! the usual start's on a tie, so the result is the same on any number of
@@ -12,7 +12,7 @@
 //! lower on generated maps with holes of 28×28 to 62×62 (seeds 1–3).
 
 use super::Problem;
-use super::lanes::lp_lanes;
+use super::lanes::lp_start;
 use super::links::{LinkOracle, SharedLinks};
 use super::lkhd::{LkhdOptions, SearchStats, improve, threshold};
 use super::tour::Tour;
@@ -48,7 +48,7 @@ pub(super) fn improve_from_starts<'p>(
         let other = s.spawn(|| {
             let mut o = new_oracle(problem);
             o.share_links(shared.clone());
-            let start = lp_lanes(problem, &mut o)?;
+            let start = lp_start(problem, &mut o)?;
             let (tour, mut stats) = improve(problem, &mut o, start, opts, started);
             stats.lp_start_kept = true;
             Some(Searched { tour, stats, oracle: o })

@@ -16,6 +16,7 @@
 //! local move turns into long rows: this start already flies them.
 
 mod order;
+mod paths;
 
 use super::Problem;
 use super::links::LinkOracle;
@@ -27,8 +28,10 @@ use pathfinding::directed::edmonds_karp::edmonds_karp_sparse;
 #[derive(Clone, Debug)]
 pub(crate) struct Lane {
     pub cells: Vec<CellId>,
-    /// E for a row run, S for a column run.
+    /// E for a row run, S for a column run; for a bent path its first step.
     pub heading: Dir,
+    /// The heading of its last step (`heading` for a straight lane).
+    pub last: Dir,
 }
 
 /// The lane start: every target (and the start cell) covered by chosen
@@ -41,15 +44,36 @@ pub fn lanes(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
     fly(problem, oracle, &cover(problem))
 }
 
-/// The LP-guided lane start: each wanted cell on a row lane or a column
-/// lane as the passage LP's relaxation flies it more (`row_oriented`), the
-/// lanes the maximal runs of cells of one orientation, chained and expanded
-/// like the lane start.
-pub fn lp_lanes(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
+/// The LP-guided start: the cheaper of two tours built from one solve of
+/// the passage LP's relaxation ([`lp_flows`]) — its lanes (each wanted
+/// cell on a row or a column lane as the LP flies it more, the lanes the
+/// maximal runs of cells of one orientation) and its paths
+/// ([`paths::lp_paths`]: the moves it flies, walked), each chained and
+/// expanded like the lane start; the lanes on a tie. Neither wins
+/// everywhere: on 8 maps with holes of 38×38 at the default budget the
+/// paths start ended lower on 5, 4 and 5 of them at the paper's ratio, 5
+/// and 50 moves per 90°, and the better start's tour summed 0.7 %, 0.8 %
+/// and 0.3 % below the lanes' alone.
+pub fn lp_start(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
     if problem.targets.is_empty() {
         return None;
     }
-    let rows = orientation(problem)?;
+    let flows = lp_flows(problem)?;
+    let lanes = lp_lanes(problem, oracle, &flows);
+    let paths = paths::lp_paths(problem, oracle, &flows);
+    match (lanes, paths) {
+        (Some(l), Some(p)) => Some(if p.total() < l.total() { p } else { l }),
+        (l, p) => l.or(p),
+    }
+}
+
+/// The lane start from the LP's flows: each wanted cell on a row or a
+/// column lane as the LP flies it more.
+fn lp_lanes(problem: &Problem, oracle: &mut LinkOracle, flows: &[[f64; 8]]) -> Option<Tour> {
+    let rows: Vec<bool> = flows
+        .iter()
+        .map(|f| f[Dir::E.index()] + f[Dir::W.index()] >= f[Dir::N.index()] + f[Dir::S.index()])
+        .collect();
     let want = wanted_mask(problem);
     let along = |by_rows: bool| -> Vec<bool> {
         want.iter().zip(&rows).map(|(&w, &r)| w && r == by_rows).collect()
@@ -59,22 +83,22 @@ pub fn lp_lanes(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
     fly(problem, oracle, &lanes)
 }
 
-/// Each cell's lane orientation from the passage LP (`true`: a row).
+/// How much the passage LP flies each move ([`bound::move_flows`](super::bound::move_flows)).
 /// Lanes are rows and columns, so in the 8-neighbourhood the LP of the
 /// same area without diagonal moves decides — a third of the passages
 /// (campus: 26,268 against 82,305; 0.27 s against 1.27 s), and on the
-/// generated 8-neighbourhood maps of 28×28 to 62×62 (seeds 1–3) its starts
-/// ended lower on 7 of 9 than the full LP's. Where that LP cannot be
+/// generated 8-neighbourhood maps of 28×28 to 62×62 (seeds 1–3) its lane
+/// starts ended lower on 7 of 9 than the full LP's. Where that LP cannot be
 /// solved (cells joined only diagonally), the full one decides.
-fn orientation(problem: &Problem) -> Option<Vec<bool>> {
+fn lp_flows(problem: &Problem) -> Option<Vec<[f64; 8]>> {
     if problem.grid.neighbourhood() == Neighbourhood::Eight {
         let four = problem.grid.clone().with_neighbourhood(Neighbourhood::Four);
         let rows_and_columns = Problem { grid: &four, start_links: None, ..problem.clone() };
-        if let Some(rows) = super::bound::row_oriented(&rows_and_columns) {
-            return Some(rows);
+        if let Some(flows) = super::bound::move_flows(&rows_and_columns) {
+            return Some(flows);
         }
     }
-    super::bound::row_oriented(problem)
+    super::bound::move_flows(problem)
 }
 
 /// Chains `lanes` and expands the chain to a visiting order.
@@ -133,14 +157,14 @@ fn runs(problem: &Problem, want: &[bool], by_rows: bool) -> Vec<Lane> {
                 continue;
             }
             if !run.is_empty() {
-                out.push(Lane { cells: std::mem::take(&mut run), heading });
+                out.push(Lane { cells: std::mem::take(&mut run), heading, last: heading });
             }
             if want[id as usize] {
                 run.push(id as CellId);
             }
         }
         if !run.is_empty() {
-            out.push(Lane { cells: run, heading });
+            out.push(Lane { cells: run, heading, last: heading });
         }
     }
     out

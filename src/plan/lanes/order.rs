@@ -44,7 +44,7 @@ impl Joins<'_, '_, '_> {
         }
         let l = &self.lanes[lane];
         if back {
-            (l.cells[l.cells.len() - 1], Some(l.heading.opposite()))
+            (l.cells[l.cells.len() - 1], Some(l.last.opposite()))
         } else {
             (l.cells[0], Some(l.heading))
         }
@@ -58,7 +58,7 @@ impl Joins<'_, '_, '_> {
         if back {
             (l.cells[0], Some(l.heading.opposite()))
         } else {
-            (l.cells[l.cells.len() - 1], Some(l.heading))
+            (l.cells[l.cells.len() - 1], Some(l.last))
         }
     }
 

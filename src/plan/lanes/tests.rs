@@ -61,3 +61,41 @@ fn in_turn_heavy_blocks_lanes_beat_the_lookahead_start() {
         greedy.total()
     );
 }
+
+#[test]
+fn a_ring_is_flown_as_one_path_without_revisits() {
+    // A frame one cell wide around a block: the LP flies the ring, so its
+    // paths start is the ring itself, every link a single step.
+    let g = grid("......\n.####.\n.####.\n......");
+    let p = Problem::closed_tour(&g, 0, EnergyModel::PAPER).expect("a problem");
+    let mut o = LinkOracle::new(&g, &p.passable, &p.model);
+    let flows = lp_flows(&p).expect("the LP solves");
+    let t = paths::lp_paths(&p, &mut o, &flows).expect("a tour");
+    let cells = t.cells();
+    assert_eq!(cells.len(), g.free_count(), "every cell once: {cells:?}");
+    let step = |a: CellId, b: CellId| g.step_dir(&p.passable, a, b).is_some();
+    for (i, w) in cells.windows(2).enumerate() {
+        assert!(step(w[0], w[1]), "link {i} {} → {} is not one step", w[0], w[1]);
+    }
+    assert!(step(cells[cells.len() - 1], p.terminal), "the ring closes at the start");
+}
+
+#[test]
+fn the_lp_start_is_the_cheaper_of_its_lanes_and_paths() {
+    let area = crate::area::parse_ascii(
+        "m",
+        &crate::area::campus_map(2, 20, 20),
+        10.0,
+        Neighbourhood::Four,
+    )
+    .expect("a generated map parses");
+    let p =
+        Problem::closed_tour(&area.grid, area.starts[0], EnergyModel::PAPER).expect("a problem");
+    let mut o = LinkOracle::new(&area.grid, &p.passable, &p.model);
+    let flows = lp_flows(&p).expect("the LP solves");
+    let lanes = lp_lanes(&p, &mut o, &flows).expect("a lane tour");
+    let paths = paths::lp_paths(&p, &mut o, &flows).expect("a path tour");
+    let best = lp_start(&p, &mut o).expect("a tour");
+    assert_eq!(best.total(), lanes.total().min(paths.total()));
+    assert_eq!(best.len(), area.grid.free_count(), "every free cell once");
+}

@@ -62,7 +62,7 @@ pub struct LkhdOptions {
     /// With `kicks` unset, at least this many (`PLAN_MIN_KICKS`, 3,000); a
     /// fleet's many small tours set it to 0.
     pub kick_floor: usize,
-    /// Also search from the LP-guided lane start (`lanes::lp_lanes`) on a
+    /// Also search from the LP-guided start (`lanes::lp_start`) on a
     /// second thread and keep the cheaper end (in both neighbourhoods).
     pub lp_start: bool,
     /// On tours of `LONG_SEGMENT_MIN_TOUR` (800) cells or more, Or-opt also

@@ -33,15 +33,18 @@ fn three_maps(long_segments: bool, turn_aware_gap: bool) -> (f64, u64) {
 fn long_segments_lower_large_turn_dominated_tours() {
     let (with, _) = three_maps(true, true);
     let (without, _) = three_maps(false, true);
-    // Measured: 31,456 kJ against 32,254 kJ (−2.5 %).
-    assert!(with < 0.99 * without, "with long segments {with:.2} kJ, without {without:.2} kJ");
+    // Measured: 31,826 kJ against 31,980 kJ (−0.5 %) since the LP-guided
+    // start is the cheaper of the LP's lanes and paths; 31,456 against
+    // 32,254 kJ (−2.5 %) from its lanes alone.
+    assert!(with < 0.997 * without, "with long segments {with:.2} kJ, without {without:.2} kJ");
 }
 
 #[test]
 fn the_turn_aware_gap_test_evaluates_fewer_moves_for_as_good_tours() {
     let (on_kj, on_moves) = three_maps(true, true);
     let (off_kj, off_moves) = three_maps(true, false);
-    // Measured: 31,456 kJ from 1.10 M moves against 31,423 kJ from 2.67 M.
+    // Measured from the LP lanes start alone (before the paths start):
+    // 31,456 kJ from 1.10 M moves against 31,423 kJ from 2.67 M.
     assert!(
         (on_moves as f64) < 0.7 * off_moves as f64,
         "{on_moves} moves evaluated with the test, {off_moves} without"
