@@ -50,10 +50,10 @@ pub fn lanes(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
 /// maximal runs of cells of one orientation) and its paths
 /// ([`paths::lp_paths`]: the moves it flies, walked), each chained and
 /// expanded like the lane start; the lanes on a tie. Neither wins
-/// everywhere: on 8 maps with holes of 38×38 at the default budget the
-/// paths start ended lower on 5, 4 and 5 of them at the paper's ratio, 5
-/// and 50 moves per 90°, and the better start's tour summed 0.7 %, 0.8 %
-/// and 0.3 % below the lanes' alone.
+/// everywhere: on 8 maps with holes of 38×38 at the default budget, at
+/// the paper's ratio, 5 and 50 moves per 90°, the final tours ended lower
+/// than from the lanes alone on 3, 5 and 3 of them and higher on 1, 0 and
+/// 2, and summed 0.7 %, 0.8 % and 0.3 % below.
 pub fn lp_start(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
     if problem.targets.is_empty() {
         return None;

@@ -19,8 +19,8 @@ pub(super) fn lp_paths(
     oracle: &mut LinkOracle,
     flow: &[[f64; 8]],
 ) -> Option<Tour> {
-    let adj = kept_moves(problem, flow);
     let want = wanted_mask(problem);
+    let adj = kept_moves(problem, &want, flow);
     let mut seen = vec![false; problem.grid.len()];
     let mut pieces = Vec::new();
     // Paths from their ends first, then what is left: cycles.
@@ -36,9 +36,8 @@ pub(super) fn lp_paths(
 }
 
 /// Each wanted cell's kept moves (the neighbours joined to it).
-fn kept_moves(problem: &Problem, flow: &[[f64; 8]]) -> Vec<SmallVec<[CellId; 2]>> {
+fn kept_moves(problem: &Problem, want: &[bool], flow: &[[f64; 8]]) -> Vec<SmallVec<[CellId; 2]>> {
     let grid = problem.grid;
-    let want = wanted_mask(problem);
     let mut moves: Vec<(f64, CellId, CellId)> = Vec::new();
     for c in (0..grid.len() as CellId).filter(|&c| want[c as usize]) {
         for d in Dir::ALL.iter().copied().filter(|d| d.index() < 4) {
