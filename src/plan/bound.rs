@@ -210,18 +210,29 @@ fn solve_lp(problem: &Problem, model: &Model, q: &[f64]) -> Result<LpSolution, P
     Ok(LpSolution { x: s.x.clone(), z: s.z[..nm].to_vec(), obj_val: s.obj_val })
 }
 
-/// For each cell and heading, how much the LP relaxation flies the move out
-/// of the cell that way (a U-turn passage counts its move twice). `None`
-/// when the LP cannot be solved.
-pub(crate) fn move_flows(problem: &Problem) -> Option<Vec<[f64; 8]>> {
+/// How much the LP relaxation flies one passage: its cell, its two moves
+/// (headings out of the cell; equal for a U-turn) and the amount.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PassageFlow {
+    pub cell: CellId,
+    pub a: Dir,
+    pub b: Dir,
+    pub x: f64,
+}
+
+/// Every passage with the amount the LP relaxation flies it, in the
+/// model's order. `None` when the LP cannot be solved.
+pub(crate) fn passage_flows(problem: &Problem) -> Option<Vec<PassageFlow>> {
     let model = build(problem);
     let s = solve_lp(problem, &model, &model.costs()).ok()?;
-    let mut flow = vec![[0.0; 8]; problem.grid.len()];
-    for (p, &x) in model.passages.iter().zip(&s.x) {
-        flow[p.cell as usize][p.a] += x;
-        flow[p.cell as usize][p.b] += x;
-    }
-    Some(flow)
+    let flows = model.passages.iter().zip(&s.x);
+    let flow = |(p, &x): (&Passage, &f64)| PassageFlow {
+        cell: p.cell,
+        a: Dir::from_index(p.a),
+        b: Dir::from_index(p.b),
+        x,
+    };
+    Some(flows.map(flow).collect())
 }
 
 /// The dual objective once feasible: with the move prices `z` fixed, each

@@ -15,10 +15,13 @@
 //! of cells of flight the look-ahead start sweeps short columns that no
 //! local move turns into long rows: this start already flies them.
 
+mod merge;
 mod order;
 mod paths;
+mod trails;
 
 use super::Problem;
+use super::bound::PassageFlow;
 use super::links::LinkOracle;
 use super::tour::Tour;
 use crate::area::{CellId, Dir, Neighbourhood};
@@ -44,33 +47,54 @@ pub fn lanes(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
     fly(problem, oracle, &cover(problem))
 }
 
-/// The LP-guided start: the cheaper of two tours built from one solve of
-/// the passage LP's relaxation ([`lp_flows`]) — its lanes (each wanted
-/// cell on a row or a column lane as the LP flies it more, the lanes the
-/// maximal runs of cells of one orientation) and its paths
-/// ([`paths::lp_paths`]: the moves it flies, walked), each chained and
-/// expanded like the lane start; the lanes on a tie. Neither wins
-/// everywhere: on 8 maps with holes of 38×38 at the default budget, at
-/// the paper's ratio, 5 and 50 moves per 90°, the final tours ended lower
-/// than from the lanes alone on 3, 5 and 3 of them and higher on 1, 0 and
-/// 2, and summed 0.7 %, 0.8 % and 0.3 % below.
+/// The LP-guided start: the cheapest of three tours built from one solve
+/// of the passage LP's relaxation ([`lp_flows`]), each chained and
+/// expanded like the lane start, the first on a tie:
+/// - its lanes: each wanted cell on a row or a column lane as the LP flies
+///   it more, the lanes the maximal runs of cells of one orientation;
+/// - its moves ([`paths::lp_moves`]): those it flies at least half-way, at
+///   most two per cell, walked;
+/// - its trails ([`paths::lp_trails`]): its passages walked, crossings
+///   and all.
+///
+/// The walked pieces are joined where they meet first ([`merge`]). None
+/// wins everywhere: on the campus map the moves start is the cheapest, on
+/// 38×38 maps with holes at 50 moves per 90° mostly the trails.
 pub fn lp_start(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
     if problem.targets.is_empty() {
         return None;
     }
     let flows = lp_flows(problem)?;
-    let lanes = lp_lanes(problem, oracle, &flows);
-    let paths = paths::lp_paths(problem, oracle, &flows);
-    match (lanes, paths) {
-        (Some(l), Some(p)) => Some(if p.total() < l.total() { p } else { l }),
-        (l, p) => l.or(p),
+    let flown = moves_flown(problem, &flows);
+    let starts = [
+        lp_lanes(problem, oracle, &flown),
+        paths::lp_moves(problem, oracle, &flown),
+        paths::lp_trails(problem, oracle, &flows),
+    ];
+    let mut best: Option<Tour> = None;
+    for t in starts.into_iter().flatten() {
+        if best.as_ref().is_none_or(|b| t.total() < b.total()) {
+            best = Some(t);
+        }
     }
+    best
+}
+
+/// For each cell and heading, how much the LP flies the move out of the
+/// cell that way (a U-turn passage counts its move twice).
+fn moves_flown(problem: &Problem, flows: &[PassageFlow]) -> Vec<[f64; 8]> {
+    let mut flown = vec![[0.0; 8]; problem.grid.len()];
+    for p in flows {
+        flown[p.cell as usize][p.a.index()] += p.x;
+        flown[p.cell as usize][p.b.index()] += p.x;
+    }
+    flown
 }
 
 /// The lane start from the LP's flows: each wanted cell on a row or a
 /// column lane as the LP flies it more.
-fn lp_lanes(problem: &Problem, oracle: &mut LinkOracle, flows: &[[f64; 8]]) -> Option<Tour> {
-    let rows: Vec<bool> = flows
+fn lp_lanes(problem: &Problem, oracle: &mut LinkOracle, flown: &[[f64; 8]]) -> Option<Tour> {
+    let rows: Vec<bool> = flown
         .iter()
         .map(|f| f[Dir::E.index()] + f[Dir::W.index()] >= f[Dir::N.index()] + f[Dir::S.index()])
         .collect();
@@ -83,22 +107,22 @@ fn lp_lanes(problem: &Problem, oracle: &mut LinkOracle, flows: &[[f64; 8]]) -> O
     fly(problem, oracle, &lanes)
 }
 
-/// How much the passage LP flies each move ([`bound::move_flows`](super::bound::move_flows)).
+/// How much the passage LP flies each passage ([`bound::passage_flows`](super::bound::passage_flows)).
 /// Lanes are rows and columns, so in the 8-neighbourhood the LP of the
 /// same area without diagonal moves decides — a third of the passages
 /// (campus: 26,268 against 82,305; 0.27 s against 1.27 s), and on the
 /// generated 8-neighbourhood maps of 28×28 to 62×62 (seeds 1–3) its lane
 /// starts ended lower on 7 of 9 than the full LP's. Where that LP cannot be
 /// solved (cells joined only diagonally), the full one decides.
-fn lp_flows(problem: &Problem) -> Option<Vec<[f64; 8]>> {
+fn lp_flows(problem: &Problem) -> Option<Vec<PassageFlow>> {
     if problem.grid.neighbourhood() == Neighbourhood::Eight {
         let four = problem.grid.clone().with_neighbourhood(Neighbourhood::Four);
         let rows_and_columns = Problem { grid: &four, start_links: None, ..problem.clone() };
-        if let Some(flows) = super::bound::move_flows(&rows_and_columns) {
+        if let Some(flows) = super::bound::passage_flows(&rows_and_columns) {
             return Some(flows);
         }
     }
-    super::bound::move_flows(problem)
+    super::bound::passage_flows(problem)
 }
 
 /// Chains `lanes` and expands the chain to a visiting order.

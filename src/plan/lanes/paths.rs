@@ -1,20 +1,35 @@
-//! A start from the passage LP's moves: every move between wanted cells the
-//! LP relaxation flies at least half-way kept (heaviest first, at most two
-//! per cell), the kept moves walked into paths and cycles, each cycle
-//! opened where it was entered, and the pieces chained like lanes. The LP
-//! is nearly a cycle cover, so the pieces cover the area almost without
-//! revisits; what joining them costs, the chain and LKH-D decide.
+//! Two starts from the passage LP's flight, walked into pieces: its
+//! passages followed into trails ([`trails`](super::trails)), or the moves
+//! it flies at least half-way, at most two per cell. The closed pieces are
+//! flown from inside the pieces they meet ([`merge`](super::merge)), every
+//! wanted cell the LP leaves out is a piece of its own, and the pieces are
+//! chained like lanes. The LP is nearly a cycle cover, so the pieces cover
+//! the area almost without revisits; what joining them costs, the chain
+//! and LKH-D decide.
 
-use super::{Lane, fly, wanted_mask};
+use super::merge::Piece;
+use super::{Lane, fly, merge, trails, wanted_mask};
 use crate::area::{CellId, Dir};
 use crate::plan::Problem;
+use crate::plan::bound::PassageFlow;
 use crate::plan::links::LinkOracle;
 use crate::plan::tour::Tour;
 use smallvec::SmallVec;
 
-/// The LP-path start from the LP's move flows (per cell and heading);
-/// `None` when some link is impossible.
-pub(super) fn lp_paths(
+/// The LP-trail start from the LP's passages; `None` when some link is
+/// impossible.
+pub(super) fn lp_trails(
+    problem: &Problem,
+    oracle: &mut LinkOracle,
+    flows: &[PassageFlow],
+) -> Option<Tour> {
+    fly_pieces(problem, oracle, trails::trails(problem, flows))
+}
+
+/// The LP-move start from the LP's move flows (per cell and heading):
+/// each move it flies at least half-way kept, heaviest first, at most two
+/// per cell, and walked.
+pub(super) fn lp_moves(
     problem: &Problem,
     oracle: &mut LinkOracle,
     flow: &[[f64; 8]],
@@ -27,11 +42,25 @@ pub(super) fn lp_paths(
     for ends_only in [true, false] {
         for c in 0..problem.grid.len() {
             if want[c] && !seen[c] && (!ends_only || adj[c].len() <= 1) {
-                pieces.push(walk(&adj, c as CellId, &mut seen));
+                let cells = walk(&adj, c as CellId, &mut seen);
+                pieces.push(Piece { closed: !ends_only && cells.len() > 2, cells });
             }
         }
     }
-    let lanes: Vec<Lane> = pieces.into_iter().map(|cells| as_lane(problem, cells)).collect();
+    fly_pieces(problem, oracle, pieces)
+}
+
+/// The pieces joined where they meet, the wanted cells they miss added
+/// alone, chained and flown.
+fn fly_pieces(problem: &Problem, oracle: &mut LinkOracle, mut pieces: Vec<Piece>) -> Option<Tour> {
+    pieces = merge::join_cycles(problem, pieces);
+    let mut left = wanted_mask(problem);
+    for &c in pieces.iter().flat_map(|p| &p.cells) {
+        left[c as usize] = false;
+    }
+    let mut lanes: Vec<Lane> = pieces.into_iter().map(|p| as_lane(problem, p.cells)).collect();
+    let alone = (0..problem.grid.len()).filter(|&c| left[c]);
+    lanes.extend(alone.map(|c| as_lane(problem, vec![c as CellId])));
     fly(problem, oracle, &lanes)
 }
 
