@@ -33,10 +33,11 @@ fn three_maps(long_segments: bool, turn_aware_gap: bool) -> (f64, u64) {
 fn long_segments_lower_large_turn_dominated_tours() {
     let (with, _) = three_maps(true, true);
     let (without, _) = three_maps(false, true);
-    // Measured: 31,826 kJ against 31,980 kJ (−0.5 %) since the LP-guided
-    // start is the cheaper of the LP's lanes and paths; 31,456 against
-    // 32,254 kJ (−2.5 %) from its lanes alone.
-    assert!(with < 0.997 * without, "with long segments {with:.2} kJ, without {without:.2} kJ");
+    // Measured: 31,044 kJ against 31,100 kJ (−0.18 %) since the LP-guided
+    // start also walks the LP's trails; 31,826 against 31,980 kJ (−0.5 %)
+    // from its lanes and moves; 31,456 against 32,254 kJ (−2.5 %) from its
+    // lanes alone: the better the start, the less long segments repair.
+    assert!(with < 0.999 * without, "with long segments {with:.2} kJ, without {without:.2} kJ");
 }
 
 #[test]
