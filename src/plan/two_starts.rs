@@ -1,5 +1,5 @@
 //! LKH-D from two starts at once: the usual start and the LP-guided start
-//! ([`lp_start`]: the cheaper of the passage LP's lanes and of its paths).
+//! ([`lp_start`]: the cheapest of the passage LP's lanes, moves and trails).
 //! Each start is searched on its own thread
 //! with its own link oracle (searched links shared through a
 //! [`SharedLinks`]) and the full budget; the cheaper end is kept,
