@@ -4,8 +4,9 @@
 //! paper's, 5 and 50 moves per 90°) in the 4-neighbourhood, each plan at the
 //! default budget. Where `benches/data/passage_optima.csv` holds a proved
 //! bound for a map (the integer passage formulation solved by HiGHS, see
-//! `tools/passage_optimum.py`; most are proved optima), tour / that bound is
-//! printed too. The baseline measured in the same run is the same search
+//! `tools/passage_optimum.py`; most are proved optima) or
+//! `benches/data/example_bounds.csv` one for an example map (the campus
+//! map's from `tools/region_bound.py`), tour / that bound is printed too. The baseline measured in the same run is the same search
 //! from one start (`lp_start: false`, the default before the LP-guided
 //! start). Prints per map and the mean per size and ratio.
 //! `cargo bench --bench bound`.
@@ -18,6 +19,8 @@ use std::collections::HashMap;
 use std::time::Instant;
 
 const OPTIMA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/data/passage_optima.csv");
+/// Proved bounds of example maps (the paper's model, 8-neighbourhood).
+const EXAMPLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/data/example_bounds.csv");
 
 /// One row of the proved bounds file.
 #[derive(Deserialize)]
@@ -39,6 +42,36 @@ fn proved() -> HashMap<ProvedKey, Proved> {
         .map(|row| {
             let p = row.unwrap_or_else(|e| panic!("{OPTIMA}: {e}"));
             ((p.side, p.seed, p.moves_per_90.clone()), p)
+        })
+        .collect()
+}
+
+/// One row of the example maps' bounds file.
+#[derive(Deserialize)]
+struct ExampleBound {
+    map: String,
+    free_cells: usize,
+    lp_kj: f64,
+    best_bound_kj: f64,
+    kind: String,
+}
+
+/// The example maps' proved bounds, by map name, as [`Proved`] rows.
+fn example_bounds() -> HashMap<String, Proved> {
+    let mut r = csv::Reader::from_path(EXAMPLES).unwrap_or_else(|e| panic!("{EXAMPLES}: {e}"));
+    r.deserialize::<ExampleBound>()
+        .map(|row| {
+            let e = row.unwrap_or_else(|e| panic!("{EXAMPLES}: {e}"));
+            let p = Proved {
+                side: 0,
+                seed: 0,
+                moves_per_90: "paper".into(),
+                free_cells: e.free_cells,
+                lp_kj: e.lp_kj,
+                best_bound_kj: e.best_bound_kj,
+                kind: e.kind,
+            };
+            (e.map, p)
         })
         .collect()
 }
@@ -74,8 +107,9 @@ fn measure(name: &str, area: &Area, model: EnergyModel, proved: Option<&Proved>)
         let same_lp = (q.lp_kj - b.lp_kj).abs() <= 1e-4 * b.lp_kj;
         assert!(
             q.free_cells == area.grid.free_count() && same_lp,
-            "{OPTIMA}: {name} has {} free cells and LP {:.4} kJ, this map {} and {:.4}: \
-             the map generator changed; rerun tools/passage_optimum.py",
+            "the bound of {name} ({OPTIMA} or {EXAMPLES}) is for {} free cells and LP {:.4} kJ, \
+             this map has {} and {:.4}: the map changed; rerun tools/passage_optimum.py \
+             or tools/region_bound.py",
             q.free_cells,
             q.lp_kj,
             area.grid.free_count(),
@@ -151,6 +185,7 @@ fn summary_line(side: u32, label: &str, rows: &[Measured]) -> String {
 
 fn main() {
     let optima = proved();
+    let examples = example_bounds();
     println!("== example maps, paper model, 8-neighbourhood ==");
     header();
     for name in
@@ -158,7 +193,7 @@ fn main() {
     {
         let path = format!("{}/config/examples/{name}.txt", env!("CARGO_MANIFEST_DIR"));
         let a = area::load(std::path::Path::new(&path), &LoadOptions::default()).expect("loads");
-        measure(name, &a, EnergyModel::PAPER, None);
+        measure(name, &a, EnergyModel::PAPER, examples.get(name));
     }
     println!();
     println!("== campus-like grids with holes, 4-neighbourhood, seeds 1..=4 ==");
