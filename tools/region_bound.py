@@ -16,7 +16,7 @@ limit and its proved dual bound is summed, so a stopped block still gives
 a valid (weaker) bound.
 
     python3 tools/region_bound.py --map config/examples/campus.txt --neighbourhood 8 \
-        --block 18 --time-limit 300
+        --block 18 --time-limit 1500 --jobs 2
 
 prints the LP, each block (cells, its LP share, its bound, HiGHS's status)
 and the total. Needs `pip install highspy numpy`. Not used by the tests or
