@@ -29,8 +29,9 @@ type Place = (usize, usize);
 /// One possible join: closed piece `c` flown from piece `p` between its
 /// cells at `p_at` and the next one, entering `c` at `u_at` and leaving it
 /// at `v_at` (neighbours in `c`, flown from `u_at` away from `v_at`). For a
-/// shared cell `u_at` and `v_at` are that cell's place in `c` and the
-/// place beside it that is flown first.
+/// shared cell (`shared`) `u_at` is that cell's place in `c` (the same cell
+/// as `p_at`'s) and `v_at` the place beside it that is flown last, just
+/// before the cell is passed again.
 #[derive(Clone, Copy, Debug)]
 struct Join {
     p: usize,
@@ -177,7 +178,8 @@ fn price(problem: &Problem, turns: &TurnCosts, pieces: &[Piece], j: Join) -> f64
     let (u, v) = (cyc.cells[j.u_at], cyc.cells[j.v_at]);
     let u_o = cyc.cells[beyond(cyc, j.u_at, j.v_at)];
     if j.shared {
-        // p is u: the piece arrives, flies the cycle from v's far side…
+        // p is u: the piece arrives, flies the cycle from u's other
+        // neighbour round to v, passes p again and goes on to q.
         let after = turn(before_p, p, Some(u_o)) + turn(Some(v), p, q);
         return after - turn(before_p, p, q) - turn(Some(u_o), u, Some(v));
     }
