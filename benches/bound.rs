@@ -6,9 +6,10 @@
 //! bound for a map (the integer passage formulation solved by HiGHS, see
 //! `tools/passage_optimum.py`; most are proved optima) or
 //! `benches/data/example_bounds.csv` one for an example map (the campus
-//! map's from `tools/region_bound.py`), tour / that bound is printed too. The baseline measured in the same run is the same search
-//! from one start (`lp_start: false`, the default before the LP-guided
-//! start). Prints per map and the mean per size and ratio.
+//! map's from `tools/region_bound.py`), tour / that bound is printed too.
+//! The baseline measured in the same run is the same search from one start
+//! (`lp_start: false`, the default before the LP-guided start). Prints per
+//! map and the mean per size and ratio.
 //! `cargo bench --bench bound`.
 
 use eecpp::area::{self, Area, LoadOptions, Neighbourhood, campus_map, parse_ascii};

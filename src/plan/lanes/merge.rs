@@ -52,8 +52,10 @@ pub(super) fn join_cycles(problem: &Problem, mut pieces: Vec<Piece>) -> Vec<Piec
         pieces[join.p] = merged;
     }
     pieces.retain(|p| !p.cells.is_empty());
-    if let Some(piece) = pieces.iter_mut().find(|p| p.closed && p.cells.contains(&problem.start)) {
-        let k = piece.cells.iter().position(|&c| c == problem.start).unwrap_or(0);
+    let at_start = |p: &Piece| p.cells.iter().position(|&c| c == problem.start);
+    if let Some((piece, k)) =
+        pieces.iter_mut().filter(|p| p.closed).find_map(|p| at_start(p).map(|k| (p, k)))
+    {
         piece.cells.rotate_left(k);
     }
     pieces

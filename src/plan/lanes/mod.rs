@@ -71,13 +71,8 @@ pub fn lp_start(problem: &Problem, oracle: &mut LinkOracle) -> Option<Tour> {
         paths::lp_moves(problem, oracle, &flown),
         paths::lp_trails(problem, oracle, &flows),
     ];
-    let mut best: Option<Tour> = None;
-    for t in starts.into_iter().flatten() {
-        if best.as_ref().is_none_or(|b| t.total() < b.total()) {
-            best = Some(t);
-        }
-    }
-    best
+    // `min_by` keeps the first of equal minima.
+    starts.into_iter().flatten().min_by(|a, b| a.total().total_cmp(&b.total()))
 }
 
 /// For each cell and heading, how much the LP flies the move out of the
